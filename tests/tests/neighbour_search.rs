@@ -24,6 +24,25 @@ fn list_keys<H: Copy + Default + PartialEq>(list: &NeighbourList<H>, particles: 
     keys
 }
 
+/// The pairs are grouped as [`dem_core::neighbour::PairSegments`] says: first those within
+/// the first block of particles (indices below `middle`), then within the second, then across.
+fn assert_segments<H: Copy + Default + PartialEq>(list: &NeighbourList<H>, n: usize) {
+    let s = list.segments();
+    assert_eq!(s.middle, dem_core::neighbour::block_boundary(n));
+    assert!(s.first_block_end <= s.second_block_end && s.second_block_end <= list.pairs.len());
+    for (k, pair) in list.pairs.iter().enumerate() {
+        let (a, b) = ((pair.i as usize) < s.middle, (pair.j as usize) < s.middle);
+        let group = if k < s.first_block_end {
+            a && b
+        } else if k < s.second_block_end {
+            !a && !b
+        } else {
+            a != b
+        };
+        assert!(group, "pair {k} ({}, {}) outside its segment {s:?}", pair.i, pair.j);
+    }
+}
+
 /// One coordinate in `[0, period)`: uniform, or within 0.05 of either edge, or on an edge.
 fn coordinate(period: f64) -> impl Strategy<Value = f64> {
     prop_oneof![
@@ -73,6 +92,7 @@ proptest! {
         prop_assume!(list.check_box(&domain, max_radius).is_ok());
         list.rebuild(&particles, &domain);
         prop_assert_eq!(list_keys(&list, &particles), brute_force_pairs(&particles, &domain, skin));
+        assert_segments(&list, particles.len());
     }
 
     /// The same inside a running simulation: after particles have moved (and the engine has
@@ -84,6 +104,7 @@ proptest! {
         velocities in prop::collection::vec(prop::array::uniform3(-3.0f64..3.0), 150),
         steps in 0u64..40,
         permutation_seed in any::<u64>(),
+        sort_every in 0u64..3,
     ) {
         // Keep only particles that overlap none kept before them (the engine refuses large
         // overlaps), moving laterally.
@@ -99,9 +120,12 @@ proptest! {
         prop_assume!(NeighbourList::<()>::new(skin).check_box(&domain, max_radius).is_ok());
         let model = lsd(1.0e5, 0.9, 2.0 / 7.0, 0.5);
         let mut sim = simulation(particles, domain, model, vec![], Vec3::zeros(), skin, 1e-3);
+        // With re-sorting at every build or every other one, the particles move in memory.
+        sim.set_spatial_sort_interval(sort_every);
         for _ in 0..steps {
             sim.step().unwrap();
         }
+        assert_segments(sim.neighbours(), sim.particles().len());
         let n = sim.particles().len();
         let mut order: Vec<usize> = (0..n).collect();
         let mut s = permutation_seed | 1;
@@ -114,6 +138,7 @@ proptest! {
             list_keys(sim.neighbours(), sim.particles()),
             brute_force_pairs(sim.particles(), &domain, skin)
         );
+        assert_segments(sim.neighbours(), n);
     }
 }
 

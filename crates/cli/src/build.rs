@@ -263,6 +263,8 @@ fn assemble<M: ContactModel>(
         first_dt,
     )
     .map_err(|e| ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() })?;
+    let mut simulation = simulation;
+    simulation.set_spatial_sort_interval(s.neighbour.sort_every);
     let u_b = motion.peak_velocity();
     Ok(Built {
         simulation,

@@ -343,11 +343,14 @@ impl Default for Gravity {
 pub struct Neighbour {
     /// Verlet skin (d).
     pub skin: f64,
+    /// Re-order the particles in memory by neighbour cell every this many list builds, for
+    /// cache locality (0: never). Part of the trajectory (summation order of forces).
+    pub sort_every: u64,
 }
 
 impl Default for Neighbour {
     fn default() -> Self {
-        Self { skin: 0.1 }
+        Self { skin: 0.1, sort_every: 20 }
     }
 }
 

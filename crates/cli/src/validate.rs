@@ -106,6 +106,8 @@ pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
     ck.range("particles.diameter", s.particles.diameter, s.particles.diameter <= 1e6, "> 0 and <= 1e6")?;
     let skin = s.neighbour.skin;
     ck.range("neighbour.skin", skin, skin > 0.0 && skin <= 10.0 * d_max, "0 < skin <= 10 largest diameters")?;
+    let sort_every = s.neighbour.sort_every as f64;
+    ck.range("neighbour.sort_every", sort_every, s.neighbour.sort_every <= 1_000_000, "0 (never) to 1000000 builds")?;
     let min_side = 2.0 * (d_max + skin);
     for (key, side) in [("box.lx", s.domain.lx), ("box.ly", s.domain.ly)] {
         ck.range(

@@ -719,8 +719,12 @@ mod tests {
 
             let (m, r, d) = (contact.effective_mass, contact.effective_radius, contact.normal_overlap);
             let a = (r * d).sqrt();
-            let f_n = 4.0 / 3.0 * E_STAR * r.sqrt() * d.powf(1.5)
-                + liggghts_factor(e) * (2.0 * E_STAR * a * m).sqrt() * contact.normal_velocity;
+            let elastic = 4.0 / 3.0 * E_STAR * r.sqrt() * d.powf(1.5);
+            let dashpot = liggghts_factor(e) * (2.0 * E_STAR * a * m).sqrt() * contact.normal_velocity;
+            let f_n = elastic + dashpot;
+            // Where the dashpot nearly cancels the spring, F_n carries the rounding of the two
+            // terms, not of itself: the bounds below allow that much (a few ulp of each).
+            let rounding = mu * 1e-12 * (elastic.abs() + dashpot.abs());
             prop_assert!((f.normal - f_n).abs() <= 1e-9 * f_n.abs().max(1e-300));
             let s_t = 8.0 * G_STAR * a;
             let c_t = if damping { liggghts_factor(e) * (s_t * m).sqrt() } else { 0.0 };
@@ -732,17 +736,17 @@ mod tests {
             let trial = -s_t * xi - c_t * contact.slip_velocity;
             let limit = mu * f_n.abs();
             let ft = f.tangential.norm();
-            prop_assert!(ft <= limit * (1.0 + 1e-12) + 1e-300);
-            if trial.norm() > limit * (1.0 + 1e-9) {
+            prop_assert!(ft <= limit * (1.0 + 1e-12) + rounding + 1e-300);
+            if trial.norm() > limit * (1.0 + 1e-9) + rounding {
                 prop_assert!(f.sliding);
-                prop_assert!((ft - limit).abs() <= 1e-9 * limit.max(1e-300));
+                prop_assert!((ft - limit).abs() <= 1e-9 * limit.max(1e-300) + rounding);
                 if limit > 0.0 {
                     prop_assert!((f.tangential / ft - trial / trial.norm()).norm() < 1e-9);
                     // The spring is reset so that −S_t ξ − c_t v_s is the capped force.
                     let reset = -s_t * h.displacement - c_t * contact.slip_velocity;
                     prop_assert!((reset - f.tangential).norm() <= 1e-9 * limit);
                 }
-            } else if trial.norm() < limit * (1.0 - 1e-9) {
+            } else if trial.norm() < limit * (1.0 - 1e-9) - rounding {
                 prop_assert!(!f.sliding);
                 prop_assert!((f.tangential - trial).norm() <= 1e-9 * trial.norm().max(1e-300));
             }

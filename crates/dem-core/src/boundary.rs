@@ -78,6 +78,14 @@ impl WallMotion {
         }
     }
 
+    /// Largest distance from the reference height `|A|` (length); 0 for a fixed wall.
+    pub fn peak_displacement(&self) -> f64 {
+        match *self {
+            WallMotion::Fixed => 0.0,
+            WallMotion::Sinusoidal { amplitude, .. } => amplitude.abs(),
+        }
+    }
+
     /// Period `1/f` (time), if the wall oscillates.
     pub fn period(&self) -> Option<f64> {
         match *self {

@@ -28,9 +28,42 @@ pub struct Pair {
     pub j: u32,
 }
 
+/// Where the pairs of each particle block lie in the pair list.
+///
+/// The particles are split into two blocks by memory index, `[0, middle)` and
+/// `[middle, n)` with `middle = n/2` whatever the thread count. The pair list holds first the
+/// pairs within the first block, then those within the second, then those that join the
+/// blocks. Forces are summed in that order with one thread or two (two threads do the first
+/// two groups at once, then the third), so a run is bit-identical for either count.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PairSegments {
+    /// Pairs `[0, first_block_end)` join particles of the first block.
+    pub first_block_end: usize,
+    /// Pairs `[first_block_end, second_block_end)` join particles of the second block; the
+    /// rest join one of each.
+    pub second_block_end: usize,
+    /// First index of the second block.
+    pub middle: usize,
+}
+
+/// The block boundary for `n` particles: `n/2` (see [`PairSegments`]).
+pub fn block_boundary(n: usize) -> usize {
+    n / 2
+}
+
+/// A particle's copy in cell order, for the pair search.
+#[derive(Clone, Copy, Debug, Default)]
+struct BinnedSphere {
+    position: Vec3,
+    radius: f64,
+    index: u32,
+}
+
 /// Reusable cell-grid buffers (no allocation after the first builds).
 #[derive(Clone, Debug, Default)]
 struct CellGrid {
+    /// The particles in cell order.
+    binned: Vec<BinnedSphere>,
     /// Cell of each particle.
     cell_of: Vec<u32>,
     /// Start of each cell in `order`; one extra entry at the end.
@@ -60,9 +93,13 @@ impl GridShape {
         (ix, iy, iz)
     }
 
+    /// Cells are numbered column by column (`z` fastest, then `x`, then `y`): sorted in this
+    /// order, particles in neighbouring columns lie a few records apart in memory, and those
+    /// in neighbouring rows one row of columns apart (about 110 kB at N = 102400), which
+    /// stays in a core's L2 while the pair loop sweeps the bed.
     #[inline]
     fn index(&self, ix: usize, iy: usize, iz: usize) -> usize {
-        (iz * self.ny + iy) * self.nx + ix
+        (iy * self.nx + ix) * self.nz + iz
     }
 }
 
@@ -119,6 +156,9 @@ pub struct NeighbourList<H> {
     /// True after [`NeighbourList::detach`]: `carried` already holds the histories.
     detached: bool,
     builds: u64,
+    segments: PairSegments,
+    /// Scratch: the three groups of pairs while a build sorts them.
+    scratch: [Vec<Pair>; 3],
 }
 
 impl<H: Copy + Default + PartialEq> NeighbourList<H> {
@@ -133,6 +173,8 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
             carried: Vec::new(),
             detached: false,
             builds: 0,
+            segments: PairSegments::default(),
+            scratch: Default::default(),
         }
     }
 
@@ -172,6 +214,12 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.reference_positions.is_empty() || 4.0 * max_displacement_squared > self.skin * self.skin
     }
 
+    /// The squared displacement since the last build beyond which [`Self::needs_rebuild`]
+    /// is true: `skin²/4` (length²). `d² > skin²/4` is `4 d² > skin²` exactly (powers of two).
+    pub fn rebuild_threshold_squared(&self) -> f64 {
+        0.25 * self.skin * self.skin
+    }
+
     /// Reference positions of the last build, aligned with the particle array.
     pub fn reference_positions(&self) -> &[Vec3] {
         &self.reference_positions
@@ -179,6 +227,11 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
 
     /// Rebuilds the list for `particles`, whose `x`, `y` must already be wrapped into
     /// `domain`. Histories of pairs that were in contact are carried over by global id.
+    ///
+    /// The particles are first copied in cell order into a compact array (position, radius,
+    /// index: 40 bytes), so the 27-cell stencil reads contiguous memory instead of one
+    /// scattered 152-byte record per candidate. The pairs come out grouped into the three
+    /// [`PairSegments`] of the two particle blocks, each group in the order found.
     pub fn rebuild(&mut self, particles: &[Particle], domain: &PeriodicBox) {
         if !self.detached {
             self.collect_carried(particles);
@@ -186,49 +239,79 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.detached = false;
         self.pairs.clear();
         self.histories.clear();
+        self.reference_positions.clear();
+        self.builds += 1;
         if particles.is_empty() {
-            self.reference_positions.clear();
-            self.builds += 1;
+            self.segments = PairSegments::default();
             return;
         }
         let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
         let shape = self.bin(particles, domain, 2.0 * max_radius + self.skin);
-        let grid = &self.grid;
-        for (a, pa) in particles.iter().enumerate() {
-            let (ix, iy, iz) = shape.cell(&pa.position);
-            for &oz in offsets(shape.nz) {
-                let cz = wrap(iz, oz, shape.nz);
-                for &oy in offsets(shape.ny) {
-                    let cy = wrap(iy, oy, shape.ny);
-                    for &ox in offsets(shape.nx) {
-                        let cx = wrap(ix, ox, shape.nx);
+        let grid = &mut self.grid;
+        grid.binned.clear();
+        grid.binned.extend(grid.order.iter().map(|&k| {
+            let p = &particles[k as usize];
+            BinnedSphere { position: p.position, radius: p.radius, index: k }
+        }));
+        let middle = block_boundary(particles.len());
+        let [first_block, second_block, crossing] = &mut self.scratch;
+        for v in [&mut *first_block, &mut *second_block, &mut *crossing] {
+            v.clear();
+        }
+        let binned = &grid.binned;
+        for (slot, a) in binned.iter().enumerate() {
+            let (ix, iy, iz) = shape.cell(&a.position);
+            for &oy in offsets(shape.ny) {
+                let cy = wrap(iy, oy, shape.ny);
+                for &ox in offsets(shape.nx) {
+                    let cx = wrap(ix, ox, shape.nx);
+                    for &oz in offsets(shape.nz) {
+                        let cz = wrap(iz, oz, shape.nz);
                         let c = shape.index(cx, cy, cz);
-                        let range = grid.cell_start[c] as usize..grid.cell_start[c + 1] as usize;
-                        for &b in &grid.order[range] {
-                            let b = b as usize;
-                            if b <= a {
-                                continue;
-                            }
-                            let pb = &particles[b];
-                            let reach = pa.radius + pb.radius + self.skin;
-                            if domain.separation(&pa.position, &pb.position).norm_squared() < reach * reach {
-                                let (i, j) = if pa.id < pb.id { (a, b) } else { (b, a) };
-                                let key = (particles[i].id, particles[j].id);
-                                let history = match self.carried.binary_search_by(|(k, _)| k.cmp(&key)) {
-                                    Ok(pos) => self.carried[pos].1,
-                                    Err(_) => H::default(),
-                                };
-                                self.pairs.push(Pair { i: i as u32, j: j as u32 });
-                                self.histories.push(history);
+                        // Each unordered pair once: from the particle earlier in cell order.
+                        let start = (grid.cell_start[c] as usize).max(slot + 1);
+                        let end = grid.cell_start[c + 1] as usize;
+                        for b in binned.get(start..end).unwrap_or(&[]) {
+                            let reach = a.radius + b.radius + self.skin;
+                            if domain.separation(&a.position, &b.position).norm_squared() < reach * reach {
+                                let (ka, kb) = (a.index as usize, b.index as usize);
+                                let (i, j) = if particles[ka].id < particles[kb].id { (ka, kb) } else { (kb, ka) };
+                                let pair = Pair { i: i as u32, j: j as u32 };
+                                match ((i < middle), (j < middle)) {
+                                    (true, true) => first_block.push(pair),
+                                    (false, false) => second_block.push(pair),
+                                    _ => crossing.push(pair),
+                                }
                             }
                         }
                     }
                 }
             }
         }
-        self.reference_positions.clear();
+        self.segments = PairSegments {
+            first_block_end: first_block.len(),
+            second_block_end: first_block.len() + second_block.len(),
+            middle,
+        };
+        for pair in first_block.iter().chain(second_block.iter()).chain(crossing.iter()) {
+            let key = (particles[pair.i as usize].id, particles[pair.j as usize].id);
+            let history = if self.carried.is_empty() {
+                H::default()
+            } else {
+                match self.carried.binary_search_by(|(k, _)| k.cmp(&key)) {
+                    Ok(pos) => self.carried[pos].1,
+                    Err(_) => H::default(),
+                }
+            };
+            self.pairs.push(*pair);
+            self.histories.push(history);
+        }
         self.reference_positions.extend(particles.iter().map(|p| p.position));
-        self.builds += 1;
+    }
+
+    /// The pair list's grouping by particle block (see [`PairSegments`]).
+    pub fn segments(&self) -> PairSegments {
+        self.segments
     }
 
     /// Histories that differ from the default, keyed by global ids and sorted.
@@ -251,6 +334,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.pairs.clear();
         self.histories.clear();
         self.reference_positions.clear();
+        self.segments = PairSegments::default();
         self.detached = true;
     }
 
@@ -313,13 +397,39 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     /// Replaces the list by a saved one (see [`crate::state`]): pairs in order, their histories,
     /// the reference positions of the build that made them and the build count. The cell grid
     /// is scratch, refilled at the next build.
+    ///
+    /// The pairs are grouped by block as a build groups them (a stable partition: a list saved
+    /// from a build is unchanged).
     pub fn restore(&mut self, pairs: Vec<Pair>, histories: Vec<H>, reference_positions: Vec<Vec3>, builds: u64) {
-        self.pairs = pairs;
-        self.histories = histories;
+        let middle = block_boundary(reference_positions.len());
+        let group = |p: &Pair| match ((p.i as usize) < middle, (p.j as usize) < middle) {
+            (true, true) => 0,
+            (false, false) => 1,
+            _ => 2,
+        };
+        let mut entries: Vec<(Pair, H)> = pairs.into_iter().zip(histories).collect();
+        entries.sort_by_key(|(p, _)| group(p));
+        let first_block_end = entries.iter().filter(|(p, _)| group(p) == 0).count();
+        let second_block_end = first_block_end + entries.iter().filter(|(p, _)| group(p) == 1).count();
+        self.segments = PairSegments { first_block_end, second_block_end, middle };
+        (self.pairs, self.histories) = entries.into_iter().unzip();
         self.reference_positions = reference_positions;
         self.carried.clear();
         self.detached = false;
         self.builds = builds;
+    }
+
+    /// Bins `particles` (positions wrapped into `domain`) into the cell grid without searching
+    /// pairs, and returns their indices in cell order: a spatially sorted permutation. The
+    /// pair list is untouched.
+    pub fn spatial_order(&mut self, particles: &[Particle], domain: &PeriodicBox) -> &[u32] {
+        if particles.is_empty() {
+            self.grid.order.clear();
+        } else {
+            let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
+            self.bin(particles, domain, 2.0 * max_radius + self.skin);
+        }
+        &self.grid.order
     }
 
     /// Particle indices in cell order from the last build: a spatially sorted permutation.

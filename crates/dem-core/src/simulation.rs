@@ -163,10 +163,23 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
     max_radius: f64,
     /// Scratch: the walls' states at the time of the force computation in progress.
     wall_states: Vec<WallState>,
-    /// Peak speed of each wall (length/time), for the fused pass's reach test.
-    wall_peak_speeds: Vec<f64>,
+    /// Per particle, bit `w` set if the particle may touch wall `w` before the next
+    /// neighbour-list build (see [`wall_proximity`]); every bit is set with more than eight walls.
+    near_walls: Vec<u8>,
     /// Scratch: the wall contact with the largest overlap in the force computation in progress.
     worst_wall: Option<(usize, usize)>,
+    /// `gravity × m` when every particle has the same mass (bitwise), else `None`: the fused
+    /// pass then sets the weight without a division per particle (a `divsd` was about a
+    /// fifth of the pass). Recomputed after [`Simulation::particles_mut`].
+    common_weight: Option<Vec3>,
+    /// Set by [`Simulation::particles_mut`]: `common_weight` must be recomputed.
+    masses_changed: bool,
+    /// Re-sort the particles every this many builds (0: never).
+    sort_interval: u64,
+    /// Scratch buffers of a re-ordering (kept to avoid allocating at each sort).
+    scratch_order: Vec<usize>,
+    scratch_particles: Vec<Particle>,
+    scratch_histories: Vec<M::History>,
 }
 
 impl<M: ContactModel, I: Integrator> Simulation<M, I> {
@@ -231,11 +244,17 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             statistics: StepStatistics::default(),
             max_radius,
             wall_states: Vec::new(),
-            wall_peak_speeds: Vec::new(),
+            near_walls: Vec::new(),
             worst_wall: None,
+            common_weight: None,
+            masses_changed: true,
+            sort_interval: 0,
+            scratch_order: Vec::new(),
+            scratch_particles: Vec::new(),
+            scratch_histories: Vec::new(),
         };
-        sim.wall_peak_speeds = sim.walls.iter().map(|w| w.motion.peak_velocity()).collect();
         sim.neighbours.rebuild(&sim.particles, &sim.domain);
+        sim.update_wall_proximity();
         sim.compute_forces(HistoryUpdate::Keep)?;
         Ok(sim)
     }
@@ -248,6 +267,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     /// Mutable access to the particles (for set-up and tests). Changing positions by more
     /// than half the skin must be followed by [`Simulation::refresh`].
     pub fn particles_mut(&mut self) -> &mut [Particle] {
+        self.masses_changed = true;
         &mut self.particles
     }
 
@@ -359,9 +379,13 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             return Ok(());
         }
         let dt = self.dt;
+        if self.masses_changed {
+            self.common_weight = common_weight(&self.particles, self.gravity);
+            self.masses_changed = false;
+        }
         for k in 0..steps {
-            let max_disp_sq = self.integrate_gravity_walls(dt, k > 0, observer)?;
-            if self.neighbours.needs_rebuild(max_disp_sq) {
+            if self.integrate_gravity_walls(dt, k > 0, observer)? {
+                self.check_finite()?;
                 self.rebuild();
             }
             self.pair_forces(HistoryUpdate::Advance, observer)?;
@@ -377,13 +401,14 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     /// The fused particle pass of a step: (if `close_previous`) the previous step's closing half
     /// kick with a finiteness check, then the opening half kick and drift, the largest
     /// displacement since the last neighbour build, gravity and the wall contacts at the new
-    /// time. Returns the largest squared displacement (length²).
+    /// time. Returns whether the neighbour list must be rebuilt (some particle moved more than
+    /// half the skin since the last build).
     fn integrate_gravity_walls<O: ContactObserver>(
         &mut self,
         dt: f64,
         close_previous: bool,
         observer: &mut O,
-    ) -> Result<f64, SimulationError> {
+    ) -> Result<bool, SimulationError> {
         let next_time = self.stage_start_time + (self.stage_steps + 1) as f64 * self.dt;
         self.wall_states.clear();
         self.wall_states.extend(self.walls.iter().map(|w| w.state(next_time)));
@@ -391,8 +416,10 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             integrator: &self.integrator,
             walls: &self.walls,
             wall_states: &self.wall_states,
-            wall_peak_speeds: &self.wall_peak_speeds,
+            near_walls: &self.near_walls,
             gravity: self.gravity,
+            common_weight: self.common_weight,
+            rebuild_threshold_sq: self.neighbours.rebuild_threshold_squared(),
             dt,
             close_previous,
             step: self.step + 1,
@@ -410,14 +437,6 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             let mut many: Vec<&mut [M::History]> = self.wall_histories.iter_mut().map(|h| &mut h[..]).collect();
             pass.run(&mut self.particles, reference, &mut many, observer)
         };
-        if let Some(p) = outcome.non_finite {
-            return Err(SimulationError::NonFinite {
-                step: self.step,
-                id: p.id,
-                position: p.position.into(),
-                velocity: p.velocity.into(),
-            });
-        }
         self.step += 1;
         self.stage_steps += 1;
         if let Some((w, index)) = outcome.escaped {
@@ -432,20 +451,26 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         }
         self.statistics = outcome.stats;
         self.worst_wall = outcome.worst_wall;
-        Ok(outcome.max_disp_sq)
+        Ok(outcome.beyond_half_skin || self.neighbours.reference_positions().is_empty())
     }
 
     /// Velocity Verlet's closing half kick of the last step, with the finiteness check.
     fn closing_kick(&mut self, dt: f64) -> Result<(), SimulationError> {
-        let mut bad = None;
         for p in self.particles.iter_mut() {
             self.integrator.post_force(&mut p.body(), dt);
-            let sum = p.position.sum() + p.velocity.sum() + p.angular_velocity.sum();
-            if !sum.is_finite() && bad.is_none() {
-                bad = Some(*p);
-            }
         }
-        if let Some(p) = bad {
+        self.check_finite()
+    }
+
+    /// Fails on the first particle with a non-finite position, velocity or angular velocity.
+    ///
+    /// Run at every neighbour-list build and at the end of [`Simulation::run`]; a position
+    /// that becomes non-finite (and with it any velocity that drifts into it) forces a build
+    /// at once, so a blow-up that reaches the positions is reported within the step; a
+    /// non-finite spin of a particle in free flight (which affects nothing until its next
+    /// contact) at the next build or the end of the run.
+    fn check_finite(&self) -> Result<(), SimulationError> {
+        if let Some(p) = self.particles.iter().find(|p| !finite_sum(p)) {
             return Err(SimulationError::NonFinite {
                 step: self.step,
                 id: p.id,
@@ -456,37 +481,105 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         Ok(())
     }
 
+    /// Wraps the positions into the box and rebuilds the neighbour list; every
+    /// [`spatial_sort_interval`](Self::set_spatial_sort_interval)-th build first re-orders the
+    /// particles by cell.
     fn rebuild(&mut self) {
         for p in &mut self.particles {
             self.domain.wrap(&mut p.position);
         }
+        let builds = self.neighbours.builds();
+        if self.sort_interval > 0 && builds > 0 && builds % self.sort_interval == 0 {
+            let order = self.neighbours.spatial_order(&self.particles, &self.domain);
+            self.scratch_order.clear();
+            self.scratch_order.extend(order.iter().map(|&k| k as usize));
+            let order = std::mem::take(&mut self.scratch_order);
+            self.reorder(&order);
+            self.scratch_order = order;
+        }
         self.neighbours.rebuild(&self.particles, &self.domain);
+        self.update_wall_proximity();
     }
 
-    /// Re-orders the particles in memory by neighbour cell, for cache locality. Global ids,
-    /// pair and wall histories follow the particles; the trajectory is unchanged up to the
-    /// order of floating-point additions of forces.
+    /// Recomputes [`Simulation::near_walls`] from the reference positions of the last build
+    /// and the wall histories.
+    fn update_wall_proximity(&mut self) {
+        let margin = self.neighbours.skin();
+        let reference = self.neighbours.reference_positions();
+        self.near_walls.clear();
+        if self.walls.len() > 8 {
+            self.near_walls.resize(self.particles.len(), u8::MAX);
+            return;
+        }
+        for (index, (p, z)) in self.particles.iter().zip(reference).enumerate() {
+            let mut near = 0u8;
+            for (w, wall) in self.walls.iter().enumerate() {
+                let loaded = wall.model.has_history() && wall.model.history_loaded(&self.wall_histories[w][index]);
+                if loaded || wall_proximity(wall, p.radius, z.z, margin) {
+                    near |= 1 << w;
+                }
+            }
+            self.near_walls.push(near);
+        }
+    }
+
+    /// Re-orders the particles in memory by neighbour cell (columns of cells, `z` fastest),
+    /// for cache locality. Global ids, pair and wall histories follow the particles; the
+    /// trajectory is unchanged up to the order of floating-point additions of forces.
     pub fn sort_spatially(&mut self) {
-        self.rebuild();
-        let order: Vec<usize> = self.neighbours.cell_order().iter().map(|&i| i as usize).collect();
-        self.permute(&order);
+        for p in &mut self.particles {
+            self.domain.wrap(&mut p.position);
+        }
+        let order: Vec<usize> =
+            self.neighbours.spatial_order(&self.particles, &self.domain).iter().map(|&k| k as usize).collect();
+        self.reorder(&order);
+        self.neighbours.rebuild(&self.particles, &self.domain);
+        self.update_wall_proximity();
+    }
+
+    /// Re-order the particles by cell at every `builds`-th neighbour-list build (0: never,
+    /// the default, which keeps the particles in the order they were given).
+    ///
+    /// On a fluidised bed the particles mix within a few hundred thousand steps; without
+    /// re-sorting, the pair loop and the list builds then read scattered records (BENCHMARKS.md
+    /// gives the gain, and two threads need it: their blocks are ranges of memory). Sorting is
+    /// part of the trajectory: the same interval and state give the same run.
+    pub fn set_spatial_sort_interval(&mut self, builds: u64) {
+        self.sort_interval = builds;
+    }
+
+    /// The interval set by [`Self::set_spatial_sort_interval`] (builds; 0: never).
+    pub fn spatial_sort_interval(&self) -> u64 {
+        self.sort_interval
     }
 
     /// Re-orders the particles: new index `k` holds the particle that had index `order[k]`.
     /// `order` must be a permutation of `0..n`.
     pub fn permute(&mut self, order: &[usize]) {
         assert_eq!(order.len(), self.particles.len(), "permutation length");
-        self.neighbours.detach(&self.particles);
-        self.particles = order.iter().map(|&k| self.particles[k]).collect();
-        for histories in &mut self.wall_histories {
-            *histories = order.iter().map(|&k| histories[k]).collect();
-        }
         // The cell search needs positions inside the box: one that has drifted across an edge
         // since the last build would miss its neighbours across that edge.
         for p in &mut self.particles {
             self.domain.wrap(&mut p.position);
         }
+        self.reorder(order);
         self.neighbours.rebuild(&self.particles, &self.domain);
+        self.update_wall_proximity();
+    }
+
+    /// Moves particles and wall histories into `order`, keeping the pair histories by id for
+    /// the next build (which the caller makes).
+    fn reorder(&mut self, order: &[usize]) {
+        self.neighbours.detach(&self.particles);
+        let mut moved = std::mem::take(&mut self.scratch_particles);
+        moved.clear();
+        moved.extend(order.iter().map(|&k| self.particles[k]));
+        self.scratch_particles = std::mem::replace(&mut self.particles, moved);
+        for histories in &mut self.wall_histories {
+            self.scratch_histories.clear();
+            self.scratch_histories.extend(order.iter().map(|&k| histories[k]));
+            std::mem::swap(histories, &mut self.scratch_histories);
+        }
     }
 
     /// Computes forces and torques on every particle at the current positions, velocities and
@@ -684,6 +777,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         }
         self.max_radius = state.particles.iter().map(|p| p.radius).fold(0.0, f64::max);
         self.particles = state.particles;
+        self.masses_changed = true;
         self.neighbours.restore(
             state.pairs.into_iter().map(|(i, j)| Pair { i, j }).collect(),
             state.pair_histories,
@@ -696,8 +790,44 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         self.stage_steps = state.stage_steps;
         self.step = state.step;
         self.statistics = state.statistics;
+        self.update_wall_proximity();
         Ok(())
     }
+}
+
+/// Whether the particle's position, velocity and angular velocity are all finite, by one sum
+/// (any NaN or infinity makes it non-finite; a false alarm needs components near 1e308).
+#[inline(always)]
+fn finite_sum(p: &Particle) -> bool {
+    let s = p.position + p.velocity + p.angular_velocity;
+    (s.x + s.y + s.z).is_finite()
+}
+
+/// `gravity × m` if every particle's inverse mass is bitwise the same (then this equals
+/// `gravity * p.mass()` for each), else `None`.
+fn common_weight(particles: &[Particle], gravity: Vec3) -> Option<Vec3> {
+    let first = particles.first()?;
+    let same = particles.iter().all(|p| p.inverse_mass.to_bits() == first.inverse_mass.to_bits());
+    same.then(|| gravity * first.mass())
+}
+
+/// Whether a particle of radius `radius` whose position at the last neighbour-list build had
+/// height `reference_z` may touch `wall` before the next build.
+///
+/// The fused pass uses the flag only while the particle is within half the skin of its
+/// reference position (beyond, it visits every wall, and a build follows that step), and the
+/// wall stays within its peak displacement of its reference height. So if the gap between the
+/// two ranges exceeds `margin` (a whole skin is passed: twice what is needed, against
+/// rounding), neither a contact nor a history to reset can arise, and the pass skips the wall
+/// for this particle without reading its history. The skip is exact: the trajectory is the
+/// one of visiting every wall for every particle (`tests/tests/wall_skip.rs`).
+fn wall_proximity<M>(wall: &PlaneWall<M>, radius: f64, reference_z: f64, margin: f64) -> bool {
+    let sign = wall.facing.sign();
+    let gap = sign * (reference_z - wall.height) - wall.motion.peak_displacement() - radius;
+    // `!(gap > margin)`: a NaN height counts as near.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // the NaN case is the point
+    let near = !(gap > margin);
+    near
 }
 
 /// Walls whose history slices the fused pass passes without allocating (the bed has two).
@@ -708,8 +838,12 @@ struct FusedPass<'a, M: ContactModel, I: Integrator> {
     integrator: &'a I,
     walls: &'a [PlaneWall<M>],
     wall_states: &'a [WallState],
-    wall_peak_speeds: &'a [f64],
+    near_walls: &'a [u8],
     gravity: Vec3,
+    /// `gravity × m` if all masses are equal.
+    common_weight: Option<Vec3>,
+    /// A squared displacement above this since the last build asks for a rebuild (length²).
+    rebuild_threshold_sq: f64,
     dt: f64,
     close_previous: bool,
     /// The step being computed.
@@ -720,11 +854,10 @@ struct FusedPass<'a, M: ContactModel, I: Integrator> {
 
 /// What a fused pass found.
 struct PassOutcome {
-    max_disp_sq: f64,
+    beyond_half_skin: bool,
     stats: StepStatistics,
     worst_wall: Option<(usize, usize)>,
     escaped: Option<(usize, usize)>,
-    non_finite: Option<Particle>,
 }
 
 impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
@@ -740,13 +873,8 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
     ) -> PassOutcome {
         let (dt, gravity, step, next_time, previous_time) =
             (self.dt, self.gravity, self.step, self.next_time, self.previous_time);
-        let mut out = PassOutcome {
-            max_disp_sq: 0.0,
-            stats: StepStatistics::default(),
-            worst_wall: None,
-            escaped: None,
-            non_finite: None,
-        };
+        let mut out =
+            PassOutcome { beyond_half_skin: false, stats: StepStatistics::default(), worst_wall: None, escaped: None };
         // Events (observer module): the walls one step earlier give the full-step state
         // before a contact began.
         let has_history = self.walls.first().is_some_and(|w| w.model.has_history());
@@ -755,26 +883,31 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
         for (index, p) in particles.iter_mut().enumerate() {
             if self.close_previous {
                 self.integrator.post_force(&mut p.body(), dt);
-                if out.non_finite.is_none()
-                    && !(p.position.sum() + p.velocity.sum() + p.angular_velocity.sum()).is_finite()
-                {
-                    out.non_finite = Some(*p);
-                }
             }
             self.integrator.pre_force(&mut p.body(), dt);
-            out.max_disp_sq = out.max_disp_sq.max((p.position - reference[index]).norm_squared());
-            // One division per particle, not three (nalgebra divides each component).
-            p.force = gravity * p.mass();
+            // An OR, not a running maximum: a maximum carried from particle to particle was a
+            // dependency chain that stalled the pass. Written `!(d² <= limit)`, it is also true
+            // for a non-finite position (so for a non-finite velocity, drifted into it): the
+            // caller then checks every particle before rebuilding.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)] // true for NaN, on purpose (above)
+            let moved_far = !((p.position - reference[index]).norm_squared() <= self.rebuild_threshold_sq);
+            out.beyond_half_skin |= moved_far;
+            p.force = match self.common_weight {
+                Some(weight) => weight,
+                // One division per particle, not three (nalgebra divides each component).
+                None => gravity * p.mass(),
+            };
             p.torque = Vec3::zeros();
-            for (w, ((wall, state), &wall_speed)) in
-                self.walls.iter().zip(self.wall_states).zip(self.wall_peak_speeds).enumerate()
-            {
-                // A particle farther from the wall than it and the wall can close in two steps
-                // neither touches it now nor touched it in the last step, so its history there
-                // is fresh: skip it without reading the history array (on the fluidised bed
-                // nearly every particle, and two fewer cache lines per particle and step).
-                let reach = 2.0 * (p.velocity.z.abs() + wall_speed) * dt + 1e-9 * p.radius;
-                if state.distance(p.position.z) - p.radius > reach {
+            // Within half the skin of its reference position, a particle not flagged near a
+            // wall at the last build can neither touch it nor hold a history to reset there
+            // (nearly every particle of the fluidised bed); one that has moved farther (this
+            // step ends with a build) visits every wall.
+            let near = if moved_far { u8::MAX } else { self.near_walls[index] };
+            if near == 0 {
+                continue;
+            }
+            for (w, (wall, state)) in self.walls.iter().zip(self.wall_states).enumerate() {
+                if near & (1 << w.min(7)) == 0 {
                     continue;
                 }
                 let history = &mut wall_histories[w][index];
