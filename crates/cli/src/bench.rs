@@ -32,11 +32,24 @@ pub struct BenchOptions {
     /// force histories, and profile and distribution samples every this many steps (0: no
     /// analysis).
     pub analysis_every: u64,
+    /// Verlet skin (d).
+    pub skin: f64,
+    /// Spatial re-sort interval (neighbour-list builds; 0: never).
+    pub sort_every: u64,
 }
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        Self { n: 6400, spinup: 200_000, steps: 50_000, threads: 1, dt_over_tc: 10.0, analysis_every: 0 }
+        Self {
+            n: 6400,
+            spinup: 200_000,
+            steps: 50_000,
+            threads: 1,
+            dt_over_tc: 10.0,
+            analysis_every: 0,
+            skin: 0.1,
+            sort_every: 20,
+        }
     }
 }
 
@@ -57,6 +70,10 @@ pub struct BenchReport {
     pub threads: usize,
     /// Wall seconds of the timed run.
     pub wall_s: f64,
+    /// Verlet skin (d).
+    pub skin: f64,
+    /// Spatial re-sort interval (builds).
+    pub sort_every: u64,
     /// Wall seconds of the spin-up.
     pub spinup_wall_s: f64,
     /// Neighbour-list builds during the timed run.
@@ -88,11 +105,8 @@ const SAMPLE_EVERY: u64 = 100;
 
 /// Runs the benchmark.
 pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
-    if options.threads != 1 {
-        return Err(format!(
-            "--threads = {}: the engine is single-threaded in this version; only --threads 1 is accepted",
-            options.threads
-        ));
+    if !(1..=2).contains(&options.threads) {
+        return Err(format!("--threads = {} is out of range: allowed 1 or 2", options.threads));
     }
     if options.n == 0 || options.n > 10_000_000 {
         return Err(format!("--n = {} is out of range: allowed 1 to 10000000", options.n));
@@ -111,12 +125,15 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
         "contact.kappa=0.75".into(),
         "contact.mu=0.5".into(),
         format!("stages.0.dt_over_tc={}", options.dt_over_tc),
+        format!("neighbour.skin={}", options.skin),
+        format!("neighbour.sort_every={}", options.sort_every),
     ]
     .into();
     let (scenario, source) = load_scenario(None, Some("paper"), &overrides).map_err(|e| e.to_string())?;
     let mut built = build_lsd(&scenario, &source).map_err(|e| e.to_string())?;
     let dt = built.stages[0].dt;
     built.simulation.set_time_step(dt).map_err(|e| e.to_string())?;
+    built.simulation.set_threads(options.threads).map_err(|e| e.to_string())?;
     let sim = &mut built.simulation;
 
     let start = Instant::now();
@@ -190,6 +207,8 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
         spinup: options.spinup,
         threads: options.threads,
         wall_s,
+        skin: options.skin,
+        sort_every: options.sort_every,
         spinup_wall_s,
         neighbour_rebuilds: sim.neighbours().builds() - builds_before,
         mean_contacts: contacts as f64 / samples as f64,

@@ -50,9 +50,15 @@ struct BenchArgs {
     /// Timed steps.
     #[arg(long, default_value_t = 50_000)]
     steps: u64,
-    /// Worker threads (only 1 in this version).
+    /// Stepping threads: 1 or 2 (two blocks of particles stepped at once; bit-identical).
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// Verlet skin (d); 0.1 in the LAMMPS deck.
+    #[arg(long, default_value_t = 0.1)]
+    skin: f64,
+    /// Re-sort the particles by cell every this many neighbour-list builds (0: never).
+    #[arg(long, default_value_t = 20)]
+    sort_every: u64,
     /// Time step as t_c/N (10 in the LAMMPS protocol; 100 for the paper's production stage).
     #[arg(long, default_value_t = 10.0)]
     dt_over_tc: f64,
@@ -184,7 +190,8 @@ struct RunArgs {
     /// checkpoint: continue later with --resume (for job time limits).
     #[arg(long, value_name = "STEPS")]
     stop_after: Option<u64>,
-    /// Worker threads. The engine is single-threaded for now: only 1 is accepted.
+    /// Stepping threads: 1 or 2 (bit-identical trajectories; steps with in-run collision
+    /// tracking or sampling use one). Two only pay with the second core free.
     #[arg(long, default_value_t = 1)]
     threads: usize,
     /// Print the resolved scenario and exit.
@@ -214,6 +221,8 @@ fn bench_command(args: BenchArgs) -> Result<(), String> {
         threads: args.threads,
         dt_over_tc: args.dt_over_tc,
         analysis_every: args.analysis_every,
+        skin: args.skin,
+        sort_every: args.sort_every,
     };
     if !args.json {
         eprintln!("paper bed, N = {}: {} spin-up steps, then {} timed steps...", args.n, args.spinup, args.steps);
@@ -402,13 +411,10 @@ fn report_done(summary: &dem_cli::run::RunSummary, out: &std::path::Path, quiet:
 }
 
 fn run(args: RunArgs) -> Result<(), String> {
-    if args.threads != 1 {
-        return Err(format!(
-            "--threads = {}: the engine is single-threaded in this version; only --threads 1 is accepted",
-            args.threads
-        ));
+    if !(1..=2).contains(&args.threads) {
+        return Err(format!("--threads = {} is out of range: allowed 1 or 2", args.threads));
     }
-    let control = RunControl { stop_after: args.stop_after, ..RunControl::default() };
+    let control = RunControl { stop_after: args.stop_after, threads: args.threads, ..RunControl::default() };
     if let Some(dir) = &args.resume {
         return resume(dir, control, args.quiet);
     }

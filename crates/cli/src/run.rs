@@ -54,6 +54,9 @@ pub enum RunError {
     /// The simulation became unstable.
     #[error("the simulation was stopped: {0}")]
     Simulation(#[from] SimulationError),
+    /// The simulation could not be set up as asked (for example its threads).
+    #[error("{0}")]
+    Setup(String),
     /// The mechanical energy of a closed system grew.
     #[error(
         "the simulation was stopped at step {step}: the mechanical energy of this closed system (walls at rest) grew from {initial:.6e} to {now:.6e} (by {percent:.1} %, limit {limit_percent} %); no contact law here can add energy, so the time step (t_c/{dt_over_tc:.1}) is probably too large for the stiffness, or a contact parameter is wrong"
@@ -250,6 +253,9 @@ pub struct RunControl {
     pub resume_tracker: Option<CollisionTracker>,
     /// The in-situ sampler of the checkpoint resumed from.
     pub resume_sampler: Option<Sampler>,
+    /// Stepping threads (1 or 2; the trajectory is the same, see `Simulation::set_threads`;
+    /// 0 means 1). Steps with in-run collision tracking or sampling run on one thread.
+    pub threads: usize,
 }
 
 /// In-situ sampling of profiles and distributions.
@@ -466,6 +472,7 @@ pub fn execute<M: ContactModel>(
     mode: ProgressMode,
     control: &RunControl,
 ) -> Result<RunSummary, RunError> {
+    built.simulation.set_threads(control.threads.max(1)).map_err(|e| RunError::Setup(e.to_string()))?;
     let u = built.velocity_scale;
     let energy_unit = if built.simulation.walls()[built.base].motion.peak_velocity() > 0.0 {
         format!("m u_b^2 per particle, u_b = 2 pi A f = {u} sqrt(g d)")

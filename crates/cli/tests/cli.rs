@@ -136,7 +136,7 @@ fn bad_overrides_and_flags() {
         (&["run", "--set", "nonsense"], "expected section.key=value"),
         (&["run", "--set", "contact.mu.x=1"], "'contact.mu' is a value, not a section"),
         (&["run", "--preset", "nope"], "unknown preset 'nope': available presets are default, paper"),
-        (&["run", "--threads", "2"], "--threads = 2"),
+        (&["run", "--threads", "3"], "--threads = 3 is out of range: allowed 1 or 2"),
         (&["run", "/nonexistent/scenario.toml"], "cannot read scenario file /nonexistent/scenario.toml"),
     ];
     for (args, expected) in cases {

@@ -135,6 +135,24 @@ fn stop_and_resume_is_bit_identical() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--threads 2` writes the same bytes as one thread, also when stopped and resumed with the
+/// other count.
+#[test]
+fn two_threads_write_the_same_outputs() {
+    let dir = scratch("threads");
+    let file = scenario(&dir, 400, 3000, 700);
+    let reference = dir.join("reference");
+    run_ok(dem().args(["run", "-q"]).arg(&file).arg("--out").arg(&reference));
+    let two = dir.join("two");
+    run_ok(dem().args(["run", "-q", "--threads", "2"]).arg(&file).arg("--out").arg(&two));
+    assert_same_outputs(&reference, &two);
+    let mixed = dir.join("mixed");
+    run_ok(dem().args(["run", "-q", "--threads", "2", "--stop-after", "1900"]).arg(&file).arg("--out").arg(&mixed));
+    run_ok(dem().args(["run", "-q", "--threads", "1", "--resume"]).arg(&mixed));
+    assert_same_outputs(&reference, &mixed);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A small deterministic generator for the kill delays (no dependence on the clock).
 struct Lcg(u64);
 

@@ -309,6 +309,11 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.reference_positions.extend(particles.iter().map(|p| p.position));
     }
 
+    /// The pairs, their histories (mutable) and the reference positions, borrowed together.
+    pub(crate) fn parts_mut(&mut self) -> (&[Pair], &mut [H], &[Vec3]) {
+        (&self.pairs, &mut self.histories, &self.reference_positions)
+    }
+
     /// The pair list's grouping by particle block (see [`PairSegments`]).
     pub fn segments(&self) -> PairSegments {
         self.segments
@@ -352,7 +357,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         // Bound the number of layers by the particle count: empty layers cost memory and
         // time, and wrapping the layer index only adds candidates that the distance test
         // rejects.
-        let layer_cap = (2 * n).div_ceil(nx * ny).max(3);
+        let layer_cap = (8 * n).div_ceil(nx * ny).max(3);
         let nz = layers_needed.min(layer_cap);
         let shape = GridShape {
             nx,

@@ -7,7 +7,13 @@
 //! 2. time advances to `t + Δt`; if a particle has moved more than half the skin, positions
 //!    are wrapped into the periodic box and the pair list is rebuilt (histories carried over);
 //! 3. forces: gravity, then every wall, then every pair of the list;
-//! 4. second integrator stage, and a check that the state is finite.
+//! 4. second integrator stage. A non-finite position (or velocity, drifted into one) counts as
+//!    a move beyond the skin, so it is caught at once by a check of every particle before the
+//!    rebuild; the end of every run checks them too.
+//!
+//! Steps 1–4 are fused into one pass over the particles plus the pair loop (see
+//! [`Simulation::run`]); with two threads ([`Simulation::set_threads`]) both halves run on two
+//! blocks of particles at once, bit-identically (module `parallel`).
 //!
 //! Everything is generic over the contact law `M` and the integrator `I`, so both are inlined
 //! into the loops; there is no allocation, hashing or dynamic dispatch per particle or contact.
@@ -22,6 +28,9 @@ use crate::particle::Particle;
 use crate::state::{RestoreError, SimulationState};
 use contact_models::{ContactForce, ContactModel};
 use integrators::Integrator;
+use std::sync::Arc;
+
+mod parallel;
 
 /// Largest overlap, as a fraction of the smaller diameter, that a run tolerates before it is
 /// stopped as unstable (the time step is too large for the stiffness, or the state blew up).
@@ -98,6 +107,9 @@ pub enum SetupError {
     /// Two particles share a global id.
     #[error("particle id {0} is used twice")]
     DuplicateId(u64),
+    /// The second stepping thread could not be started.
+    #[error("could not start a stepping thread: {0}")]
+    ThreadPool(String),
     /// The initial state is already unstable (overlapping or escaped particles).
     #[error("the initial state is invalid: {0}")]
     InitialState(#[from] SimulationError),
@@ -180,6 +192,16 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
     scratch_order: Vec<usize>,
     scratch_particles: Vec<Particle>,
     scratch_histories: Vec<M::History>,
+    /// The pool whose thread steps the second particle block ([`Simulation::set_threads`]).
+    pool: Option<Arc<rayon::ThreadPool>>,
+    /// Two-thread scratch: each side's copies of its particles of the pairs joining the blocks.
+    halos: [Vec<parallel::HaloBody>; 2],
+    /// Two-thread scratch: the second side's copy of the joining pairs' histories.
+    joining_copy: Vec<M::History>,
+    /// The escape found by the last two-thread fused pass (wall, particle index).
+    escaped: Option<(usize, usize)>,
+    /// The pair with the largest overlap of the last two-thread step, if a pair holds it.
+    worst_pair: Option<(usize, usize)>,
 }
 
 impl<M: ContactModel, I: Integrator> Simulation<M, I> {
@@ -252,6 +274,11 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             scratch_order: Vec::new(),
             scratch_particles: Vec::new(),
             scratch_histories: Vec::new(),
+            pool: None,
+            halos: Default::default(),
+            joining_copy: Vec::new(),
+            escaped: None,
+            worst_pair: None,
         };
         sim.neighbours.rebuild(&sim.particles, &sim.domain);
         sim.update_wall_proximity();
@@ -383,6 +410,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             self.common_weight = common_weight(&self.particles, self.gravity);
             self.masses_changed = false;
         }
+        if !O::ACTIVE && self.runs_two_threads() {
+            return self.run_two_threads(steps);
+        }
         for k in 0..steps {
             if self.integrate_gravity_walls(dt, k > 0, observer)? {
                 self.check_finite()?;
@@ -416,7 +446,6 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             integrator: &self.integrator,
             walls: &self.walls,
             wall_states: &self.wall_states,
-            near_walls: &self.near_walls,
             gravity: self.gravity,
             common_weight: self.common_weight,
             rebuild_threshold_sq: self.neighbours.rebuild_threshold_squared(),
@@ -432,10 +461,10 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             let mut walls = self.wall_histories.iter_mut();
             let mut all: [&mut [M::History]; MAX_INLINE_WALLS] =
                 std::array::from_fn(|_| walls.next().map_or(&mut [][..], |h| &mut h[..]));
-            pass.run(&mut self.particles, reference, &mut all, observer)
+            pass.run(&mut self.particles, reference, &self.near_walls, &mut all, observer)
         } else {
             let mut many: Vec<&mut [M::History]> = self.wall_histories.iter_mut().map(|h| &mut h[..]).collect();
-            pass.run(&mut self.particles, reference, &mut many, observer)
+            pass.run(&mut self.particles, reference, &self.near_walls, &mut many, observer)
         };
         self.step += 1;
         self.stage_steps += 1;
@@ -546,6 +575,41 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     /// part of the trajectory: the same interval and state give the same run.
     pub fn set_spatial_sort_interval(&mut self, builds: u64) {
         self.sort_interval = builds;
+    }
+
+    /// Steps on `threads` threads: 1 (the default) or 2.
+    ///
+    /// With 2, [`Simulation::run`] splits the particles into two blocks of memory stepped at
+    /// once by the calling thread and a thread of a rayon pool owned by this simulation,
+    /// meeting at a spin barrier twice per step (module `simulation::parallel`). The
+    /// trajectory is bit-identical to one thread's: forces are added in the same order. Runs
+    /// with an observer ([`Simulation::run_observed`] with an active one), more than four
+    /// walls or fewer than two particles step on one thread. The blocks are ranges of memory,
+    /// so they are regions of the bed only with spatial sorting
+    /// ([`Simulation::set_spatial_sort_interval`]); without it most pairs join the blocks
+    /// and the second thread gains little. The waiting side spins: with the second core busy
+    /// two threads run slower than one.
+    pub fn set_threads(&mut self, threads: usize) -> Result<(), SetupError> {
+        match threads {
+            1 => self.pool = None,
+            2 => {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(1)
+                    .thread_name(|_| "dem-step".into())
+                    .build()
+                    .map_err(|e| SetupError::ThreadPool(e.to_string()))?;
+                self.pool = Some(Arc::new(pool));
+            }
+            _ => {
+                return Err(SetupError::OutOfRange { name: "threads", value: threads as f64, allowed: "1 or 2" });
+            }
+        }
+        Ok(())
+    }
+
+    /// Threads set by [`Simulation::set_threads`].
+    pub fn threads(&self) -> usize {
+        if self.pool.is_some() { 2 } else { 1 }
     }
 
     /// The interval set by [`Self::set_spatial_sort_interval`] (builds; 0: never).
@@ -696,22 +760,29 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         self.statistics = stats;
 
         if stats.max_overlap_fraction > MAX_OVERLAP_FRACTION {
-            let (first, second) = if let Some((i, j)) = worst_pair {
-                (format!("particle {}", self.particles[i].id), format!("particle {}", self.particles[j].id))
-            } else if let Some((w, p)) = self.worst_wall {
-                (format!("particle {}", self.particles[p].id), format!("wall '{}'", self.walls[w].name))
-            } else {
-                (String::new(), String::new())
-            };
-            return Err(SimulationError::ExcessiveOverlap {
-                step: self.step,
-                fraction: stats.max_overlap_fraction,
-                limit: MAX_OVERLAP_FRACTION,
-                first,
-                second,
-            });
+            return Err(self.overlap_error(worst_pair));
         }
         Ok(())
+    }
+
+    /// The error for an overlap beyond [`MAX_OVERLAP_FRACTION`] in the statistics of the step
+    /// just computed: between the pair `worst_pair` (indices) if a pair holds the largest
+    /// overlap, else the wall contact of the fused pass.
+    fn overlap_error(&self, worst_pair: Option<(usize, usize)>) -> SimulationError {
+        let (first, second) = if let Some((i, j)) = worst_pair {
+            (format!("particle {}", self.particles[i].id), format!("particle {}", self.particles[j].id))
+        } else if let Some((w, p)) = self.worst_wall {
+            (format!("particle {}", self.particles[p].id), format!("wall '{}'", self.walls[w].name))
+        } else {
+            (String::new(), String::new())
+        };
+        SimulationError::ExcessiveOverlap {
+            step: self.step,
+            fraction: self.statistics.max_overlap_fraction,
+            limit: MAX_OVERLAP_FRACTION,
+            first,
+            second,
+        }
     }
 
     /// Largest particle radius (length).
@@ -838,7 +909,6 @@ struct FusedPass<'a, M: ContactModel, I: Integrator> {
     integrator: &'a I,
     walls: &'a [PlaneWall<M>],
     wall_states: &'a [WallState],
-    near_walls: &'a [u8],
     gravity: Vec3,
     /// `gravity × m` if all masses are equal.
     common_weight: Option<Vec3>,
@@ -853,6 +923,7 @@ struct FusedPass<'a, M: ContactModel, I: Integrator> {
 }
 
 /// What a fused pass found.
+#[derive(Clone, Copy, Debug, Default)]
 struct PassOutcome {
     beyond_half_skin: bool,
     stats: StepStatistics,
@@ -868,6 +939,7 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
         &self,
         particles: &mut [Particle],
         reference: &[Vec3],
+        near_walls: &[u8],
         wall_histories: &mut [&mut [M::History]],
         observer: &mut O,
     ) -> PassOutcome {
@@ -902,7 +974,7 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
             // wall at the last build can neither touch it nor hold a history to reset there
             // (nearly every particle of the fluidised bed); one that has moved farther (this
             // step ends with a build) visits every wall.
-            let near = if moved_far { u8::MAX } else { self.near_walls[index] };
+            let near = if moved_far { u8::MAX } else { near_walls[index] };
             if near == 0 {
                 continue;
             }

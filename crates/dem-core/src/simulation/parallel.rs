@@ -1,0 +1,583 @@
+//! Two-thread stepping ([`Simulation::set_threads`]).
+//!
+//! The particles are two blocks of memory, `[0, middle)` and `[middle, n)` with
+//! `middle = n/2` ([`crate::neighbour::PairSegments`]); with spatial sorting each block is a
+//! region of the bed. Between two neighbour-list builds the engine runs a *chunk*: the calling
+//! thread steps the first block and a thread of the simulation's rayon pool the second, each
+//! through the whole chunk, meeting at a spinning barrier twice per step:
+//!
+//! 1. each side runs the fused pass over its block and copies its particles of the pairs that
+//!    join the blocks into its *halo* (one copy per such pair, in pair order); barrier; both
+//!    read both outcomes and stop alike if a particle moved beyond half the skin (the caller
+//!    then rebuilds and starts a new chunk with this step's pair phase) or escaped;
+//! 2. each side runs the pairs within its block, then every pair joining the blocks, reading
+//!    the partner from the other side's halo and adding only its own particle's share; barrier;
+//!    both read both tallies and stop alike on an excessive overlap or at the last step.
+//!
+//! Both sides evaluate each joining pair with the same inputs and arithmetic, so they agree
+//! bit for bit; the calling side advances the stored histories of those pairs and the other a
+//! copy of them, discarded at the end of the chunk. Every particle adds its forces in the
+//! order of one thread (gravity, walls, pairs within its block in list order, then joining
+//! pairs in list order), so a run is bit-identical with one thread or two.
+//!
+//! Synchronisation is a spin barrier (well under a microsecond when both cores are free): an
+//! OS barrier per phase costs more than half a step's work at N = 6400 (BENCHMARKS.md). If the
+//! second core is busy the spinning side waits for it to be scheduled (it yields after a short
+//! spin), so two threads on one free core run slower than one.
+
+use super::{FusedPass, MAX_INLINE_WALLS, PassOutcome, Simulation};
+use crate::Vec3;
+use crate::boundary::{PlaneWall, WallState};
+use crate::contact::{pair_contact, pair_loads};
+use crate::domain::PeriodicBox;
+use crate::neighbour::Pair;
+use crate::observer::NoObserver;
+use crate::particle::Particle;
+use crate::simulation::{MAX_OVERLAP_FRACTION, SimulationError};
+use contact_models::ContactModel;
+use integrators::Integrator;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// Spins before a waiting side starts yielding its core.
+const SPINS_BEFORE_YIELD: u32 = 20_000;
+
+/// A barrier for two threads that spins instead of sleeping, and panics if the other side
+/// panicked (instead of waiting for it forever).
+struct SpinBarrier {
+    arrived: AtomicUsize,
+    generation: AtomicUsize,
+    abandoned: AtomicBool,
+}
+
+impl SpinBarrier {
+    fn new() -> Self {
+        Self { arrived: AtomicUsize::new(0), generation: AtomicUsize::new(0), abandoned: AtomicBool::new(false) }
+    }
+
+    fn wait(&self) {
+        let generation = self.generation.load(Ordering::Acquire);
+        if self.arrived.fetch_add(1, Ordering::AcqRel) == 1 {
+            // The second to arrive releases the first.
+            self.arrived.store(0, Ordering::Relaxed);
+            self.generation.store(generation.wrapping_add(1), Ordering::Release);
+            return;
+        }
+        let mut spins = 0u32;
+        while self.generation.load(Ordering::Acquire) == generation {
+            if self.abandoned.load(Ordering::Relaxed) {
+                panic!("the other stepping thread panicked");
+            }
+            if spins < SPINS_BEFORE_YIELD {
+                spins += 1;
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
+            }
+        }
+    }
+}
+
+/// Marks the barrier abandoned if its side unwinds.
+struct AbandonOnPanic<'a>(&'a SpinBarrier);
+
+impl Drop for AbandonOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.abandoned.store(true, Ordering::Relaxed);
+        }
+    }
+}
+
+/// What the pair loop reads of a partner from the other block: a halo entry. (Copying whole
+/// 152-byte records was a `memcpy` call per joining pair, about a tenth of the step.)
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct HaloBody {
+    position: Vec3,
+    velocity: Vec3,
+    angular_velocity: Vec3,
+    radius: f64,
+    inverse_mass: f64,
+}
+
+impl HaloBody {
+    #[inline(always)]
+    fn of(p: &Particle) -> Self {
+        Self {
+            position: p.position,
+            velocity: p.velocity,
+            angular_velocity: p.angular_velocity,
+            radius: p.radius,
+            inverse_mass: p.inverse_mass,
+        }
+    }
+
+    /// A particle with this kinematics, for [`pair_contact`] (which reads nothing else).
+    fn particle(&self) -> Particle {
+        Particle {
+            position: self.position,
+            velocity: self.velocity,
+            angular_velocity: self.angular_velocity,
+            force: Vec3::zeros(),
+            torque: Vec3::zeros(),
+            radius: self.radius,
+            inverse_mass: self.inverse_mass,
+            inverse_inertia: 0.0,
+            id: 0,
+        }
+    }
+}
+
+/// Contacts of a group of pairs and the first pair with the largest overlap (global indices).
+#[derive(Clone, Copy, Debug, Default)]
+struct PairTally {
+    contacts: usize,
+    max_fraction: f64,
+    worst: Option<(usize, usize)>,
+}
+
+/// What a side reports at a barrier: the fused pass of the current step (global indices) and
+/// the pair tallies of its block and (the calling side only) of the joining pairs.
+#[derive(Clone, Copy, Debug, Default)]
+struct Post {
+    fused: PassOutcome,
+    block: PairTally,
+    joining: PairTally,
+}
+
+/// How a chunk ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ChunkEnd {
+    /// The requested steps are done.
+    Done,
+    /// A particle moved beyond half the skin: rebuild, then this step's pair phase.
+    Rebuild,
+    /// A particle escaped through a wall in the last fused pass.
+    Escaped,
+    /// An overlap beyond the limit in the last step.
+    Overlap,
+}
+
+/// Everything both sides read.
+struct Shared<'a, M: ContactModel, I: Integrator> {
+    model: &'a M,
+    integrator: &'a I,
+    walls: &'a [PlaneWall<M>],
+    joining_pairs: &'a [Pair],
+    domain: PeriodicBox,
+    gravity: Vec3,
+    common_weight: Option<Vec3>,
+    rebuild_threshold_sq: f64,
+    dt: f64,
+    stage_start_time: f64,
+    /// `stage_steps` and `step` of the simulation at the start of the chunk.
+    stage_steps: u64,
+    step: u64,
+    /// Fused passes to run at most.
+    max_steps: u64,
+    /// Whether the first fused pass closes the previous step (false at the start of a run).
+    close_first: bool,
+    /// Start with the pair phase of a step whose fused pass ran before a rebuild.
+    start_with_pairs: bool,
+    barrier: SpinBarrier,
+    /// `posts[round % 2][side]`: a side may write the next round's post while the other
+    /// still reads this round's.
+    posts: [[Mutex<Post>; 2]; 2],
+    halos: [Mutex<Vec<HaloBody>>; 2],
+}
+
+/// One side's block and the histories it advances.
+struct Side<'a, H> {
+    /// 0: the calling thread's first block; 1: the pool thread's second block.
+    me: usize,
+    particles: &'a mut [Particle],
+    /// Global index of `particles[0]`.
+    offset: usize,
+    reference: &'a [Vec3],
+    near_walls: &'a [u8],
+    wall_histories: [&'a mut [H]; MAX_INLINE_WALLS],
+    block_pairs: &'a [Pair],
+    block_histories: &'a mut [H],
+    /// The joining pairs' histories: the stored ones (side 0) or a copy (side 1).
+    joining_histories: &'a mut [H],
+}
+
+impl<M: ContactModel, I: Integrator> Simulation<M, I> {
+    /// Whether `run` takes the two-thread path.
+    pub(super) fn runs_two_threads(&self) -> bool {
+        self.pool.is_some() && self.walls.len() <= MAX_INLINE_WALLS && self.particles.len() >= 2
+    }
+
+    /// [`Simulation::run`] on two threads (no observer).
+    pub(super) fn run_two_threads(&mut self, steps: u64) -> Result<(), SimulationError> {
+        let mut done = 0;
+        let mut pairs_pending = false;
+        while done < steps || pairs_pending {
+            let (fused, end) = self.two_thread_chunk(steps - done, done > 0, pairs_pending);
+            done += fused;
+            pairs_pending = false;
+            match end {
+                ChunkEnd::Done => {}
+                ChunkEnd::Rebuild => {
+                    self.check_finite()?;
+                    self.rebuild();
+                    pairs_pending = true;
+                }
+                ChunkEnd::Escaped => return Err(self.escape_error()),
+                ChunkEnd::Overlap => return Err(self.overlap_error(self.worst_pair)),
+            }
+        }
+        self.closing_kick(self.dt)
+    }
+
+    /// The escape found by the last fused pass, as the one-thread pass reports it.
+    fn escape_error(&self) -> SimulationError {
+        let (w, index) = self.escaped.expect("an escape was recorded");
+        let p = &self.particles[index];
+        let height = self.walls[w].state(self.time()).height;
+        SimulationError::Escaped {
+            step: self.step,
+            id: p.id,
+            wall: self.walls[w].name.clone(),
+            z: p.position.z,
+            wall_height: height,
+        }
+    }
+
+    /// Runs one chunk (module docs); returns the fused passes run and how it ended, with the
+    /// step counters, statistics and worst contacts updated as one thread would leave them.
+    fn two_thread_chunk(&mut self, max_steps: u64, close_first: bool, start_with_pairs: bool) -> (u64, ChunkEnd) {
+        let pool = self.pool.clone().expect("a thread pool");
+        let segments = self.neighbours.segments();
+        let middle = segments.middle;
+        let halos = [std::mem::take(&mut self.halos[0]), std::mem::take(&mut self.halos[1])];
+        let pending =
+            PassOutcome { beyond_half_skin: false, stats: self.statistics, worst_wall: self.worst_wall, escaped: None };
+        let rebuild_threshold_sq = self.neighbours.rebuild_threshold_squared();
+        let (pairs, histories, reference) = self.neighbours.parts_mut();
+        let (block_pairs_0, rest) = pairs.split_at(segments.first_block_end);
+        let (block_pairs_1, joining_pairs) = rest.split_at(segments.second_block_end - segments.first_block_end);
+        let (block_histories_0, rest) = histories.split_at_mut(segments.first_block_end);
+        let (block_histories_1, joining_histories) =
+            rest.split_at_mut(segments.second_block_end - segments.first_block_end);
+        self.joining_copy.clear();
+        self.joining_copy.extend_from_slice(joining_histories);
+        let (particles_0, particles_1) = self.particles.split_at_mut(middle);
+        let (reference_0, reference_1) = reference.split_at(middle);
+        let (near_0, near_1) = self.near_walls.split_at(middle);
+        let mut walls_0: [&mut [M::History]; MAX_INLINE_WALLS] = Default::default();
+        let mut walls_1: [&mut [M::History]; MAX_INLINE_WALLS] = Default::default();
+        for (w, histories) in self.wall_histories.iter_mut().enumerate() {
+            let (h0, h1) = histories.split_at_mut(middle);
+            (walls_0[w], walls_1[w]) = (h0, h1);
+        }
+        let shared = Shared {
+            model: &self.model,
+            integrator: &self.integrator,
+            walls: &self.walls,
+            joining_pairs,
+            domain: self.domain,
+            gravity: self.gravity,
+            common_weight: self.common_weight,
+            rebuild_threshold_sq,
+            dt: self.dt,
+            stage_start_time: self.stage_start_time,
+            stage_steps: self.stage_steps,
+            step: self.step,
+            max_steps,
+            close_first,
+            start_with_pairs,
+            barrier: SpinBarrier::new(),
+            posts: [
+                [Mutex::new(Post { fused: pending, ..Post::default() }), Mutex::new(Post::default())],
+                [Mutex::new(Post::default()), Mutex::new(Post::default())],
+            ],
+            halos: halos.map(Mutex::new),
+        };
+        let side_0 = Side {
+            me: 0,
+            particles: particles_0,
+            offset: 0,
+            reference: reference_0,
+            near_walls: near_0,
+            wall_histories: walls_0,
+            block_pairs: block_pairs_0,
+            block_histories: block_histories_0,
+            joining_histories,
+        };
+        let side_1 = Side {
+            me: 1,
+            particles: particles_1,
+            offset: middle,
+            reference: reference_1,
+            near_walls: near_1,
+            wall_histories: walls_1,
+            block_pairs: block_pairs_1,
+            block_histories: block_histories_1,
+            joining_histories: &mut self.joining_copy,
+        };
+        let mut other = None;
+        let (fused, end, rounds) = pool.in_place_scope(|scope| {
+            let shared = &shared;
+            let other = &mut other;
+            scope.spawn(move |_| *other = Some(run_side(shared, side_1)));
+            run_side(shared, side_0)
+        });
+        debug_assert_eq!(other, Some((fused, end, rounds)), "the two sides disagree on how the chunk ended");
+        let [last_0, last_1] = &shared.posts[(rounds - 1) % 2];
+        let (post_0, post_1) = (*last_0.lock().expect("no side panicked"), *last_1.lock().expect("no side panicked"));
+        self.halos = shared.halos.map(|h| h.into_inner().expect("no side panicked"));
+
+        self.step += fused;
+        self.stage_steps += fused;
+        let walls = post_0.fused.then(post_1.fused);
+        self.escaped = walls.escaped;
+        if end == ChunkEnd::Escaped {
+            return (fused, end);
+        }
+        self.statistics = walls.stats;
+        self.worst_wall = walls.worst_wall;
+        self.worst_pair = None;
+        if matches!(end, ChunkEnd::Done | ChunkEnd::Overlap) {
+            // The pair groups in the order of one thread's list: first block, second, joining.
+            let mut stats = self.statistics;
+            for tally in [post_0.block, post_1.block, post_0.joining] {
+                stats.pair_contacts += tally.contacts;
+                if tally.max_fraction > stats.max_overlap_fraction {
+                    stats.max_overlap_fraction = tally.max_fraction;
+                    self.worst_pair = tally.worst;
+                }
+            }
+            self.statistics = stats;
+        }
+        (fused, end)
+    }
+}
+
+impl PassOutcome {
+    /// This pass's outcome followed by `later`'s (of the particles after these in memory), as
+    /// one pass over both would have found them.
+    fn then(self, later: PassOutcome) -> PassOutcome {
+        let mut out = self;
+        out.beyond_half_skin |= later.beyond_half_skin;
+        out.stats.wall_contacts += later.stats.wall_contacts;
+        if later.stats.max_overlap_fraction > out.stats.max_overlap_fraction {
+            out.stats.max_overlap_fraction = later.stats.max_overlap_fraction;
+            out.worst_wall = later.worst_wall;
+        }
+        out.escaped = out.escaped.or(later.escaped);
+        out
+    }
+
+    /// The outcome of a pass over particles that start at global index `offset`.
+    fn shifted(mut self, offset: usize) -> PassOutcome {
+        self.worst_wall = self.worst_wall.map(|(w, i)| (w, i + offset));
+        self.escaped = self.escaped.map(|(w, i)| (w, i + offset));
+        self
+    }
+}
+
+/// One side's loop through a chunk: the fused passes run, how the chunk ended and the rounds
+/// (loop iterations) it took; both sides return the same.
+fn run_side<M: ContactModel, I: Integrator>(
+    shared: &Shared<'_, M, I>,
+    mut side: Side<'_, M::History>,
+) -> (u64, ChunkEnd, usize) {
+    let _guard = AbandonOnPanic(&shared.barrier);
+    let (me, other) = (side.me, 1 - side.me);
+    let walls = shared.walls;
+    let mut fused = 0u64;
+    let mut wall_states = [WallState { height: 0.0, velocity: 0.0, sign: 1.0 }; MAX_INLINE_WALLS];
+    let mut round = 0usize;
+    loop {
+        let posts = &shared.posts[round % 2];
+        round += 1;
+        if !(round == 1 && shared.start_with_pairs) {
+            // The fused pass of step `step + fused + 1`, as `integrate_gravity_walls` sets it up.
+            let time_steps = shared.stage_steps + fused;
+            let previous_time = shared.stage_start_time + time_steps as f64 * shared.dt;
+            let next_time = shared.stage_start_time + (time_steps + 1) as f64 * shared.dt;
+            for (state, wall) in wall_states.iter_mut().zip(walls) {
+                *state = wall.state(next_time);
+            }
+            let pass = FusedPass {
+                integrator: shared.integrator,
+                walls,
+                wall_states: &wall_states[..walls.len()],
+                gravity: shared.gravity,
+                common_weight: shared.common_weight,
+                rebuild_threshold_sq: shared.rebuild_threshold_sq,
+                dt: shared.dt,
+                close_previous: fused > 0 || shared.close_first,
+                step: shared.step + fused + 1,
+                next_time,
+                previous_time,
+            };
+            let outcome = pass
+                .run(
+                    side.particles,
+                    side.reference,
+                    side.near_walls,
+                    &mut side.wall_histories[..walls.len()],
+                    &mut NoObserver,
+                )
+                .shifted(side.offset);
+            fused += 1;
+            posts[me].lock().expect("no side panicked").fused = outcome;
+        }
+        fill_halo(&shared.halos[me], shared.joining_pairs, side.particles, side.offset);
+        shared.barrier.wait();
+        // One lock at a time (a guard held while taking the other's would deadlock).
+        let mine = posts[me].lock().expect("no side panicked").fused;
+        let theirs = posts[other].lock().expect("no side panicked").fused;
+        let walls_now = if me == 0 { mine.then(theirs) } else { theirs.then(mine) };
+        if walls_now.escaped.is_some() {
+            return (fused, ChunkEnd::Escaped, round);
+        }
+        if walls_now.beyond_half_skin {
+            return (fused, ChunkEnd::Rebuild, round);
+        }
+
+        let block = pair_group(
+            shared.model,
+            &shared.domain,
+            side.particles,
+            side.offset,
+            side.block_pairs,
+            side.block_histories,
+            shared.dt,
+        );
+        let joining = {
+            let halo = shared.halos[other].lock().expect("no side panicked");
+            joining_pairs(shared.model, &shared.domain, &mut side, shared.joining_pairs, &halo, shared.dt)
+        };
+        {
+            let mut post = posts[me].lock().expect("no side panicked");
+            post.block = block;
+            post.joining = joining;
+        }
+        shared.barrier.wait();
+        let mine = *posts[me].lock().expect("no side panicked");
+        let theirs = *posts[other].lock().expect("no side panicked");
+        let (first, second) = if me == 0 { (mine, theirs) } else { (theirs, mine) };
+        let largest = [first.fused.stats.max_overlap_fraction, second.fused.stats.max_overlap_fraction]
+            .into_iter()
+            .chain([first.block.max_fraction, second.block.max_fraction, first.joining.max_fraction])
+            .fold(0.0, f64::max);
+        if largest > MAX_OVERLAP_FRACTION {
+            return (fused, ChunkEnd::Overlap, round);
+        }
+        if fused == shared.max_steps {
+            return (fused, ChunkEnd::Done, round);
+        }
+    }
+}
+
+/// Copies this side's particle of each joining pair into its halo, in pair order.
+fn fill_halo(halo: &Mutex<Vec<HaloBody>>, joining: &[Pair], particles: &[Particle], offset: usize) {
+    let mut halo = halo.lock().expect("no side panicked");
+    halo.clear();
+    let own = offset..offset + particles.len();
+    halo.extend(joining.iter().map(|pair| {
+        let index = if own.contains(&(pair.i as usize)) { pair.i } else { pair.j };
+        HaloBody::of(&particles[index as usize - offset])
+    }));
+}
+
+/// The pairs within one block, with the arithmetic of the one-thread pair loop.
+fn pair_group<M: ContactModel>(
+    model: &M,
+    domain: &PeriodicBox,
+    particles: &mut [Particle],
+    offset: usize,
+    pairs: &[Pair],
+    histories: &mut [M::History],
+    dt: f64,
+) -> PairTally {
+    let mut tally = PairTally::default();
+    for (pair, history) in pairs.iter().zip(histories.iter_mut()) {
+        let (i, j) = (pair.i as usize - offset, pair.j as usize - offset);
+        let (pi, pj) = (&particles[i], &particles[j]);
+        let separation = domain.separation(&pi.position, &pj.position);
+        let Some(contact) = pair_contact(model, pi, pj, &separation, dt) else {
+            if model.history_loaded(history) {
+                *history = M::History::default();
+            }
+            continue;
+        };
+        tally.contacts += 1;
+        let fraction = contact.state.normal_overlap / (2.0 * pi.radius.min(pj.radius));
+        if fraction > tally.max_fraction {
+            tally.max_fraction = fraction;
+            tally.worst = Some((pair.i as usize, pair.j as usize));
+        }
+        let f = model.force(&contact.state, history);
+        let loads = pair_loads(&contact, &f);
+        particles[i].force += loads.force_on_i;
+        particles[i].torque += loads.torque_on_i;
+        particles[j].force -= loads.force_on_i;
+        particles[j].torque += loads.torque_on_j;
+    }
+    tally
+}
+
+/// The pairs joining the blocks, seen from `side`: the partner comes from the other side's
+/// `halo`; only this side's particle receives its share. Side 0 counts the contacts.
+fn joining_pairs<M: ContactModel>(
+    model: &M,
+    domain: &PeriodicBox,
+    side: &mut Side<'_, M::History>,
+    pairs: &[Pair],
+    halo: &[HaloBody],
+    dt: f64,
+) -> PairTally {
+    let mut tally = PairTally::default();
+    let offset = side.offset;
+    let own = offset..offset + side.particles.len();
+    for ((pair, history), partner) in pairs.iter().zip(side.joining_histories.iter_mut()).zip(halo) {
+        let (i, j) = (pair.i as usize, pair.j as usize);
+        let i_is_own = own.contains(&i);
+        let own_particle = &side.particles[if i_is_own { i } else { j } - offset];
+        let ((position_i, radius_i), (position_j, radius_j)) = if i_is_own {
+            ((own_particle.position, own_particle.radius), (partner.position, partner.radius))
+        } else {
+            ((partner.position, partner.radius), (own_particle.position, own_particle.radius))
+        };
+        let separation = domain.separation(&position_i, &position_j);
+        // `pair_contact`'s own test, made here so that the partner is built only for contacts.
+        let reach = radius_i + radius_j;
+        let contact = if separation.norm_squared() >= reach * reach {
+            None
+        } else {
+            let partner = partner.particle();
+            let (pi, pj) = if i_is_own { (own_particle, &partner) } else { (&partner, own_particle) };
+            pair_contact(model, pi, pj, &separation, dt)
+        };
+        let Some(contact) = contact else {
+            if model.history_loaded(history) {
+                *history = M::History::default();
+            }
+            continue;
+        };
+        if side.me == 0 {
+            tally.contacts += 1;
+            let fraction = contact.state.normal_overlap / (2.0 * radius_i.min(radius_j));
+            if fraction > tally.max_fraction {
+                tally.max_fraction = fraction;
+                tally.worst = Some((i, j));
+            }
+        }
+        let f = model.force(&contact.state, history);
+        let loads = pair_loads(&contact, &f);
+        if i_is_own {
+            let p = &mut side.particles[i - offset];
+            p.force += loads.force_on_i;
+            p.torque += loads.torque_on_i;
+        } else {
+            let p = &mut side.particles[j - offset];
+            p.force -= loads.force_on_i;
+            p.torque += loads.torque_on_j;
+        }
+    }
+    tally
+}
