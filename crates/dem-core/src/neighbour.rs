@@ -56,7 +56,59 @@ pub fn block_boundary(n: usize) -> usize {
 struct BinnedSphere {
     position: Vec3,
     radius: f64,
+    id: u64,
     index: u32,
+}
+
+/// The pair search of one build over a range of the cell order.
+struct Search<'a> {
+    grid: &'a CellGrid,
+    shape: GridShape,
+    domain: &'a PeriodicBox,
+    skin: f64,
+    middle: usize,
+}
+
+impl Search<'_> {
+    /// Finds the pairs whose earlier member in cell order lies in `slots`, into the three
+    /// groups of [`PairSegments`] (cleared first), in the order found.
+    fn run(&self, slots: std::ops::Range<usize>, out: &mut [Vec<Pair>; 3]) {
+        let (grid, shape) = (self.grid, &self.shape);
+        let [first_block, second_block, joining] = out;
+        for v in [&mut *first_block, &mut *second_block, &mut *joining] {
+            v.clear();
+        }
+        let binned = &grid.binned;
+        for (slot, a) in binned.iter().enumerate().take(slots.end).skip(slots.start) {
+            let (ix, iy, iz) = shape.cell(&a.position);
+            for &oy in offsets(shape.ny) {
+                let cy = wrap(iy, oy, shape.ny);
+                for &ox in offsets(shape.nx) {
+                    let cx = wrap(ix, ox, shape.nx);
+                    for &oz in offsets(shape.nz) {
+                        let cz = wrap(iz, oz, shape.nz);
+                        let c = shape.index(cx, cy, cz);
+                        // Each unordered pair once: from the particle earlier in cell order.
+                        let start = (grid.cell_start[c] as usize).max(slot + 1);
+                        let end = grid.cell_start[c + 1] as usize;
+                        for b in binned.get(start..end).unwrap_or(&[]) {
+                            let reach = a.radius + b.radius + self.skin;
+                            if self.domain.separation(&a.position, &b.position).norm_squared() < reach * reach {
+                                let (ka, kb) = (a.index as usize, b.index as usize);
+                                let (i, j) = if a.id < b.id { (ka, kb) } else { (kb, ka) };
+                                let pair = Pair { i: i as u32, j: j as u32 };
+                                match (i < self.middle, j < self.middle) {
+                                    (true, true) => first_block.push(pair),
+                                    (false, false) => second_block.push(pair),
+                                    _ => joining.push(pair),
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Reusable cell-grid buffers (no allocation after the first builds).
@@ -157,8 +209,8 @@ pub struct NeighbourList<H> {
     detached: bool,
     builds: u64,
     segments: PairSegments,
-    /// Scratch: the three groups of pairs while a build sorts them.
-    scratch: [Vec<Pair>; 3],
+    /// Scratch: the three groups of pairs found from each half of the cell order.
+    scratch: [[Vec<Pair>; 3]; 2],
 }
 
 impl<H: Copy + Default + PartialEq> NeighbourList<H> {
@@ -233,6 +285,13 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     /// scattered 152-byte record per candidate. The pairs come out grouped into the three
     /// [`PairSegments`] of the two particle blocks, each group in the order found.
     pub fn rebuild(&mut self, particles: &[Particle], domain: &PeriodicBox) {
+        self.rebuild_on(particles, domain, None);
+    }
+
+    /// [`Self::rebuild`], searching the two halves of the cell order at once on the calling
+    /// thread and one thread of `pool` if given. The list is the same either way: each half's
+    /// pairs go to its own groups, joined in cell order.
+    pub fn rebuild_on(&mut self, particles: &[Particle], domain: &PeriodicBox, pool: Option<&rayon::ThreadPool>) {
         if !self.detached {
             self.collect_carried(particles);
         }
@@ -251,53 +310,33 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         grid.binned.clear();
         grid.binned.extend(grid.order.iter().map(|&k| {
             let p = &particles[k as usize];
-            BinnedSphere { position: p.position, radius: p.radius, index: k }
+            BinnedSphere { position: p.position, radius: p.radius, index: k, id: p.id }
         }));
         let middle = block_boundary(particles.len());
-        let [first_block, second_block, crossing] = &mut self.scratch;
-        for v in [&mut *first_block, &mut *second_block, &mut *crossing] {
-            v.clear();
-        }
-        let binned = &grid.binned;
-        for (slot, a) in binned.iter().enumerate() {
-            let (ix, iy, iz) = shape.cell(&a.position);
-            for &oy in offsets(shape.ny) {
-                let cy = wrap(iy, oy, shape.ny);
-                for &ox in offsets(shape.nx) {
-                    let cx = wrap(ix, ox, shape.nx);
-                    for &oz in offsets(shape.nz) {
-                        let cz = wrap(iz, oz, shape.nz);
-                        let c = shape.index(cx, cy, cz);
-                        // Each unordered pair once: from the particle earlier in cell order.
-                        let start = (grid.cell_start[c] as usize).max(slot + 1);
-                        let end = grid.cell_start[c + 1] as usize;
-                        for b in binned.get(start..end).unwrap_or(&[]) {
-                            let reach = a.radius + b.radius + self.skin;
-                            if domain.separation(&a.position, &b.position).norm_squared() < reach * reach {
-                                let (ka, kb) = (a.index as usize, b.index as usize);
-                                let (i, j) = if particles[ka].id < particles[kb].id { (ka, kb) } else { (kb, ka) };
-                                let pair = Pair { i: i as u32, j: j as u32 };
-                                match ((i < middle), (j < middle)) {
-                                    (true, true) => first_block.push(pair),
-                                    (false, false) => second_block.push(pair),
-                                    _ => crossing.push(pair),
-                                }
-                            }
-                        }
-                    }
-                }
+        let search = Search { grid: &self.grid, shape, domain, skin: self.skin, middle };
+        let slots = self.grid.binned.len();
+        let [first, second] = &mut self.scratch;
+        match pool {
+            Some(pool) => pool.in_place_scope(|scope| {
+                scope.spawn(|_| search.run(slots / 2..slots, second));
+                search.run(0..slots / 2, first);
+            }),
+            None => {
+                search.run(0..slots / 2, first);
+                search.run(slots / 2..slots, second);
             }
         }
+        let group = |g: usize| first[g].iter().chain(second[g].iter());
         self.segments = PairSegments {
-            first_block_end: first_block.len(),
-            second_block_end: first_block.len() + second_block.len(),
+            first_block_end: first[0].len() + second[0].len(),
+            second_block_end: first[0].len() + second[0].len() + first[1].len() + second[1].len(),
             middle,
         };
-        for pair in first_block.iter().chain(second_block.iter()).chain(crossing.iter()) {
-            let key = (particles[pair.i as usize].id, particles[pair.j as usize].id);
+        for pair in group(0).chain(group(1)).chain(group(2)) {
             let history = if self.carried.is_empty() {
                 H::default()
             } else {
+                let key = (particles[pair.i as usize].id, particles[pair.j as usize].id);
                 match self.carried.binary_search_by(|(k, _)| k.cmp(&key)) {
                     Ok(pos) => self.carried[pos].1,
                     Err(_) => H::default(),

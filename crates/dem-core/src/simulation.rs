@@ -526,7 +526,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             self.reorder(&order);
             self.scratch_order = order;
         }
-        self.neighbours.rebuild(&self.particles, &self.domain);
+        self.neighbours.rebuild_on(&self.particles, &self.domain, self.pool.as_deref());
         self.update_wall_proximity();
     }
 

@@ -7,7 +7,7 @@
 //! that decide the next rebuild; the wall histories; the time step and the exact
 //! representation of the time, `t_stage + k Δt`). What it does not hold is set-up that a
 //! caller rebuilds from its configuration: the contact law, the integrator, the walls'
-//! geometry and motion, gravity, the box and the skin. [`Simulation::restore`] checks that
+//! geometry and motion, gravity, the box and the skin. [`Simulation::restore`](crate::Simulation::restore) checks that
 //! the two fit together.
 //!
 //! The state is plain data with serde derives; the file format around it (header, version,
