@@ -28,6 +28,8 @@ pub struct BenchOptions {
     pub threads: usize,
     /// Time step as t_c/N: this N (10 in the LAMMPS protocol).
     pub dt_over_tc: f64,
+    /// Time step of the spin-up as t_c/N.
+    pub spinup_dt_over_tc: f64,
     /// Run the timed steps with the in-run analysis of `dem run`: collision tracking with
     /// force histories, and profile and distribution samples every this many steps (0: no
     /// analysis).
@@ -46,6 +48,7 @@ impl Default for BenchOptions {
             steps: 50_000,
             threads: 1,
             dt_over_tc: 10.0,
+            spinup_dt_over_tc: 10.0,
             analysis_every: 0,
             skin: 0.1,
             sort_every: 20,
@@ -90,6 +93,8 @@ pub struct BenchReport {
     pub dt: f64,
     /// Time step as t_c/N: this N.
     pub dt_over_tc: f64,
+    /// Spin-up time step as t_c/N.
+    pub spinup_dt_over_tc: f64,
     /// In-run analysis sampling interval of the timed run (0: none).
     pub analysis_every: u64,
     /// Collisions tracked in the timed run (with in-run analysis).
@@ -111,6 +116,10 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
     if options.n == 0 || options.n > 10_000_000 {
         return Err(format!("--n = {} is out of range: allowed 1 to 10000000", options.n));
     }
+    let min = crate::validate::MIN_DT_OVER_TC;
+    if !(options.dt_over_tc.is_finite() && options.dt_over_tc >= min) {
+        return Err(format!("--dt-over-tc = {} is out of range: allowed >= {min}", options.dt_over_tc));
+    }
     if options.steps == 0 {
         return Err("--steps = 0 is out of range: allowed >= 1".into());
     }
@@ -124,21 +133,25 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
         "particles.velocity_spread=1.0".into(),
         "contact.kappa=0.75".into(),
         "contact.mu=0.5".into(),
-        format!("stages.0.dt_over_tc={}", options.dt_over_tc),
+        format!("stages.0.dt_over_tc={}", options.spinup_dt_over_tc),
         format!("neighbour.skin={}", options.skin),
         format!("neighbour.sort_every={}", options.sort_every),
     ]
     .into();
     let (scenario, source) = load_scenario(None, Some("paper"), &overrides).map_err(|e| e.to_string())?;
     let mut built = build_lsd(&scenario, &source).map_err(|e| e.to_string())?;
-    let dt = built.stages[0].dt;
-    built.simulation.set_time_step(dt).map_err(|e| e.to_string())?;
+    let spinup_dt = built.stages[0].dt;
+    let dt = spinup_dt * options.spinup_dt_over_tc / options.dt_over_tc;
+    built.simulation.set_time_step(spinup_dt).map_err(|e| e.to_string())?;
     built.simulation.set_threads(options.threads).map_err(|e| e.to_string())?;
     let sim = &mut built.simulation;
 
     let start = Instant::now();
     sim.run(options.spinup).map_err(|e| format!("the bed became unstable during the spin-up: {e}"))?;
     let spinup_wall_s = start.elapsed().as_secs_f64();
+    if dt != spinup_dt {
+        sim.set_time_step(dt).map_err(|e| e.to_string())?;
+    }
 
     let builds_before = sim.neighbours().builds();
     let (mut contacts, mut wall_contacts, mut listed, mut samples) = (0u64, 0u64, 0u64, 0u64);
@@ -217,6 +230,7 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
         box_side: side,
         dt,
         dt_over_tc: options.dt_over_tc,
+        spinup_dt_over_tc: options.spinup_dt_over_tc,
         analysis_every: options.analysis_every,
         collisions_tracked,
         rss_bytes_per_particle: resident_bytes().map(|b| b as f64 / options.n as f64),

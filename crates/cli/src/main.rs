@@ -50,6 +50,10 @@ struct BenchArgs {
     /// Timed steps.
     #[arg(long, default_value_t = 50_000)]
     steps: u64,
+    /// Time step of the spin-up as t_c/N (default: that of the timed run, as the LAMMPS deck
+    /// does; set 10 with `--dt-over-tc 100` to time t_c/100 steps on the fluidised bed).
+    #[arg(long)]
+    spinup_dt_over_tc: Option<f64>,
     /// Stepping threads: 1 or 2 (two blocks of particles stepped at once; bit-identical).
     #[arg(long, default_value_t = 1)]
     threads: usize,
@@ -220,6 +224,7 @@ fn bench_command(args: BenchArgs) -> Result<(), String> {
         steps: args.steps,
         threads: args.threads,
         dt_over_tc: args.dt_over_tc,
+        spinup_dt_over_tc: args.spinup_dt_over_tc.unwrap_or(args.dt_over_tc),
         analysis_every: args.analysis_every,
         skin: args.skin,
         sort_every: args.sort_every,
