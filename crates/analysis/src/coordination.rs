@@ -59,8 +59,16 @@ pub fn for_each_pair_within(
     let (z_min, z_max) = particles
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.position.z), hi.max(p.position.z)));
-    let nz = if finite && n > 0 { ((z_max - z_min) / cell) as usize + 1 } else { 0 };
-    if n < 32 || nx < 3 || ny < 3 || nz == 0 || nx.saturating_mul(ny).saturating_mul(nz) > 4 * n + 64 {
+    // A tall, dilute bed (a few particles near a lid far up) would need far more layers of
+    // cells than particles: the layers are then made taller than a cell, which only adds
+    // candidates. (All pairs instead cost O(N²): 94 % of a paper-bed run sampling every 200
+    // steps.)
+    let cells_xy = nx.saturating_mul(ny);
+    let layer_cap = ((4 * n + 64) / cells_xy.max(1)).max(1);
+    let extent = z_max - z_min;
+    let layer = if finite && n > 0 { cell.max(extent / layer_cap as f64) } else { cell };
+    let nz = if finite && n > 0 && layer.is_finite() { (extent / layer) as usize + 1 } else { 0 };
+    if n < 32 || nx < 3 || ny < 3 || nz == 0 || cells_xy > 4 * n + 64 {
         for i in 0..n {
             for j in i + 1..n {
                 visit(i, j);
@@ -72,7 +80,7 @@ pub fn for_each_pair_within(
     let cell_of = |p: &Particle| {
         let cx = ((p.position.x.rem_euclid(periodic.lx) / periodic.lx) * nx as f64) as usize;
         let cy = ((p.position.y.rem_euclid(periodic.ly) / periodic.ly) * ny as f64) as usize;
-        let cz = ((p.position.z - z_min) / cell) as usize;
+        let cz = ((p.position.z - z_min) / layer) as usize;
         (cx.min(nx - 1), cy.min(ny - 1), cz.min(nz - 1))
     };
     let index = |(x, y, z): (usize, usize, usize)| (z * ny + y) * nx + x;
@@ -248,15 +256,26 @@ mod tests {
         assert!((with_walls.mean() - 7.0 / 8.0).abs() < 1e-15);
     }
 
-    /// The cell grid against all pairs on a random dense configuration.
+    /// The cell grid against all pairs on a random dense configuration, and on a tall one
+    /// (a dense layer and a few particles up to 1000 d, whose grid has merged layers).
     #[test]
     fn cell_grid_matches_brute_force() {
-        let mut rng = dem_core::Rng::seed_from(1);
-        let periodic = PeriodicXY { lx: 8.0, ly: 6.0 };
-        let ps: Vec<Particle> =
-            (0..400).map(|i| at(i, 8.0 * rng.uniform() - 0.5, 6.0 * rng.uniform(), 4.0 * rng.uniform())).collect();
+        for tall in [false, true] {
+            let mut rng = dem_core::Rng::seed_from(1);
+            let periodic = PeriodicXY { lx: 8.0, ly: 6.0 };
+            let ps: Vec<Particle> = (0..400)
+                .map(|i| {
+                    let z = if tall && i % 20 == 0 { 1000.0 * rng.uniform() } else { 4.0 * rng.uniform() };
+                    at(i, 8.0 * rng.uniform() - 0.5, 6.0 * rng.uniform(), z)
+                })
+                .collect();
+            check_grid(&ps, periodic);
+        }
+    }
+
+    fn check_grid(ps: &[Particle], periodic: PeriodicXY) {
         let mut grid = Vec::new();
-        for_each_pair_within(&ps, periodic, 0.01, |i, j, r| grid.push((i, j, r)));
+        for_each_pair_within(ps, periodic, 0.01, |i, j, r| grid.push((i, j, r)));
         let mut brute = Vec::new();
         for i in 0..ps.len() {
             for j in i + 1..ps.len() {
