@@ -162,6 +162,53 @@ fn main_mu(study: &Study) -> Option<f64> {
     study.mus.iter().copied().find(|&m| near(m, 0.5)).or_else(|| study.mus.iter().copied().reduce(f64::max))
 }
 
+/// The paper's figure of the tangential force and the Coulomb limit against time for three
+/// binary collisions (κ = 3/4, μ = 0.5, ψ₁ = 5, 1.5, 0.5: gross sliding, intermediate, near
+/// normal), from `dem collide`'s force histories (also written as CSV).
+fn force_history_section(out: &Path) -> Result<Section, String> {
+    let mut s = Section::new("Tangential force against time, κ = 3/4, μ = 0.5 (dem collide --psi1 ... --history)");
+    let a = model_args(0.75, 0.5);
+    for psi1 in [5.0, 1.5, 0.5] {
+        let label = format!("{psi1}").replace('.', "p");
+        match crate::collide::collide_once(&a, crate::collide::Impact::Psi1(psi1)) {
+            Ok((report, history)) if !history.is_empty() => {
+                let csv = out.join(format!("force_history_psi1_{label}.csv"));
+                atomic_write(&csv, crate::collide::history_csv(&history).as_bytes()).map_err(|e| e.to_string())?;
+                let t0 = history[0].time;
+                let t_end = history[history.len() - 1].time - t0;
+                let scale = if t_end > 0.0 { 1.0 / t_end } else { 1.0 };
+                let ft: Vec<(f64, f64)> = history.iter().map(|h| ((h.time - t0) * scale, h.tangential_force)).collect();
+                let limit: Vec<(f64, f64)> =
+                    history.iter().map(|h| ((h.time - t0) * scale, h.friction_limit)).collect();
+                let fig = Figure {
+                    title: format!("psi1 = {psi1}: f_t and mu |f_n| (regime {})", report.regime),
+                    x_label: "t / contact duration".into(),
+                    y_label: "force (m g)".into(),
+                    series: vec![
+                        Series::line("f_t", ft).with_color(0),
+                        Series::dashed("mu |f_n|", limit).with_color(1),
+                    ],
+                    legend: LegendPosition::UpperRight,
+                    ..Figure::default()
+                };
+                draw(
+                    fig,
+                    out,
+                    &format!("force_history_psi1_{label}"),
+                    &format!(
+                        "ψ₁ = {psi1}: f_t (along minus the initial slip) and μ|f_n| through the contact; β = {:.3}, regime {}",
+                        report.beta, report.regime
+                    ),
+                    &mut s,
+                );
+            }
+            Ok(_) => s.text.push(format!("ψ₁ = {psi1}: no force history recorded.")),
+            Err(e) => s.text.push(format!("ψ₁ = {psi1}: {e}")),
+        }
+    }
+    Ok(s)
+}
+
 /// Writes the report; returns the path of index.html.
 pub fn write_report(dir: &Path, study: &Study, quiet: bool) -> Result<PathBuf, String> {
     let out = dir.join("report");
@@ -740,6 +787,7 @@ pub fn write_report(dir: &Path, study: &Study, quiet: bool) -> Result<PathBuf, S
     sections.push(s);
 
     sections.push(sweep_section);
+    sections.push(force_history_section(&out)?);
 
     // Convergence.
     let mut s = Section::new("Time-step convergence (the paper's appendix B), κ = 3/4, μ = 0.5");
