@@ -124,6 +124,12 @@ proptest! {
         sim.set_spatial_sort_interval(sort_every);
         for _ in 0..steps {
             sim.step().unwrap();
+            // Between builds the list must still hold every pair in contact: this pins the
+            // rebuild threshold (half the skin) and the displacement test.
+            let listed = list_keys(sim.neighbours(), sim.particles());
+            for key in brute_force_pairs(sim.particles(), &domain, 0.0) {
+                prop_assert!(listed.binary_search(&key).is_ok(), "contact {key:?} not in the list");
+            }
         }
         assert_segments(sim.neighbours(), sim.particles().len());
         let n = sim.particles().len();

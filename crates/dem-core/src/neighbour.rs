@@ -263,7 +263,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     /// Whether a particle may have moved far enough since the last build for a pair to have
     /// come within contact unseen: more than half the skin.
     pub fn needs_rebuild(&self, max_displacement_squared: f64) -> bool {
-        self.reference_positions.is_empty() || 4.0 * max_displacement_squared > self.skin * self.skin
+        self.reference_positions.is_empty() || max_displacement_squared > self.rebuild_threshold_squared()
     }
 
     /// The squared displacement since the last build beyond which [`Self::needs_rebuild`]

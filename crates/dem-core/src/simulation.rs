@@ -198,7 +198,7 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
     halos: [Vec<parallel::HaloBody>; 2],
     /// Two-thread scratch: the second side's copy of the joining pairs' histories.
     joining_copy: Vec<M::History>,
-    /// The escape found by the last two-thread fused pass (wall, particle index).
+    /// The escape found by the last fused pass (wall, particle index).
     escaped: Option<(usize, usize)>,
     /// The pair with the largest overlap of the last two-thread step, if a pair holds it.
     worst_pair: Option<(usize, usize)>,
@@ -468,15 +468,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         };
         self.step += 1;
         self.stage_steps += 1;
-        if let Some((w, index)) = outcome.escaped {
-            let p = &self.particles[index];
-            return Err(SimulationError::Escaped {
-                step: self.step,
-                id: p.id,
-                wall: self.walls[w].name.clone(),
-                z: p.position.z,
-                wall_height: self.wall_states[w].height,
-            });
+        if outcome.escaped.is_some() {
+            self.escaped = outcome.escaped;
+            return Err(self.escape_error());
         }
         self.statistics = outcome.stats;
         self.worst_wall = outcome.worst_wall;
@@ -763,6 +757,20 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             return Err(self.overlap_error(worst_pair));
         }
         Ok(())
+    }
+
+    /// The escape found by the last fused pass (`self.escaped`), reported at the step just
+    /// taken with the wall's height at its end.
+    fn escape_error(&self) -> SimulationError {
+        let (w, index) = self.escaped.expect("an escape was recorded");
+        let p = &self.particles[index];
+        SimulationError::Escaped {
+            step: self.step,
+            id: p.id,
+            wall: self.walls[w].name.clone(),
+            z: p.position.z,
+            wall_height: self.walls[w].state(self.time()).height,
+        }
     }
 
     /// The error for an overlap beyond [`MAX_OVERLAP_FRACTION`] in the statistics of the step

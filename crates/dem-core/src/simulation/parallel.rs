@@ -230,20 +230,6 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         self.closing_kick(self.dt)
     }
 
-    /// The escape found by the last fused pass, as the one-thread pass reports it.
-    fn escape_error(&self) -> SimulationError {
-        let (w, index) = self.escaped.expect("an escape was recorded");
-        let p = &self.particles[index];
-        let height = self.walls[w].state(self.time()).height;
-        SimulationError::Escaped {
-            step: self.step,
-            id: p.id,
-            wall: self.walls[w].name.clone(),
-            z: p.position.z,
-            wall_height: height,
-        }
-    }
-
     /// Runs one chunk (module docs); returns the fused passes run and how it ended, with the
     /// step counters, statistics and worst contacts updated as one thread would leave them.
     fn two_thread_chunk(&mut self, max_steps: u64, close_first: bool, start_with_pairs: bool) -> (u64, ChunkEnd) {
