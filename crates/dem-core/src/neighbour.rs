@@ -35,6 +35,11 @@ pub struct Pair {
 /// pairs within the first block, then those within the second, then those that join the
 /// blocks. Forces are summed in that order with one thread or two (two threads do the first
 /// two groups at once, then the third), so a run is bit-identical for either count.
+///
+/// Within each block the pairs are sorted by their *later member* (the larger particle
+/// index), so that the step can evaluate each pair right after the particle pass has moved
+/// its later member, while both records are still in cache
+/// ([`NeighbourList::later_member_starts`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PairSegments {
     /// Pairs `[0, first_block_end)` join particles of the first block.
@@ -209,8 +214,13 @@ pub struct NeighbourList<H> {
     detached: bool,
     builds: u64,
     segments: PairSegments,
+    /// `later_starts[k]`: the first pair within a block whose later member has index `≥ k`
+    /// (`n + 1` entries; see [`NeighbourList::later_member_starts`]).
+    later_starts: Vec<u32>,
     /// Scratch: the three groups of pairs found from each half of the cell order.
     scratch: [[Vec<Pair>; 3]; 2],
+    /// Scratch: the within-block pairs before their sort by later member.
+    unsorted: Vec<Pair>,
 }
 
 impl<H: Copy + Default + PartialEq> NeighbourList<H> {
@@ -226,7 +236,9 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
             detached: false,
             builds: 0,
             segments: PairSegments::default(),
+            later_starts: Vec::new(),
             scratch: Default::default(),
+            unsorted: Vec::new(),
         }
     }
 
@@ -283,7 +295,8 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     /// The particles are first copied in cell order into a compact array (position, radius,
     /// index: 40 bytes), so the 27-cell stencil reads contiguous memory instead of one
     /// scattered 152-byte record per candidate. The pairs come out grouped into the three
-    /// [`PairSegments`] of the two particle blocks, each group in the order found.
+    /// [`PairSegments`] of the two particle blocks: the pairs within each block sorted by later
+    /// member (stably, in the order found), the joining pairs in the order found.
     pub fn rebuild(&mut self, particles: &[Particle], domain: &PeriodicBox) {
         self.rebuild_on(particles, domain, None);
     }
@@ -302,6 +315,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.builds += 1;
         if particles.is_empty() {
             self.segments = PairSegments::default();
+            self.later_starts.clear();
             return;
         }
         let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
@@ -332,7 +346,12 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
             second_block_end: first[0].len() + second[0].len() + first[1].len() + second[1].len(),
             middle,
         };
-        for pair in group(0).chain(group(1)).chain(group(2)) {
+        self.unsorted.clear();
+        self.unsorted.extend(group(0).chain(group(1)));
+        sort_by_later_member(&self.unsorted, particles.len(), &mut self.later_starts, &mut self.pairs);
+        self.unsorted.clear();
+        self.unsorted.extend(self.pairs.drain(..).chain(group(2).copied()));
+        for pair in &self.unsorted {
             let history = if self.carried.is_empty() {
                 H::default()
             } else {
@@ -348,9 +367,19 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.reference_positions.extend(particles.iter().map(|p| p.position));
     }
 
-    /// The pairs, their histories (mutable) and the reference positions, borrowed together.
-    pub(crate) fn parts_mut(&mut self) -> (&[Pair], &mut [H], &[Vec3]) {
-        (&self.pairs, &mut self.histories, &self.reference_positions)
+    /// The pairs, their histories (mutable), the reference positions and the later-member
+    /// starts, borrowed together.
+    pub(crate) fn parts_mut(&mut self) -> (&[Pair], &mut [H], &[Vec3], &[u32]) {
+        (&self.pairs, &mut self.histories, &self.reference_positions, &self.later_starts)
+    }
+
+    /// Where the pairs within a block lie by later member: the pairs of either block whose
+    /// larger particle index is `k` are `pairs[starts[k]..starts[k + 1]]` (`n + 1` entries,
+    /// `starts[n]` = the end of the second block's pairs; empty for an empty list). A pass over
+    /// particles `[a, b)` can so be followed by the pairs `starts[a]..starts[b]`, all of whose
+    /// members it has just moved.
+    pub fn later_member_starts(&self) -> &[u32] {
+        &self.later_starts
     }
 
     /// The pair list's grouping by particle block (see [`PairSegments`]).
@@ -379,6 +408,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.histories.clear();
         self.reference_positions.clear();
         self.segments = PairSegments::default();
+        self.later_starts.clear();
         self.detached = true;
     }
 
@@ -442,21 +472,29 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     /// the reference positions of the build that made them and the build count. The cell grid
     /// is scratch, refilled at the next build.
     ///
-    /// The pairs are grouped by block as a build groups them (a stable partition: a list saved
-    /// from a build is unchanged).
+    /// The pairs are grouped and sorted as a build leaves them (stably: a list saved from a
+    /// build is unchanged): within-block pairs by later member, then the joining pairs.
     pub fn restore(&mut self, pairs: Vec<Pair>, histories: Vec<H>, reference_positions: Vec<Vec3>, builds: u64) {
-        let middle = block_boundary(reference_positions.len());
+        let n = reference_positions.len();
+        let middle = block_boundary(n);
         let group = |p: &Pair| match ((p.i as usize) < middle, (p.j as usize) < middle) {
             (true, true) => 0,
             (false, false) => 1,
             _ => 2,
         };
+        // Within-block pairs by later member (every first-block index is below every
+        // second-block one), joining pairs after all of them.
+        let key = |p: &Pair| if group(p) == 2 { n } else { p.i.max(p.j) as usize };
         let mut entries: Vec<(Pair, H)> = pairs.into_iter().zip(histories).collect();
-        entries.sort_by_key(|(p, _)| group(p));
+        entries.sort_by_key(|(p, _)| key(p));
         let first_block_end = entries.iter().filter(|(p, _)| group(p) == 0).count();
         let second_block_end = first_block_end + entries.iter().filter(|(p, _)| group(p) == 1).count();
         self.segments = PairSegments { first_block_end, second_block_end, middle };
         (self.pairs, self.histories) = entries.into_iter().unzip();
+        let within: Vec<Pair> = self.pairs[..second_block_end].to_vec();
+        let mut sorted = Vec::new();
+        sort_by_later_member(&within, n, &mut self.later_starts, &mut sorted);
+        debug_assert_eq!(sorted, within, "a stable sort of sorted pairs changes nothing");
         self.reference_positions = reference_positions;
         self.carried.clear();
         self.detached = false;
@@ -480,6 +518,33 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     pub fn cell_order(&self) -> &[u32] {
         &self.grid.order
     }
+}
+
+/// Sorts `pairs` stably by later member (larger index) into `sorted` (a counting sort over the
+/// `n` particle indices), and sets `starts` to the `n + 1` start offsets of each later member.
+fn sort_by_later_member(pairs: &[Pair], n: usize, starts: &mut Vec<u32>, sorted: &mut Vec<Pair>) {
+    let later = |p: &Pair| p.i.max(p.j) as usize;
+    starts.clear();
+    starts.resize(n + 1, 0);
+    for p in pairs {
+        starts[later(p) + 1] += 1;
+    }
+    for k in 0..n {
+        starts[k + 1] += starts[k];
+    }
+    sorted.clear();
+    sorted.resize(pairs.len(), Pair { i: 0, j: 0 });
+    // Fill with a cursor per particle: `starts[k]` advanced past each placed pair, then the
+    // cursors shifted back by one slot (as the cell grid's fill does).
+    for p in pairs {
+        let slot = &mut starts[later(p)];
+        sorted[*slot as usize] = *p;
+        *slot += 1;
+    }
+    for k in (1..=n).rev() {
+        starts[k] = starts[k - 1];
+    }
+    starts[0] = 0;
 }
 
 /// All pairs closer than `R_i + R_j + skin`, by testing every pair: the oracle for tests.

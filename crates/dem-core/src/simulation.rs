@@ -200,8 +200,15 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
     joining_copy: Vec<M::History>,
     /// The escape found by the last fused pass (wall, particle index).
     escaped: Option<(usize, usize)>,
-    /// The pair with the largest overlap of the last two-thread step, if a pair holds it.
+    /// The pair with the largest overlap of the last step, if a pair holds it (indices).
     worst_pair: Option<(usize, usize)>,
+    /// Per particle, 1 if it moved beyond half the skin in the step in progress: its pairs
+    /// wait for the neighbour-list build that ends the step (see [`Simulation::run`]).
+    far: Vec<u8>,
+    /// Some entry of `far` may be set (cleared at the start of the next step).
+    far_dirty: bool,
+    /// Scratch for re-ordering `far`.
+    scratch_far: Vec<u8>,
 }
 
 impl<M: ContactModel, I: Integrator> Simulation<M, I> {
@@ -279,7 +286,11 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             joining_copy: Vec::new(),
             escaped: None,
             worst_pair: None,
+            far: Vec::new(),
+            far_dirty: false,
+            scratch_far: Vec::new(),
         };
+        sim.far.resize(sim.particles.len(), 0);
         sim.neighbours.rebuild(&sim.particles, &sim.domain);
         sim.update_wall_proximity();
         sim.compute_forces(HistoryUpdate::Keep)?;
@@ -390,10 +401,13 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     ///
     /// The steps are fused: velocity Verlet's closing half kick of one step, the opening half
     /// kick and drift of the next, gravity and the wall contacts are one pass over the
-    /// particles, followed by the pair loop; the last closing kick comes after the loop. Each
-    /// particle sees exactly the arithmetic of separate passes in the same order (kick, kick,
-    /// drift; force = gravity, then each wall, then the pairs), so the trajectory is
-    /// bit-identical to stepping one step at a time; only memory traffic is saved.
+    /// particles, interleaved with the pair loop slice by slice (each pair right after its
+    /// later member in memory has moved, while both records are in cache); the last closing
+    /// kick comes after the loop. Each particle sees exactly the arithmetic of separate passes
+    /// in the same order (kick, kick, drift; force = gravity, then each wall, then its pairs in
+    /// list order), so the trajectory is bit-identical to stepping one step at a time; only
+    /// memory traffic is saved. The pairs of a particle that moved beyond half the skin are
+    /// evaluated after the neighbour-list build that ends its step.
     pub fn run(&mut self, steps: u64) -> Result<(), SimulationError> {
         self.run_observed(steps, &mut NoObserver)
     }
@@ -414,11 +428,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             return self.run_two_threads(steps);
         }
         for k in 0..steps {
-            if self.integrate_gravity_walls(dt, k > 0, observer)? {
-                self.check_finite()?;
-                self.rebuild();
-            }
-            self.pair_forces(HistoryUpdate::Advance, observer)?;
+            self.wavefront_step(dt, k > 0, observer)?;
         }
         self.closing_kick(dt)
     }
@@ -428,17 +438,31 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         self.run(1)
     }
 
-    /// The fused particle pass of a step: (if `close_previous`) the previous step's closing half
-    /// kick with a finiteness check, then the opening half kick and drift, the largest
-    /// displacement since the last neighbour build, gravity and the wall contacts at the new
-    /// time. Returns whether the neighbour list must be rebuilt (some particle moved more than
-    /// half the skin since the last build).
-    fn integrate_gravity_walls<O: ContactObserver>(
+    /// One step but its closing half kick, as a *wavefront* over memory: for each slice of
+    /// [`WAVE_CHUNK`] particles, the fused pass (closing half kick of the previous step if
+    /// `close_previous`, opening half kick, drift, gravity, walls, displacement since the last
+    /// build), then at once the pairs within a block whose later member is in the slice
+    /// ([`NeighbourList::later_member_starts`]): both members have just been moved and are
+    /// still in cache (on a bed larger than the L2 cache a separate pair loop read every record
+    /// a second time from L3). Then the pairs joining the two blocks.
+    ///
+    /// The list is valid for every pair of particles that moved at most half the skin since
+    /// the last build (a missed contact needs `|Δx_i| + |Δx_j| > skin`). A particle that moved
+    /// farther is flagged in `far` and its pairs are skipped; the step then ends with a build
+    /// and the pairs of the new list with a flagged member ([`Self::finish_far_step`]). Every
+    /// contact is so evaluated exactly once, from a valid list. A particle's forces are added
+    /// in the same order whatever the slice size or thread count: gravity, walls, then its
+    /// pairs in list order (within-block, joining, then those of flagged particles).
+    fn wavefront_step<O: ContactObserver>(
         &mut self,
         dt: f64,
         close_previous: bool,
         observer: &mut O,
-    ) -> Result<bool, SimulationError> {
+    ) -> Result<(), SimulationError> {
+        if self.far_dirty {
+            self.far.fill(0);
+            self.far_dirty = false;
+        }
         let next_time = self.stage_start_time + (self.stage_steps + 1) as f64 * self.dt;
         self.wall_states.clear();
         self.wall_states.extend(self.walls.iter().map(|w| w.state(next_time)));
@@ -455,26 +479,125 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             next_time,
             previous_time: self.time(),
         };
-        let reference = self.neighbours.reference_positions();
-        // The wall histories as slices, without allocating (the vibrated bed has two walls).
-        let outcome = if self.walls.len() <= MAX_INLINE_WALLS {
-            let mut walls = self.wall_histories.iter_mut();
-            let mut all: [&mut [M::History]; MAX_INLINE_WALLS] =
-                std::array::from_fn(|_| walls.next().map_or(&mut [][..], |h| &mut h[..]));
-            pass.run(&mut self.particles, reference, &self.near_walls, &mut all, observer)
-        } else {
-            let mut many: Vec<&mut [M::History]> = self.wall_histories.iter_mut().map(|h| &mut h[..]).collect();
-            pass.run(&mut self.particles, reference, &self.near_walls, &mut many, observer)
+        let observing = O::ACTIVE && self.model.has_history();
+        let events = PairEvents {
+            step: self.step + 1,
+            time: next_time,
+            gravity: self.gravity,
+            step_dt: dt,
+            observing,
+            wants_forces: observing && observer.wants_forces(),
         };
+        let segments = self.neighbours.segments();
+        let (pairs, histories, reference, starts) = self.neighbours.parts_mut();
+        let unbuilt = reference.is_empty();
+        let (model, domain) = (&self.model, &self.domain);
+        let particles = &mut self.particles[..];
+        let far = &mut self.far[..];
+        let n = particles.len();
+        let mut outcome = PassOutcome::default();
+        let mut tally = PairTally::default();
+        {
+            // The wall histories as slices, without allocating (the vibrated bed has two walls).
+            let mut inline: [&mut [M::History]; MAX_INLINE_WALLS] = Default::default();
+            let mut many: Vec<&mut [M::History]> = Vec::new();
+            let wall_histories: &mut [&mut [M::History]] = if self.walls.len() <= MAX_INLINE_WALLS {
+                for (slot, h) in inline.iter_mut().zip(self.wall_histories.iter_mut()) {
+                    *slot = &mut h[..];
+                }
+                &mut inline[..]
+            } else {
+                many.extend(self.wall_histories.iter_mut().map(|h| &mut h[..]));
+                &mut many[..]
+            };
+            let mut start = 0;
+            while start < n {
+                let end = (start + WAVE_CHUNK).min(n);
+                let part = pass.run(particles, reference, &self.near_walls, wall_histories, far, start..end, observer);
+                outcome = outcome.then(part);
+                let filter = if outcome.beyond_half_skin { PairFilter::SkipFlagged } else { PairFilter::All };
+                let range = starts[start] as usize..starts[end] as usize;
+                let group =
+                    PairGroup { pairs: &pairs[range.clone()], histories: &mut histories[range], offset: 0, filter };
+                pair_run(
+                    model,
+                    *domain,
+                    particles,
+                    group,
+                    far,
+                    dt,
+                    HistoryUpdate::Advance,
+                    &events,
+                    observer,
+                    &mut tally,
+                );
+                start = end;
+            }
+        }
         self.step += 1;
         self.stage_steps += 1;
         if outcome.escaped.is_some() {
             self.escaped = outcome.escaped;
             return Err(self.escape_error());
         }
+        let any_far = outcome.beyond_half_skin;
+        let joining = segments.second_block_end..pairs.len();
+        let filter = if any_far { PairFilter::SkipFlagged } else { PairFilter::All };
+        let group = PairGroup { pairs: &pairs[joining.clone()], histories: &mut histories[joining], offset: 0, filter };
+        pair_run(model, *domain, particles, group, far, dt, HistoryUpdate::Advance, &events, observer, &mut tally);
         self.statistics = outcome.stats;
         self.worst_wall = outcome.worst_wall;
-        Ok(outcome.beyond_half_skin || self.neighbours.reference_positions().is_empty())
+        self.worst_pair = None;
+        self.merge_pairs(tally);
+        if any_far || unbuilt {
+            self.far_dirty = true;
+            self.finish_far_step(&events, observer)?;
+        }
+        if self.statistics.max_overlap_fraction > MAX_OVERLAP_FRACTION {
+            return Err(self.overlap_error(self.worst_pair));
+        }
+        Ok(())
+    }
+
+    /// The end of a step in which some particle moved beyond half the skin: the finiteness
+    /// check, a neighbour-list build, and the pairs of the new list with a flagged member
+    /// (module docs of [`Self::wavefront_step`]), evaluated in list order.
+    fn finish_far_step<O: ContactObserver>(
+        &mut self,
+        events: &PairEvents,
+        observer: &mut O,
+    ) -> Result<(), SimulationError> {
+        self.check_finite()?;
+        self.rebuild();
+        let (pairs, histories, _, _) = self.neighbours.parts_mut();
+        let mut tally = PairTally::default();
+        let group = PairGroup { pairs, histories, offset: 0, filter: PairFilter::OnlyFlagged };
+        let (model, domain, far) = (&self.model, self.domain, &self.far);
+        pair_run(
+            model,
+            domain,
+            &mut self.particles,
+            group,
+            far,
+            self.dt,
+            HistoryUpdate::Advance,
+            events,
+            observer,
+            &mut tally,
+        );
+        self.far.fill(0);
+        self.far_dirty = false;
+        self.merge_pairs(tally);
+        Ok(())
+    }
+
+    /// Adds a pair tally (of pairs after those already counted) to the step's statistics.
+    fn merge_pairs(&mut self, tally: PairTally) {
+        self.statistics.pair_contacts += tally.contacts;
+        if tally.max_fraction > self.statistics.max_overlap_fraction {
+            self.statistics.max_overlap_fraction = tally.max_fraction;
+            self.worst_pair = tally.worst;
+        }
     }
 
     /// Velocity Verlet's closing half kick of the last step, with the finiteness check.
@@ -638,6 +761,13 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             self.scratch_histories.extend(order.iter().map(|&k| histories[k]));
             std::mem::swap(histories, &mut self.scratch_histories);
         }
+        self.scratch_far.clear();
+        self.scratch_far.extend(order.iter().map(|&k| self.far[k]));
+        std::mem::swap(&mut self.far, &mut self.scratch_far);
+        // The step's worst contacts, named by index in its error, follow their particles.
+        let new_index = |old: usize| order.iter().position(|&k| k == old).expect("a permutation");
+        self.worst_wall = self.worst_wall.map(|(w, p)| (w, new_index(p)));
+        self.worst_pair = self.worst_pair.map(|(i, j)| (new_index(i), new_index(j)));
     }
 
     /// Computes forces and torques on every particle at the current positions, velocities and
@@ -700,61 +830,33 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             HistoryUpdate::Keep => 0.0,
         };
         let observing = O::ACTIVE && self.model.has_history();
-        let wants_forces = observing && observer.wants_forces();
-        let (step, gravity, step_dt, time) = (self.step, self.gravity, self.dt, self.time());
-        let mut stats = self.statistics;
-        let domain = self.domain;
-        let model = &self.model;
-        let particles = &mut self.particles;
-        let mut worst_pair: Option<(usize, usize)> = None;
-        for (pair, history) in self.neighbours.pairs.iter().zip(self.neighbours.histories.iter_mut()) {
-            let (i, j) = (pair.i as usize, pair.j as usize);
-            let (pi, pj) = (&particles[i], &particles[j]);
-            let separation = domain.separation(&pi.position, &pj.position);
-            let Some(contact) = pair_contact(model, pi, pj, &separation, dt) else {
-                // Most listed pairs are apart with a fresh history: test the cheap flag, and
-                // write only a loaded one.
-                if model.history_loaded(history) {
-                    if observing {
-                        emit_pair_event(observer, false, step, time, pi, pj, &gravity, step_dt, &separation);
-                    }
-                    *history = M::History::default();
-                }
-                continue;
-            };
-            if observing && !model.history_loaded(history) {
-                emit_pair_event(observer, true, step, time - step_dt, pi, pj, &gravity, step_dt, &contact.state.normal);
-            }
-            stats.pair_contacts += 1;
-            let fraction = contact.state.normal_overlap / (2.0 * pi.radius.min(pj.radius));
-            if fraction > stats.max_overlap_fraction {
-                stats.max_overlap_fraction = fraction;
-                worst_pair = Some((i, j));
-            }
-            let f = match update {
-                HistoryUpdate::Advance => model.force(&contact.state, history),
-                HistoryUpdate::Keep => model.force(&contact.state, &mut history.clone()),
-            };
-            if wants_forces {
-                let geometry = ForceGeometry {
-                    normal: contact.state.normal,
-                    overlap: contact.state.normal_overlap,
-                    branch: separation,
-                    point_z: pi.position.z + contact.lever_i * contact.state.normal.z,
-                    first_z: pi.position.z,
-                };
-                emit_force(observer, step, pi.id, PartnerId::Particle(pj.id), &geometry, &f);
-            }
-            let loads = pair_loads(&contact, &f);
-            particles[i].force += loads.force_on_i;
-            particles[i].torque += loads.torque_on_i;
-            particles[j].force -= loads.force_on_i;
-            particles[j].torque += loads.torque_on_j;
-        }
-        self.statistics = stats;
-
-        if stats.max_overlap_fraction > MAX_OVERLAP_FRACTION {
-            return Err(self.overlap_error(worst_pair));
+        let events = PairEvents {
+            step: self.step,
+            time: self.time(),
+            gravity: self.gravity,
+            step_dt: self.dt,
+            observing,
+            wants_forces: observing && observer.wants_forces(),
+        };
+        let mut tally = PairTally::default();
+        let (pairs, histories, _, _) = self.neighbours.parts_mut();
+        let group = PairGroup { pairs, histories, offset: 0, filter: PairFilter::All };
+        pair_run(
+            &self.model,
+            self.domain,
+            &mut self.particles,
+            group,
+            &self.far,
+            dt,
+            update,
+            &events,
+            observer,
+            &mut tally,
+        );
+        self.worst_pair = None;
+        self.merge_pairs(tally);
+        if self.statistics.max_overlap_fraction > MAX_OVERLAP_FRACTION {
+            return Err(self.overlap_error(self.worst_pair));
         }
         Ok(())
     }
@@ -869,6 +971,8 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         self.stage_steps = state.stage_steps;
         self.step = state.step;
         self.statistics = state.statistics;
+        self.far.fill(0);
+        self.far_dirty = false;
         self.update_wall_proximity();
         Ok(())
     }
@@ -940,15 +1044,19 @@ struct PassOutcome {
 }
 
 impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
-    /// The pass over `particles`, with their reference positions and, per wall, their wall
-    /// histories. Each particle is independent of the others here: the pass could be split
-    /// over threads bit-identically (BENCHMARKS.md records why it is not yet).
+    /// The pass over `particles[range]`, with their reference positions and, per wall, their
+    /// wall histories (all slices indexed like `particles`); a particle found beyond half the
+    /// skin is flagged in `far`. Each particle is independent of the others here, so the pass
+    /// can run over any slices in any order with the same result.
+    #[allow(clippy::too_many_arguments)]
     fn run<O: ContactObserver>(
         &self,
         particles: &mut [Particle],
         reference: &[Vec3],
         near_walls: &[u8],
         wall_histories: &mut [&mut [M::History]],
+        far: &mut [u8],
+        range: std::ops::Range<usize>,
         observer: &mut O,
     ) -> PassOutcome {
         let (dt, gravity, step, next_time, previous_time) =
@@ -960,7 +1068,10 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
         let has_history = self.walls.first().is_some_and(|w| w.model.has_history());
         let observing = O::ACTIVE && has_history;
         let wants_forces = observing && observer.wants_forces();
-        for (index, p) in particles.iter_mut().enumerate() {
+        let first = range.start;
+        let slices = particles[range.clone()].iter_mut().zip(&reference[range.clone()]).zip(&near_walls[range]);
+        for (local, ((p, reference), &near_flags)) in slices.enumerate() {
+            let index = first + local;
             if self.close_previous {
                 self.integrator.post_force(&mut p.body(), dt);
             }
@@ -970,8 +1081,11 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
             // for a non-finite position (so for a non-finite velocity, drifted into it): the
             // caller then checks every particle before rebuilding.
             #[allow(clippy::neg_cmp_op_on_partial_ord)] // true for NaN, on purpose (above)
-            let moved_far = !((p.position - reference[index]).norm_squared() <= self.rebuild_threshold_sq);
+            let moved_far = !((p.position - reference).norm_squared() <= self.rebuild_threshold_sq);
             out.beyond_half_skin |= moved_far;
+            if moved_far {
+                far[index] = 1;
+            }
             p.force = match self.common_weight {
                 Some(weight) => weight,
                 // One division per particle, not three (nalgebra divides each component).
@@ -982,7 +1096,7 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
             // wall at the last build can neither touch it nor hold a history to reset there
             // (nearly every particle of the fluidised bed); one that has moved farther (this
             // step ends with a build) visits every wall.
-            let near = if moved_far { u8::MAX } else { near_walls[index] };
+            let near = if moved_far { u8::MAX } else { near_flags };
             if near == 0 {
                 continue;
             }
@@ -1030,6 +1144,169 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
         }
         out
     }
+}
+
+impl PassOutcome {
+    /// This pass's outcome followed by `later`'s (of the particles after these in memory), as
+    /// one pass over both would have found them.
+    fn then(self, later: PassOutcome) -> PassOutcome {
+        let mut out = self;
+        out.beyond_half_skin |= later.beyond_half_skin;
+        out.stats.wall_contacts += later.stats.wall_contacts;
+        if later.stats.max_overlap_fraction > out.stats.max_overlap_fraction {
+            out.stats.max_overlap_fraction = later.stats.max_overlap_fraction;
+            out.worst_wall = later.worst_wall;
+        }
+        out.escaped = out.escaped.or(later.escaped);
+        out
+    }
+
+    /// The outcome of a pass over particles that start at global index `offset`.
+    fn shifted(mut self, offset: usize) -> PassOutcome {
+        self.worst_wall = self.worst_wall.map(|(w, i)| (w, i + offset));
+        self.escaped = self.escaped.map(|(w, i)| (w, i + offset));
+        self
+    }
+}
+
+/// Particles per slice of the wavefront step ([`Simulation::wavefront_step`]): 64 records
+/// (9.7 kB) stay in L1 between their pass and their pairs.
+const WAVE_CHUNK: usize = 64;
+
+/// Contacts of a group of pairs and the first pair with the largest overlap (global indices).
+#[derive(Clone, Copy, Debug, Default)]
+struct PairTally {
+    contacts: usize,
+    max_fraction: f64,
+    worst: Option<(usize, usize)>,
+}
+
+/// What pair events of the force computation in progress report (observer module).
+#[derive(Clone, Copy, Debug)]
+struct PairEvents {
+    /// The step being computed and the time at its end.
+    step: u64,
+    time: f64,
+    gravity: Vec3,
+    /// The time step, for the full-step states of events (time).
+    step_dt: f64,
+    /// An active observer and a model with histories: events are reported.
+    observing: bool,
+    /// The observer also wants every contact's force.
+    wants_forces: bool,
+}
+
+/// Which pairs of a group [`pair_run`] evaluates, by the `far` flags of their members.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum PairFilter {
+    /// Every pair (no particle of the step is flagged).
+    All,
+    /// The pairs without a flagged member (the others wait for the step's build).
+    SkipFlagged,
+    /// The pairs with a flagged member (after the build).
+    OnlyFlagged,
+}
+
+/// A run of consecutive pairs of the list with their histories; `particles[0]` of the slice
+/// they are evaluated on has global index `offset`.
+struct PairGroup<'a, H> {
+    pairs: &'a [Pair],
+    histories: &'a mut [H],
+    offset: usize,
+    filter: PairFilter,
+}
+
+/// The pairs of `group`, in order, on `particles` (and `far`, indexed alike). Out of line so
+/// that the pair loop gets registers of its own (inlined into the step, it reloaded the box
+/// from the stack at every pair), with the box by value.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn pair_run<M: ContactModel, O: ContactObserver>(
+    model: &M,
+    domain: PeriodicBox,
+    particles: &mut [Particle],
+    group: PairGroup<'_, M::History>,
+    far: &[u8],
+    dt: f64,
+    update: HistoryUpdate,
+    events: &PairEvents,
+    observer: &mut O,
+    tally: &mut PairTally,
+) {
+    let offset = group.offset;
+    for (&pair, history) in group.pairs.iter().zip(group.histories.iter_mut()) {
+        if group.filter != PairFilter::All {
+            let flagged = (far[pair.i as usize - offset] | far[pair.j as usize - offset]) != 0;
+            if flagged != (group.filter == PairFilter::OnlyFlagged) {
+                continue;
+            }
+        }
+        evaluate_pair(model, &domain, particles, offset, pair, history, dt, update, events, observer, tally);
+    }
+}
+
+/// One listed pair of the force computation: the contact test, the law (advancing the
+/// history with [`HistoryUpdate::Advance`]), the loads on both particles, the tally and the
+/// observer's events. `particles[0]` has global index `offset`; `pair` holds global indices.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn evaluate_pair<M: ContactModel, O: ContactObserver>(
+    model: &M,
+    domain: &PeriodicBox,
+    particles: &mut [Particle],
+    offset: usize,
+    pair: Pair,
+    history: &mut M::History,
+    dt: f64,
+    update: HistoryUpdate,
+    events: &PairEvents,
+    observer: &mut O,
+    tally: &mut PairTally,
+) {
+    let (i, j) = (pair.i as usize - offset, pair.j as usize - offset);
+    let (pi, pj) = (&particles[i], &particles[j]);
+    let separation = domain.separation(&pi.position, &pj.position);
+    let Some(contact) = pair_contact(model, pi, pj, &separation, dt) else {
+        // Most listed pairs are apart with a fresh history: test the cheap flag, and write
+        // only a loaded one.
+        if model.history_loaded(history) {
+            if O::ACTIVE && events.observing {
+                let (step, time, g, step_dt) = (events.step, events.time, &events.gravity, events.step_dt);
+                emit_pair_event(observer, false, step, time, pi, pj, g, step_dt, &separation);
+            }
+            *history = M::History::default();
+        }
+        return;
+    };
+    if O::ACTIVE && events.observing && !model.history_loaded(history) {
+        let (step, time, g, step_dt) = (events.step, events.time - events.step_dt, &events.gravity, events.step_dt);
+        emit_pair_event(observer, true, step, time, pi, pj, g, step_dt, &contact.state.normal);
+    }
+    tally.contacts += 1;
+    let fraction = contact.state.normal_overlap / (2.0 * pi.radius.min(pj.radius));
+    if fraction > tally.max_fraction {
+        tally.max_fraction = fraction;
+        tally.worst = Some((pair.i as usize, pair.j as usize));
+    }
+    let f = match update {
+        HistoryUpdate::Advance => model.force(&contact.state, history),
+        HistoryUpdate::Keep => model.force(&contact.state, &mut history.clone()),
+    };
+    if O::ACTIVE && events.wants_forces {
+        let geometry = ForceGeometry {
+            normal: contact.state.normal,
+            overlap: contact.state.normal_overlap,
+            branch: separation,
+            point_z: pi.position.z + contact.lever_i * contact.state.normal.z,
+            first_z: pi.position.z,
+        };
+        emit_force(observer, events.step, pi.id, PartnerId::Particle(pj.id), &geometry, &f);
+    }
+    let loads = pair_loads(&contact, &f);
+    particles[i].force += loads.force_on_i;
+    particles[i].torque += loads.torque_on_i;
+    particles[j].force -= loads.force_on_i;
+    particles[j].torque += loads.torque_on_j;
 }
 
 /// What a particle–wall contact did.

@@ -6,26 +6,32 @@
 //! thread steps the first block and a thread of the simulation's rayon pool the second, each
 //! through the whole chunk, meeting at a spinning barrier twice per step:
 //!
-//! 1. each side runs the fused pass over its block and copies its particles of the pairs that
-//!    join the blocks into its *halo* (one copy per such pair, in pair order); barrier; both
-//!    read both outcomes and stop alike if a particle moved beyond half the skin (the caller
-//!    then rebuilds and starts a new chunk with this step's pair phase) or escaped;
-//! 2. each side runs the pairs within its block, then every pair joining the blocks, reading
-//!    the partner from the other side's halo and adding only its own particle's share; barrier;
-//!    both read both tallies and stop alike on an excessive overlap or at the last step.
+//! 1. each side runs the wavefront over its block (the fused pass of each slice of particles,
+//!    then the block's pairs whose later member is in the slice: `Simulation::wavefront_step`)
+//!    and copies its particles of the pairs that join the blocks into its *halo* (one copy per
+//!    such pair, in pair order); barrier; both read both outcomes and stop alike if a particle
+//!    escaped;
+//! 2. each side runs every pair joining the blocks, reading the partner from the other side's
+//!    halo and adding only its own particle's share; barrier; both stop alike if a particle
+//!    moved beyond half the skin (the caller then checks, rebuilds and evaluates the pairs of
+//!    the flagged particles, as one thread does), on an excessive overlap or at the last step.
 //!
 //! Both sides evaluate each joining pair with the same inputs and arithmetic, so they agree
 //! bit for bit; the calling side advances the stored histories of those pairs and the other a
 //! copy of them, discarded at the end of the chunk. Every particle adds its forces in the
 //! order of one thread (gravity, walls, pairs within its block in list order, then joining
-//! pairs in list order), so a run is bit-identical with one thread or two.
+//! pairs in list order, then after a build the pairs of particles that moved beyond half the
+//! skin), so a run is bit-identical with one thread or two.
 //!
 //! Synchronisation is a spin barrier (well under a microsecond when both cores are free): an
 //! OS barrier per phase costs more than half a step's work at N = 6400 (BENCHMARKS.md). If the
 //! second core is busy the spinning side waits for it to be scheduled (it yields after a short
 //! spin), so two threads on one free core run slower than one.
 
-use super::{FusedPass, MAX_INLINE_WALLS, PassOutcome, Simulation};
+use super::{
+    FusedPass, HistoryUpdate, MAX_INLINE_WALLS, PairEvents, PairFilter, PairGroup, PairTally, PassOutcome, Simulation,
+    WAVE_CHUNK, pair_run,
+};
 use crate::Vec3;
 use crate::boundary::{PlaneWall, WallState};
 use crate::contact::{pair_contact, pair_loads};
@@ -98,17 +104,20 @@ pub(super) struct HaloBody {
     angular_velocity: Vec3,
     radius: f64,
     inverse_mass: f64,
+    /// The particle moved beyond half the skin this step (its pairs wait for the build).
+    far: bool,
 }
 
 impl HaloBody {
     #[inline(always)]
-    fn of(p: &Particle) -> Self {
+    fn of(p: &Particle, far: bool) -> Self {
         Self {
             position: p.position,
             velocity: p.velocity,
             angular_velocity: p.angular_velocity,
             radius: p.radius,
             inverse_mass: p.inverse_mass,
+            far,
         }
     }
 
@@ -128,14 +137,6 @@ impl HaloBody {
     }
 }
 
-/// Contacts of a group of pairs and the first pair with the largest overlap (global indices).
-#[derive(Clone, Copy, Debug, Default)]
-struct PairTally {
-    contacts: usize,
-    max_fraction: f64,
-    worst: Option<(usize, usize)>,
-}
-
 /// What a side reports at a barrier: the fused pass of the current step (global indices) and
 /// the pair tallies of its block and (the calling side only) of the joining pairs.
 #[derive(Clone, Copy, Debug, Default)]
@@ -150,7 +151,8 @@ struct Post {
 enum ChunkEnd {
     /// The requested steps are done.
     Done,
-    /// A particle moved beyond half the skin: rebuild, then this step's pair phase.
+    /// A particle moved beyond half the skin: check, rebuild, then the pairs of the flagged
+    /// particles (`Simulation::finish_far_step`).
     Rebuild,
     /// A particle escaped through a wall in the last fused pass.
     Escaped,
@@ -177,8 +179,8 @@ struct Shared<'a, M: ContactModel, I: Integrator> {
     max_steps: u64,
     /// Whether the first fused pass closes the previous step (false at the start of a run).
     close_first: bool,
-    /// Start with the pair phase of a step whose fused pass ran before a rebuild.
-    start_with_pairs: bool,
+    /// `NeighbourList::later_member_starts` (global pair indices).
+    later_starts: &'a [u32],
     barrier: SpinBarrier,
     /// `posts[round % 2][side]`: a side may write the next round's post while the other
     /// still reads this round's.
@@ -197,7 +199,11 @@ struct Side<'a, H> {
     near_walls: &'a [u8],
     wall_histories: [&'a mut [H]; MAX_INLINE_WALLS],
     block_pairs: &'a [Pair],
+    /// Global index in the pair list of `block_pairs[0]`.
+    pair_base: usize,
     block_histories: &'a mut [H],
+    /// This block's part of `Simulation::far`.
+    far: &'a mut [u8],
     /// The joining pairs' histories: the stored ones (side 0) or a copy (side 1).
     joining_histories: &'a mut [H],
 }
@@ -211,17 +217,29 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     /// [`Simulation::run`] on two threads (no observer).
     pub(super) fn run_two_threads(&mut self, steps: u64) -> Result<(), SimulationError> {
         let mut done = 0;
-        let mut pairs_pending = false;
-        while done < steps || pairs_pending {
-            let (fused, end) = self.two_thread_chunk(steps - done, done > 0, pairs_pending);
+        while done < steps {
+            if self.far_dirty {
+                self.far.fill(0);
+                self.far_dirty = false;
+            }
+            let (fused, end) = self.two_thread_chunk(steps - done, done > 0);
             done += fused;
-            pairs_pending = false;
             match end {
                 ChunkEnd::Done => {}
                 ChunkEnd::Rebuild => {
-                    self.check_finite()?;
-                    self.rebuild();
-                    pairs_pending = true;
+                    self.far_dirty = true;
+                    let events = PairEvents {
+                        step: self.step,
+                        time: self.time(),
+                        gravity: self.gravity,
+                        step_dt: self.dt,
+                        observing: false,
+                        wants_forces: false,
+                    };
+                    self.finish_far_step(&events, &mut NoObserver)?;
+                    if self.statistics.max_overlap_fraction > MAX_OVERLAP_FRACTION {
+                        return Err(self.overlap_error(self.worst_pair));
+                    }
                 }
                 ChunkEnd::Escaped => return Err(self.escape_error()),
                 ChunkEnd::Overlap => return Err(self.overlap_error(self.worst_pair)),
@@ -232,15 +250,13 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
 
     /// Runs one chunk (module docs); returns the fused passes run and how it ended, with the
     /// step counters, statistics and worst contacts updated as one thread would leave them.
-    fn two_thread_chunk(&mut self, max_steps: u64, close_first: bool, start_with_pairs: bool) -> (u64, ChunkEnd) {
+    fn two_thread_chunk(&mut self, max_steps: u64, close_first: bool) -> (u64, ChunkEnd) {
         let pool = self.pool.clone().expect("a thread pool");
         let segments = self.neighbours.segments();
         let middle = segments.middle;
         let halos = [std::mem::take(&mut self.halos[0]), std::mem::take(&mut self.halos[1])];
-        let pending =
-            PassOutcome { beyond_half_skin: false, stats: self.statistics, worst_wall: self.worst_wall, escaped: None };
         let rebuild_threshold_sq = self.neighbours.rebuild_threshold_squared();
-        let (pairs, histories, reference) = self.neighbours.parts_mut();
+        let (pairs, histories, reference, later_starts) = self.neighbours.parts_mut();
         let (block_pairs_0, rest) = pairs.split_at(segments.first_block_end);
         let (block_pairs_1, joining_pairs) = rest.split_at(segments.second_block_end - segments.first_block_end);
         let (block_histories_0, rest) = histories.split_at_mut(segments.first_block_end);
@@ -251,6 +267,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let (particles_0, particles_1) = self.particles.split_at_mut(middle);
         let (reference_0, reference_1) = reference.split_at(middle);
         let (near_0, near_1) = self.near_walls.split_at(middle);
+        let (far_0, far_1) = self.far.split_at_mut(middle);
         let mut walls_0: [&mut [M::History]; MAX_INLINE_WALLS] = Default::default();
         let mut walls_1: [&mut [M::History]; MAX_INLINE_WALLS] = Default::default();
         for (w, histories) in self.wall_histories.iter_mut().enumerate() {
@@ -272,12 +289,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             step: self.step,
             max_steps,
             close_first,
-            start_with_pairs,
+            later_starts,
             barrier: SpinBarrier::new(),
-            posts: [
-                [Mutex::new(Post { fused: pending, ..Post::default() }), Mutex::new(Post::default())],
-                [Mutex::new(Post::default()), Mutex::new(Post::default())],
-            ],
+            posts: Default::default(),
             halos: halos.map(Mutex::new),
         };
         let side_0 = Side {
@@ -288,7 +302,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             near_walls: near_0,
             wall_histories: walls_0,
             block_pairs: block_pairs_0,
+            pair_base: 0,
             block_histories: block_histories_0,
+            far: far_0,
             joining_histories,
         };
         let side_1 = Side {
@@ -299,7 +315,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             near_walls: near_1,
             wall_histories: walls_1,
             block_pairs: block_pairs_1,
+            pair_base: segments.first_block_end,
             block_histories: block_histories_1,
+            far: far_1,
             joining_histories: &mut self.joining_copy,
         };
         let mut other = None;
@@ -324,42 +342,11 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         self.statistics = walls.stats;
         self.worst_wall = walls.worst_wall;
         self.worst_pair = None;
-        if matches!(end, ChunkEnd::Done | ChunkEnd::Overlap) {
-            // The pair groups in the order of one thread's list: first block, second, joining.
-            let mut stats = self.statistics;
-            for tally in [post_0.block, post_1.block, post_0.joining] {
-                stats.pair_contacts += tally.contacts;
-                if tally.max_fraction > stats.max_overlap_fraction {
-                    stats.max_overlap_fraction = tally.max_fraction;
-                    self.worst_pair = tally.worst;
-                }
-            }
-            self.statistics = stats;
+        // The pair groups in the order of one thread's list: first block, second, joining.
+        for tally in [post_0.block, post_1.block, post_0.joining] {
+            self.merge_pairs(tally);
         }
         (fused, end)
-    }
-}
-
-impl PassOutcome {
-    /// This pass's outcome followed by `later`'s (of the particles after these in memory), as
-    /// one pass over both would have found them.
-    fn then(self, later: PassOutcome) -> PassOutcome {
-        let mut out = self;
-        out.beyond_half_skin |= later.beyond_half_skin;
-        out.stats.wall_contacts += later.stats.wall_contacts;
-        if later.stats.max_overlap_fraction > out.stats.max_overlap_fraction {
-            out.stats.max_overlap_fraction = later.stats.max_overlap_fraction;
-            out.worst_wall = later.worst_wall;
-        }
-        out.escaped = out.escaped.or(later.escaped);
-        out
-    }
-
-    /// The outcome of a pass over particles that start at global index `offset`.
-    fn shifted(mut self, offset: usize) -> PassOutcome {
-        self.worst_wall = self.worst_wall.map(|(w, i)| (w, i + offset));
-        self.escaped = self.escaped.map(|(w, i)| (w, i + offset));
-        self
     }
 }
 
@@ -375,43 +362,86 @@ fn run_side<M: ContactModel, I: Integrator>(
     let mut fused = 0u64;
     let mut wall_states = [WallState { height: 0.0, velocity: 0.0, sign: 1.0 }; MAX_INLINE_WALLS];
     let mut round = 0usize;
+    let events = PairEvents {
+        step: 0,
+        time: 0.0,
+        gravity: shared.gravity,
+        step_dt: shared.dt,
+        observing: false,
+        wants_forces: false,
+    };
     loop {
         let posts = &shared.posts[round % 2];
         round += 1;
-        if !(round == 1 && shared.start_with_pairs) {
-            // The fused pass of step `step + fused + 1`, as `integrate_gravity_walls` sets it up.
-            let time_steps = shared.stage_steps + fused;
-            let previous_time = shared.stage_start_time + time_steps as f64 * shared.dt;
-            let next_time = shared.stage_start_time + (time_steps + 1) as f64 * shared.dt;
-            for (state, wall) in wall_states.iter_mut().zip(walls) {
-                *state = wall.state(next_time);
-            }
-            let pass = FusedPass {
-                integrator: shared.integrator,
-                walls,
-                wall_states: &wall_states[..walls.len()],
-                gravity: shared.gravity,
-                common_weight: shared.common_weight,
-                rebuild_threshold_sq: shared.rebuild_threshold_sq,
-                dt: shared.dt,
-                close_previous: fused > 0 || shared.close_first,
-                step: shared.step + fused + 1,
-                next_time,
-                previous_time,
-            };
-            let outcome = pass
-                .run(
-                    side.particles,
-                    side.reference,
-                    side.near_walls,
-                    &mut side.wall_histories[..walls.len()],
-                    &mut NoObserver,
-                )
-                .shifted(side.offset);
-            fused += 1;
-            posts[me].lock().expect("no side panicked").fused = outcome;
+        // The wavefront of step `step + fused + 1` over this block, set up as
+        // `Simulation::wavefront_step` sets it up.
+        let time_steps = shared.stage_steps + fused;
+        let previous_time = shared.stage_start_time + time_steps as f64 * shared.dt;
+        let next_time = shared.stage_start_time + (time_steps + 1) as f64 * shared.dt;
+        for (state, wall) in wall_states.iter_mut().zip(walls) {
+            *state = wall.state(next_time);
         }
-        fill_halo(&shared.halos[me], shared.joining_pairs, side.particles, side.offset);
+        let pass = FusedPass {
+            integrator: shared.integrator,
+            walls,
+            wall_states: &wall_states[..walls.len()],
+            gravity: shared.gravity,
+            common_weight: shared.common_weight,
+            rebuild_threshold_sq: shared.rebuild_threshold_sq,
+            dt: shared.dt,
+            close_previous: fused > 0 || shared.close_first,
+            step: shared.step + fused + 1,
+            next_time,
+            previous_time,
+        };
+        let mut outcome = PassOutcome::default();
+        let mut block = PairTally::default();
+        let (n, offset) = (side.particles.len(), side.offset);
+        let mut start = 0;
+        while start < n {
+            let end = (start + WAVE_CHUNK).min(n);
+            let wall_histories = &mut side.wall_histories[..walls.len()];
+            let part = pass.run(
+                side.particles,
+                side.reference,
+                side.near_walls,
+                wall_histories,
+                side.far,
+                start..end,
+                &mut NoObserver,
+            );
+            outcome = outcome.then(part);
+            let filter = if outcome.beyond_half_skin { PairFilter::SkipFlagged } else { PairFilter::All };
+            let first = shared.later_starts[offset + start] as usize - side.pair_base;
+            let last = shared.later_starts[offset + end] as usize - side.pair_base;
+            let group = PairGroup {
+                pairs: &side.block_pairs[first..last],
+                histories: &mut side.block_histories[first..last],
+                offset,
+                filter,
+            };
+            let update = HistoryUpdate::Advance;
+            pair_run(
+                shared.model,
+                shared.domain,
+                side.particles,
+                group,
+                side.far,
+                shared.dt,
+                update,
+                &events,
+                &mut NoObserver,
+                &mut block,
+            );
+            start = end;
+        }
+        fused += 1;
+        {
+            let mut post = posts[me].lock().expect("no side panicked");
+            post.fused = outcome.shifted(offset);
+            post.block = block;
+        }
+        fill_halo(&shared.halos[me], shared.joining_pairs, side.particles, side.far, offset);
         shared.barrier.wait();
         // One lock at a time (a guard held while taking the other's would deadlock).
         let mine = posts[me].lock().expect("no side panicked").fused;
@@ -420,29 +450,16 @@ fn run_side<M: ContactModel, I: Integrator>(
         if walls_now.escaped.is_some() {
             return (fused, ChunkEnd::Escaped, round);
         }
-        if walls_now.beyond_half_skin {
-            return (fused, ChunkEnd::Rebuild, round);
-        }
-
-        let block = pair_group(
-            shared.model,
-            &shared.domain,
-            side.particles,
-            side.offset,
-            side.block_pairs,
-            side.block_histories,
-            shared.dt,
-        );
+        let any_far = walls_now.beyond_half_skin;
         let joining = {
             let halo = shared.halos[other].lock().expect("no side panicked");
-            joining_pairs(shared.model, &shared.domain, &mut side, shared.joining_pairs, &halo, shared.dt)
+            joining_pairs(shared.model, &shared.domain, &mut side, shared.joining_pairs, &halo, any_far, shared.dt)
         };
-        {
-            let mut post = posts[me].lock().expect("no side panicked");
-            post.block = block;
-            post.joining = joining;
-        }
+        posts[me].lock().expect("no side panicked").joining = joining;
         shared.barrier.wait();
+        if any_far {
+            return (fused, ChunkEnd::Rebuild, round);
+        }
         let mine = *posts[me].lock().expect("no side panicked");
         let theirs = *posts[other].lock().expect("no side panicked");
         let (first, second) = if me == 0 { (mine, theirs) } else { (theirs, mine) };
@@ -460,51 +477,14 @@ fn run_side<M: ContactModel, I: Integrator>(
 }
 
 /// Copies this side's particle of each joining pair into its halo, in pair order.
-fn fill_halo(halo: &Mutex<Vec<HaloBody>>, joining: &[Pair], particles: &[Particle], offset: usize) {
+fn fill_halo(halo: &Mutex<Vec<HaloBody>>, joining: &[Pair], particles: &[Particle], far: &[u8], offset: usize) {
     let mut halo = halo.lock().expect("no side panicked");
     halo.clear();
     let own = offset..offset + particles.len();
     halo.extend(joining.iter().map(|pair| {
-        let index = if own.contains(&(pair.i as usize)) { pair.i } else { pair.j };
-        HaloBody::of(&particles[index as usize - offset])
+        let index = if own.contains(&(pair.i as usize)) { pair.i } else { pair.j } as usize - offset;
+        HaloBody::of(&particles[index], far[index] != 0)
     }));
-}
-
-/// The pairs within one block, with the arithmetic of the one-thread pair loop.
-fn pair_group<M: ContactModel>(
-    model: &M,
-    domain: &PeriodicBox,
-    particles: &mut [Particle],
-    offset: usize,
-    pairs: &[Pair],
-    histories: &mut [M::History],
-    dt: f64,
-) -> PairTally {
-    let mut tally = PairTally::default();
-    for (pair, history) in pairs.iter().zip(histories.iter_mut()) {
-        let (i, j) = (pair.i as usize - offset, pair.j as usize - offset);
-        let (pi, pj) = (&particles[i], &particles[j]);
-        let separation = domain.separation(&pi.position, &pj.position);
-        let Some(contact) = pair_contact(model, pi, pj, &separation, dt) else {
-            if model.history_loaded(history) {
-                *history = M::History::default();
-            }
-            continue;
-        };
-        tally.contacts += 1;
-        let fraction = contact.state.normal_overlap / (2.0 * pi.radius.min(pj.radius));
-        if fraction > tally.max_fraction {
-            tally.max_fraction = fraction;
-            tally.worst = Some((pair.i as usize, pair.j as usize));
-        }
-        let f = model.force(&contact.state, history);
-        let loads = pair_loads(&contact, &f);
-        particles[i].force += loads.force_on_i;
-        particles[i].torque += loads.torque_on_i;
-        particles[j].force -= loads.force_on_i;
-        particles[j].torque += loads.torque_on_j;
-    }
-    tally
 }
 
 /// The pairs joining the blocks, seen from `side`: the partner comes from the other side's
@@ -515,6 +495,7 @@ fn joining_pairs<M: ContactModel>(
     side: &mut Side<'_, M::History>,
     pairs: &[Pair],
     halo: &[HaloBody],
+    any_far: bool,
     dt: f64,
 ) -> PairTally {
     let mut tally = PairTally::default();
@@ -523,7 +504,12 @@ fn joining_pairs<M: ContactModel>(
     for ((pair, history), partner) in pairs.iter().zip(side.joining_histories.iter_mut()).zip(halo) {
         let (i, j) = (pair.i as usize, pair.j as usize);
         let i_is_own = own.contains(&i);
-        let own_particle = &side.particles[if i_is_own { i } else { j } - offset];
+        let own_index = if i_is_own { i } else { j } - offset;
+        // As in one thread's step: pairs of a particle beyond half the skin wait for the build.
+        if any_far && (side.far[own_index] != 0 || partner.far) {
+            continue;
+        }
+        let own_particle = &side.particles[own_index];
         let ((position_i, radius_i), (position_j, radius_j)) = if i_is_own {
             ((own_particle.position, own_particle.radius), (partner.position, partner.radius))
         } else {

@@ -1,0 +1,93 @@
+//! The wavefront step (`Simulation::run`): pairs are evaluated slice by slice right after the
+//! fused pass has moved their later member, from the list of the last build; the pairs of a
+//! particle that moved beyond half the skin wait for the build that ends the step. Every
+//! contact must so be evaluated exactly once per step, from a valid list, whatever the skin.
+//!
+//! The oracle is the same bed with a skin a hundred times larger, where hardly any step has a
+//! particle beyond half the skin: with a tiny skin nearly every step has some, so a contact
+//! skipped, missed or evaluated twice shows as a different contact count at that step and a
+//! trajectory that departs by far more than the rounding of a different summation order.
+
+use contact_models::{LinearSpringDashpot, LsdParameters};
+use dem_core::{LatticeBed, PeriodicBox, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
+use dem_tests::{particle_bits, sorted_by_id};
+use integrators::VelocityVerlet;
+
+type Sim = Simulation<LinearSpringDashpot, VelocityVerlet>;
+
+/// A dense bed of 1201 spheres falling onto a shaken base in a 16 d × 16 d box, κ = 3/4,
+/// μ = 0.5, k_n = 1e5 mg/d (contacts last ten steps), with Verlet skin `skin` (d).
+fn bed(skin: f64) -> Sim {
+    let domain = PeriodicBox::new(16.0, 16.0);
+    let particles = LatticeBed {
+        count: 1201,
+        diameter: 1.0,
+        polydispersity: 0.1,
+        density: 6.0 / std::f64::consts::PI,
+        bottom: 0.6,
+        top: 60.0,
+        layer_spacing: 1.02,
+        velocity_spread: 1.0,
+    }
+    .place(&domain, &mut Rng::seed_from(11))
+    .expect("the bed fits");
+    let model = LsdParameters { normal_stiffness: 1.0e5, friction: 0.5, ..LsdParameters::paper() }.build().unwrap();
+    let base = PlaneWall {
+        name: "base".into(),
+        height: 0.0,
+        facing: WallFacing::Up,
+        motion: WallMotion::Sinusoidal { amplitude: 0.3, frequency: 2.26, phase: 0.0 },
+        model,
+    };
+    let dt = std::f64::consts::PI / (1.0e5f64 / 0.5).sqrt() / 10.0;
+    let mut sim =
+        Simulation::new(particles, domain, model, VelocityVerlet, vec![base], Vec3::new(0.0, 0.0, -1.0), skin, dt)
+            .expect("valid set-up");
+    sim.set_spatial_sort_interval(3);
+    sim
+}
+
+#[test]
+fn a_tiny_skin_evaluates_every_contact_once() {
+    let mut tiny = bed(0.004);
+    let mut wide = bed(0.4);
+    let mut contacts = 0usize;
+    for step in 1..=600 {
+        tiny.step().unwrap();
+        wide.step().unwrap();
+        let (a, b) = (tiny.statistics(), wide.statistics());
+        assert_eq!(a.pair_contacts, b.pair_contacts, "pair contacts at step {step}");
+        assert_eq!(a.wall_contacts, b.wall_contacts, "wall contacts at step {step}");
+        contacts += a.pair_contacts;
+    }
+    // The tiny skin made the far-particle path the common one; the wide skin hardly used it.
+    let (builds_tiny, builds_wide) = (tiny.neighbours().builds(), wide.neighbours().builds());
+    assert!(builds_tiny > 300, "the tiny skin rebuilt only {builds_tiny} times in 600 steps");
+    assert!(builds_wide < 20, "the wide skin rebuilt {builds_wide} times");
+    assert!(contacts > 20_000, "a dense bed: {contacts} pair contacts in 600 steps");
+    // Same trajectory up to summation order: a force applied twice or not at all for one step
+    // moves a particle by about F Δt²/m ≈ 1e-4 d here. (Positions are compared across the
+    // periodic sides: each list build wraps them into the box.)
+    let domain = *tiny.domain();
+    let worst = sorted_by_id(tiny.particles())
+        .iter()
+        .zip(sorted_by_id(wide.particles()).iter())
+        .map(|(p, q)| domain.separation(&p.position, &q.position).norm() + (p.velocity - q.velocity).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "trajectories departed by {worst:e}");
+}
+
+#[test]
+fn two_threads_match_one_with_a_tiny_skin() {
+    let mut one = bed(0.004);
+    let mut two = bed(0.004);
+    two.set_threads(2).unwrap();
+    for chunk in [1u64, 5, 50, 3, 200] {
+        one.run(chunk).unwrap();
+        two.run(chunk).unwrap();
+        let bits = |s: &Sim| s.particles().iter().map(particle_bits).collect::<Vec<_>>();
+        assert_eq!(bits(&one), bits(&two), "after a chunk of {chunk}");
+        assert_eq!(format!("{:?}", one.state()), format!("{:?}", two.state()));
+    }
+    assert!(one.neighbours().builds() > 100);
+}
