@@ -195,7 +195,7 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
     /// The pool whose thread steps the second particle block ([`Simulation::set_threads`]).
     pool: Option<Arc<rayon::ThreadPool>>,
     /// Two-thread scratch: each side's copies of its particles of the pairs joining the blocks.
-    halos: [Vec<parallel::HaloBody>; 2],
+    halos: [[Vec<parallel::HaloBody>; 2]; 2],
     /// Two-thread scratch: the second side's copy of the joining pairs' histories.
     joining_copy: Vec<M::History>,
     /// The escape found by the last fused pass (wall, particle index).
@@ -698,7 +698,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     ///
     /// With 2, [`Simulation::run`] splits the particles into two blocks of memory stepped at
     /// once by the calling thread and a thread of a rayon pool owned by this simulation,
-    /// meeting at a spin barrier twice per step (module `simulation::parallel`). The
+    /// meeting at a spin barrier once per step (module `simulation::parallel`). The
     /// trajectory is bit-identical to one thread's: forces are added in the same order. Runs
     /// with an observer ([`Simulation::run_observed`] with an active one), more than four
     /// walls or fewer than two particles step on one thread. The blocks are ranges of memory,

@@ -4,7 +4,7 @@
 //! `middle = n/2` ([`crate::neighbour::PairSegments`]); with spatial sorting each block is a
 //! region of the bed. Between two neighbour-list builds the engine runs a *chunk*: the calling
 //! thread steps the first block and a thread of the simulation's rayon pool the second, each
-//! through the whole chunk, meeting at a spinning barrier twice per step:
+//! through the whole chunk, meeting at a spinning barrier once per step:
 //!
 //! 1. each side runs the wavefront over its block (the fused pass of each slice of particles,
 //!    then the block's pairs whose later member is in the slice: `Simulation::wavefront_step`)
@@ -12,9 +12,14 @@
 //!    such pair, in pair order); barrier; both read both outcomes and stop alike if a particle
 //!    escaped;
 //! 2. each side runs every pair joining the blocks, reading the partner from the other side's
-//!    halo and adding only its own particle's share; barrier; both stop alike if a particle
-//!    moved beyond half the skin (the caller then checks, rebuilds and evaluates the pairs of
-//!    the flagged particles, as one thread does), on an excessive overlap or at the last step.
+//!    halo and adding only its own particle's share. Both sides have now seen the same
+//!    outcomes and tallies, so without a second barrier they stop alike if a particle moved
+//!    beyond half the skin (the caller then checks, rebuilds and evaluates the pairs of the
+//!    flagged particles, as one thread does), on an excessive overlap or at the last step.
+//!
+//! Halos and posts are double-buffered by the parity of the step: a side that runs ahead
+//! into the next step writes the other buffer, and it cannot run two steps ahead without
+//! passing the next barrier, which the other side reaches only after its joining pairs.
 //!
 //! Both sides evaluate each joining pair with the same inputs and arithmetic, so they agree
 //! bit for bit; the calling side advances the stored histories of those pairs and the other a
@@ -185,7 +190,8 @@ struct Shared<'a, M: ContactModel, I: Integrator> {
     /// `posts[round % 2][side]`: a side may write the next round's post while the other
     /// still reads this round's.
     posts: [[Mutex<Post>; 2]; 2],
-    halos: [Mutex<Vec<HaloBody>>; 2],
+    /// `halos[round % 2][side]`, double-buffered as the posts.
+    halos: [[Mutex<Vec<HaloBody>>; 2]; 2],
 }
 
 /// One side's block and the histories it advances.
@@ -254,7 +260,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let pool = self.pool.clone().expect("a thread pool");
         let segments = self.neighbours.segments();
         let middle = segments.middle;
-        let halos = [std::mem::take(&mut self.halos[0]), std::mem::take(&mut self.halos[1])];
+        let halos = std::mem::take(&mut self.halos);
         let rebuild_threshold_sq = self.neighbours.rebuild_threshold_squared();
         let (pairs, histories, reference, later_starts) = self.neighbours.parts_mut();
         let (block_pairs_0, rest) = pairs.split_at(segments.first_block_end);
@@ -292,7 +298,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             later_starts,
             barrier: SpinBarrier::new(),
             posts: Default::default(),
-            halos: halos.map(Mutex::new),
+            halos: halos.map(|pair| pair.map(Mutex::new)),
         };
         let side_0 = Side {
             me: 0,
@@ -330,7 +336,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         debug_assert_eq!(other, Some((fused, end, rounds)), "the two sides disagree on how the chunk ended");
         let [last_0, last_1] = &shared.posts[(rounds - 1) % 2];
         let (post_0, post_1) = (*last_0.lock().expect("no side panicked"), *last_1.lock().expect("no side panicked"));
-        self.halos = shared.halos.map(|h| h.into_inner().expect("no side panicked"));
+        self.halos = shared.halos.map(|pair| pair.map(|h| h.into_inner().expect("no side panicked")));
 
         self.step += fused;
         self.stage_steps += fused;
@@ -371,7 +377,7 @@ fn run_side<M: ContactModel, I: Integrator>(
         wants_forces: false,
     };
     loop {
-        let posts = &shared.posts[round % 2];
+        let (posts, halos) = (&shared.posts[round % 2], &shared.halos[round % 2]);
         round += 1;
         // The wavefront of step `step + fused + 1` over this block, set up as
         // `Simulation::wavefront_step` sets it up.
@@ -441,7 +447,7 @@ fn run_side<M: ContactModel, I: Integrator>(
             post.fused = outcome.shifted(offset);
             post.block = block;
         }
-        fill_halo(&shared.halos[me], shared.joining_pairs, side.particles, side.far, offset);
+        fill_halo(&halos[me], shared.joining_pairs, side.particles, side.far, offset);
         shared.barrier.wait();
         // One lock at a time (a guard held while taking the other's would deadlock).
         let mine = posts[me].lock().expect("no side panicked").fused;
@@ -452,21 +458,21 @@ fn run_side<M: ContactModel, I: Integrator>(
         }
         let any_far = walls_now.beyond_half_skin;
         let joining = {
-            let halo = shared.halos[other].lock().expect("no side panicked");
+            let halo = halos[other].lock().expect("no side panicked");
             joining_pairs(shared.model, &shared.domain, &mut side, shared.joining_pairs, &halo, any_far, shared.dt)
         };
-        posts[me].lock().expect("no side panicked").joining = joining;
-        shared.barrier.wait();
+        if me == 0 {
+            posts[me].lock().expect("no side panicked").joining = joining;
+        }
         if any_far {
             return (fused, ChunkEnd::Rebuild, round);
         }
-        let mine = *posts[me].lock().expect("no side panicked");
-        let theirs = *posts[other].lock().expect("no side panicked");
-        let (first, second) = if me == 0 { (mine, theirs) } else { (theirs, mine) };
-        let largest = [first.fused.stats.max_overlap_fraction, second.fused.stats.max_overlap_fraction]
-            .into_iter()
-            .chain([first.block.max_fraction, second.block.max_fraction, first.joining.max_fraction])
-            .fold(0.0, f64::max);
+        let mine = posts[me].lock().expect("no side panicked").block;
+        let theirs = posts[other].lock().expect("no side panicked").block;
+        let largest =
+            [walls_now.stats.max_overlap_fraction, mine.max_fraction, theirs.max_fraction, joining.max_fraction]
+                .into_iter()
+                .fold(0.0, f64::max);
         if largest > MAX_OVERLAP_FRACTION {
             return (fused, ChunkEnd::Overlap, round);
         }
@@ -488,7 +494,7 @@ fn fill_halo(halo: &Mutex<Vec<HaloBody>>, joining: &[Pair], particles: &[Particl
 }
 
 /// The pairs joining the blocks, seen from `side`: the partner comes from the other side's
-/// `halo`; only this side's particle receives its share. Side 0 counts the contacts.
+/// `halo`; only this side's particle receives its share.
 fn joining_pairs<M: ContactModel>(
     model: &M,
     domain: &PeriodicBox,
@@ -531,13 +537,12 @@ fn joining_pairs<M: ContactModel>(
             }
             continue;
         };
-        if side.me == 0 {
-            tally.contacts += 1;
-            let fraction = contact.state.normal_overlap / (2.0 * radius_i.min(radius_j));
-            if fraction > tally.max_fraction {
-                tally.max_fraction = fraction;
-                tally.worst = Some((i, j));
-            }
+        // Both sides tally (alike): each decides from it whether the chunk ends.
+        tally.contacts += 1;
+        let fraction = contact.state.normal_overlap / (2.0 * radius_i.min(radius_j));
+        if fraction > tally.max_fraction {
+            tally.max_fraction = fraction;
+            tally.worst = Some((i, j));
         }
         let f = model.force(&contact.state, history);
         let loads = pair_loads(&contact, &f);
