@@ -103,6 +103,9 @@ pub struct BenchReport {
     pub rss_bytes_per_particle: Option<f64>,
     /// Version of dem.
     pub dem_version: String,
+    /// The allocator of the `dem` binary: `"jemalloc, transparent huge pages"` on Linux
+    /// (see `crates/cli/src/main.rs`), else `"system"`.
+    pub allocator: String,
 }
 
 /// Steps between samples of the contact counts.
@@ -235,6 +238,11 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
         collisions_tracked,
         rss_bytes_per_particle: resident_bytes().map(|b| b as f64 / options.n as f64),
         dem_version: env!("CARGO_PKG_VERSION").into(),
+        allocator: if cfg!(all(target_os = "linux", not(target_env = "msvc"))) {
+            "jemalloc, transparent huge pages".into()
+        } else {
+            "system".into()
+        },
     })
 }
 

@@ -1,6 +1,13 @@
 //! `dem`: discrete-element simulation of granular matter from the command line.
 
 use clap::{Parser, Subcommand};
+
+/// jemalloc, configured (`.cargo/config.toml`) to back its memory with transparent huge
+/// pages: on a bed larger than the L2 cache the step streams the particle records, and with
+/// 4 KiB pages it also missed the TLB every 27 records (BENCHMARKS.md).
+#[cfg(all(target_os = "linux", not(target_env = "msvc")))]
+#[global_allocator]
+static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
 use dem_cli::bench::{BenchOptions, run_bench};
 use dem_cli::build::{Built, build_hertz, build_lsd};
 use dem_cli::checkpoint::{decode, decode_head, read_latest};
