@@ -6,8 +6,15 @@
 //! The contact law and the integrator are type parameters, chosen once and inlined into the
 //! loops (crates `contact-models` and `integrators`).
 //!
-//! Determinism: with the same inputs, a run is bit-for-bit reproducible. The engine is
-//! single-threaded; nothing in it depends on timing or hashing.
+//! Determinism: with the same inputs, a run is bit-for-bit reproducible, on one thread or two
+//! ([`Simulation::set_threads`]: two threads give the one-thread trajectory bit for bit);
+//! nothing in it depends on timing or hashing.
+//!
+//! Memory: a step streams every particle record (152 bytes) once, so on beds larger than the
+//! L2 cache it runs faster with the records on huge pages. This crate does not choose an
+//! allocator; the `dem` binary uses jemalloc built with `thp:always` (`.cargo/config.toml`),
+//! and a program on glibc's allocator gets the same with `GLIBC_TUNABLES=glibc.malloc.hugetlb=1`
+//! (BENCHMARKS.md: +8–11 % at N = 102 400).
 
 pub mod boundary;
 pub mod collision;
