@@ -91,3 +91,63 @@ fn two_threads_match_one_with_a_tiny_skin() {
     }
     assert!(one.neighbours().builds() > 100);
 }
+
+/// A step that ends in an error (here a particle through the base) must not leave particles
+/// flagged for the next steps: a stale flag would have the pairs of that particle evaluated
+/// once in the wavefront and again after the build of a later step in which another particle
+/// moves beyond half the skin. The simulation stepped on after the error must agree bit for bit
+/// with a fresh one restored from its state (which starts with no flags), on one thread and two.
+#[test]
+fn no_flag_outlives_a_failed_step() {
+    use dem_core::{Particle, SimulationError};
+    for threads in [1, 2] {
+        let model = LsdParameters { normal_stiffness: 1.0e5, friction: 0.5, ..LsdParameters::paper() }.build().unwrap();
+        let make = |particles: Vec<Particle>| {
+            let base = PlaneWall {
+                name: "base".into(),
+                height: 0.0,
+                facing: WallFacing::Up,
+                motion: WallMotion::Fixed,
+                model,
+            };
+            let domain = PeriodicBox::new(20.0, 20.0);
+            let mut sim =
+                Simulation::new(particles, domain, model, VelocityVerlet, vec![base], Vec3::zeros(), 0.1, 1.0e-4)
+                    .expect("valid set-up");
+            sim.set_threads(threads).unwrap();
+            sim
+        };
+        // Particle 0 falls through the base in one step; 1 rests above; 100 fillers (so that
+        // the fast particle 102 is in a later slice of the wavefront than 0 and 1).
+        let sphere = |id: u64, x: f64, y: f64, z: f64, vz: f64| {
+            Particle::solid_sphere(id, Vec3::new(x, y, z), Vec3::new(0.0, 0.0, vz), 0.5, 1.0)
+        };
+        let mut particles = vec![sphere(0, 2.0, 2.0, 0.6, -1.0e4), sphere(1, 3.49, 2.0, 5.0, 0.0)];
+        particles.extend(
+            (0..100).map(|k| sphere(2 + k, 1.0 + 1.5 * (k % 10) as f64, 6.0 + 1.5 * (k / 10) as f64, 3.0, 0.0)),
+        );
+        particles.push(sphere(102, 10.0, 1.0, 10.0, 0.0));
+        let mut sim = make(particles.clone());
+        let error = sim.run(1).unwrap_err();
+        assert!(matches!(error, SimulationError::Escaped { id: 0, .. }), "{error}");
+        // Step on from a repaired state: particle 0 now presses on particle 1, and 102 flies
+        // fast enough to pass half the skin within a few steps.
+        {
+            let p = sim.particles_mut();
+            p[0].position = Vec3::new(2.5, 2.0, 5.0);
+            p[0].velocity = Vec3::zeros();
+            p[102].velocity = Vec3::new(100.0, 0.0, 0.0);
+        }
+        sim.refresh().unwrap();
+        let mut twin = make(particles);
+        twin.restore(sim.state()).unwrap();
+        for step in 1..=20 {
+            sim.step().unwrap();
+            twin.step().unwrap();
+            let bits = |s: &Sim| s.particles().iter().map(particle_bits).collect::<Vec<_>>();
+            assert!(bits(&sim) == bits(&twin), "{threads} thread(s): departed at step {step} after the failed step");
+        }
+        assert!(sim.statistics().pair_contacts > 0, "0 and 1 stay in contact");
+        assert!(sim.neighbours().builds() > 3, "102 made the list rebuild");
+    }
+}

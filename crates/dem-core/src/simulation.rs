@@ -536,6 +536,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         }
         self.step += 1;
         self.stage_steps += 1;
+        // Flags set by the pass must not outlive the step, whichever way it ends (a caller may
+        // step on after an error).
+        self.far_dirty |= outcome.beyond_half_skin;
         if outcome.escaped.is_some() {
             self.escaped = outcome.escaped;
             return Err(self.escape_error());

@@ -229,11 +229,12 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
                 self.far_dirty = false;
             }
             let (fused, end) = self.two_thread_chunk(steps - done, done > 0);
+            // The chunk's last pass may have flagged particles however it ended.
+            self.far_dirty = true;
             done += fused;
             match end {
                 ChunkEnd::Done => {}
                 ChunkEnd::Rebuild => {
-                    self.far_dirty = true;
                     let events = PairEvents {
                         step: self.step,
                         time: self.time(),
