@@ -16,7 +16,7 @@ use contact_models::{
     TangentialOrdering,
 };
 use dem_core::collision::{CollisionOptions, SoftCollision, Target, collide};
-use dem_core::{Particle, PeriodicBox, PlaneWall, Simulation, Vec3, WallFacing, WallMotion};
+use dem_core::{LatticeBed, Particle, PeriodicBox, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
 use integrators::VelocityVerlet;
 use std::f64::consts::PI;
 
@@ -265,4 +265,67 @@ pub fn chi(kappa: f64) -> f64 {
 /// throughout: `max(1, 2χ(1 + e) − e)` (physics.md §5.2, item 5).
 pub fn gross_sliding_threshold(kappa: f64, e: f64) -> f64 {
     f64::max(1.0, 2.0 * chi(kappa) * (1.0 + e) - e)
+}
+
+/// A shaken bed for whole-step tests (threads, wavefront): `count` spheres (d = 1 ± 10 %) on a
+/// lattice from z = 0.6 d with layer spacing `layer_spacing` (d) in a `side` × `side` box,
+/// Gaussian velocities of spread 1 d/τ, over a base shaken at A = 0.3 d, f = 2.26/τ and, with
+/// `lid`, under a lid at 30 d. LSD with k_n = 1e5 mg/d (the base `base_kn`), κ = 3/4, μ = 0.5,
+/// Δt = t_c/10 (contacts last ten steps), gravity −1, skin `skin` (d), re-sorted every
+/// `sort_every` builds: dense at first, then fluidised.
+#[derive(Clone, Copy, Debug)]
+pub struct ShakenBed {
+    /// Spheres.
+    pub count: usize,
+    /// Box side (d).
+    pub side: f64,
+    /// Seed of the lattice's sizes and velocities.
+    pub seed: u64,
+    /// Lattice spacing between layers (d).
+    pub layer_spacing: f64,
+    /// Normal stiffness of the base contact (m g/d).
+    pub base_kn: f64,
+    /// With a fixed lid at 30 d.
+    pub lid: bool,
+    /// Verlet skin (d).
+    pub skin: f64,
+    /// Re-sort the particles every this many builds.
+    pub sort_every: u64,
+}
+
+impl ShakenBed {
+    /// The simulation; panics if the set-up is rejected.
+    pub fn build(&self) -> Sim {
+        let domain = PeriodicBox::new(self.side, self.side);
+        let particles = LatticeBed {
+            count: self.count,
+            diameter: 1.0,
+            polydispersity: 0.1,
+            density: 6.0 / PI,
+            bottom: 0.6,
+            top: 60.0,
+            layer_spacing: self.layer_spacing,
+            velocity_spread: 1.0,
+        }
+        .place(&domain, &mut Rng::seed_from(self.seed))
+        .expect("the bed fits");
+        let parameters = LsdParameters { normal_stiffness: 1.0e5, friction: 0.5, ..LsdParameters::paper() };
+        let model = parameters.build().expect("valid");
+        let base_model = LsdParameters { normal_stiffness: self.base_kn, ..parameters }.build().expect("valid");
+        let base = PlaneWall {
+            name: "base".into(),
+            height: 0.0,
+            facing: WallFacing::Up,
+            motion: WallMotion::Sinusoidal { amplitude: 0.3, frequency: 2.26, phase: 0.0 },
+            model: base_model,
+        };
+        let mut walls = vec![base];
+        if self.lid {
+            walls.push(static_wall("lid", 30.0, WallFacing::Down, model));
+        }
+        let dt = PI / (1.0e5f64 / 0.5).sqrt() / 10.0;
+        let mut sim = simulation(particles, domain, model, walls, Vec3::new(0.0, 0.0, -1.0), self.skin, dt);
+        sim.set_spatial_sort_interval(self.sort_every);
+        sim
+    }
 }

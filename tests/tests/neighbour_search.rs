@@ -41,6 +41,20 @@ fn assert_segments<H: Copy + Default + PartialEq>(list: &NeighbourList<H>, n: us
         };
         assert!(group, "pair {k} ({}, {}) outside its segment {s:?}", pair.i, pair.j);
     }
+    // Within the blocks the pairs are sorted by later member (larger index), and
+    // `later_member_starts` says where each particle's pairs as later member lie.
+    let later = |p: &dem_core::neighbour::Pair| p.i.max(p.j) as usize;
+    let within = &list.pairs[..s.second_block_end];
+    assert!(within.windows(2).all(|w| later(&w[0]) <= later(&w[1])), "within-block pairs out of order");
+    let starts = list.later_member_starts();
+    if n > 0 {
+        assert_eq!(starts.len(), n + 1);
+        for k in 0..n {
+            let mine = &within[starts[k] as usize..starts[k + 1] as usize];
+            assert!(mine.iter().all(|p| later(p) == k), "pairs listed under particle {k}");
+            assert_eq!(mine.len(), within.iter().filter(|p| later(p) == k).count(), "pairs of particle {k}");
+        }
+    }
 }
 
 /// One coordinate in `[0, period)`: uniform, or within 0.05 of either edge, or on an edge.

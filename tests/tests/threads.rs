@@ -5,47 +5,13 @@
 //! with contacts within and across the two particle blocks; and the same errors at the same
 //! step when a run fails.
 
-use contact_models::{LinearSpringDashpot, LsdParameters};
-use dem_core::{LatticeBed, PeriodicBox, PlaneWall, Rng, Simulation, SimulationError, Vec3, WallFacing, WallMotion};
-use dem_tests::particle_bits;
-use integrators::VelocityVerlet;
+use dem_core::SimulationError;
+use dem_tests::{ShakenBed, Sim, particle_bits};
 
-type Sim = Simulation<LinearSpringDashpot, VelocityVerlet>;
-
-/// A shaken bed of `count` spheres in a `side` × `side` box (k_n = 1e5 mg/d so that contacts
-/// last 10 steps of the time step used; κ = 3/4, μ = 0.5): dense at first, then fluidised.
+/// The shaken bed of these tests (`dem_tests::ShakenBed`), with a lid, skin 0.1 d and a
+/// re-sort every 4 builds.
 fn bed(count: usize, side: f64, seed: u64, base_kn: f64) -> Sim {
-    let domain = PeriodicBox::new(side, side);
-    let particles = LatticeBed {
-        count,
-        diameter: 1.0,
-        polydispersity: 0.1,
-        density: 6.0 / std::f64::consts::PI,
-        bottom: 0.6,
-        top: 60.0,
-        layer_spacing: 1.05,
-        velocity_spread: 1.0,
-    }
-    .place(&domain, &mut Rng::seed_from(seed))
-    .expect("the bed fits");
-    let parameters = LsdParameters { normal_stiffness: 1.0e5, friction: 0.5, ..LsdParameters::paper() };
-    let model = parameters.build().expect("valid");
-    let base_model = LsdParameters { normal_stiffness: base_kn, ..parameters }.build().expect("valid");
-    let base = PlaneWall {
-        name: "base".into(),
-        height: 0.0,
-        facing: WallFacing::Up,
-        motion: WallMotion::Sinusoidal { amplitude: 0.3, frequency: 2.26, phase: 0.0 },
-        model: base_model,
-    };
-    let lid =
-        PlaneWall { name: "lid".into(), height: 30.0, facing: WallFacing::Down, motion: WallMotion::Fixed, model };
-    let dt = std::f64::consts::PI / (1.0e5f64 / 0.5).sqrt() / 10.0;
-    let mut sim =
-        Simulation::new(particles, domain, model, VelocityVerlet, vec![base, lid], Vec3::new(0.0, 0.0, -1.0), 0.1, dt)
-            .expect("valid set-up");
-    sim.set_spatial_sort_interval(4);
-    sim
+    ShakenBed { count, side, seed, layer_spacing: 1.05, base_kn, lid: true, skin: 0.1, sort_every: 4 }.build()
 }
 
 /// Everything a later step depends on, as bits.

@@ -8,43 +8,25 @@
 //! skipped, missed or evaluated twice shows as a different contact count at that step and a
 //! trajectory that departs by far more than the rounding of a different summation order.
 
-use contact_models::{LinearSpringDashpot, LsdParameters};
-use dem_core::{LatticeBed, PeriodicBox, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
-use dem_tests::{particle_bits, sorted_by_id};
+use contact_models::LsdParameters;
+use dem_core::{PeriodicBox, PlaneWall, Simulation, Vec3, WallFacing, WallMotion};
+use dem_tests::{ShakenBed, Sim, particle_bits, sorted_by_id};
 use integrators::VelocityVerlet;
 
-type Sim = Simulation<LinearSpringDashpot, VelocityVerlet>;
-
-/// A dense bed of 1201 spheres falling onto a shaken base in a 16 d × 16 d box, κ = 3/4,
-/// μ = 0.5, k_n = 1e5 mg/d (contacts last ten steps), with Verlet skin `skin` (d).
+/// A dense bed of 1201 spheres falling onto a shaken base in a 16 d × 16 d box
+/// (`dem_tests::ShakenBed`), with Verlet skin `skin` (d).
 fn bed(skin: f64) -> Sim {
-    let domain = PeriodicBox::new(16.0, 16.0);
-    let particles = LatticeBed {
+    ShakenBed {
         count: 1201,
-        diameter: 1.0,
-        polydispersity: 0.1,
-        density: 6.0 / std::f64::consts::PI,
-        bottom: 0.6,
-        top: 60.0,
+        side: 16.0,
+        seed: 11,
         layer_spacing: 1.02,
-        velocity_spread: 1.0,
+        base_kn: 1.0e5,
+        lid: false,
+        skin,
+        sort_every: 3,
     }
-    .place(&domain, &mut Rng::seed_from(11))
-    .expect("the bed fits");
-    let model = LsdParameters { normal_stiffness: 1.0e5, friction: 0.5, ..LsdParameters::paper() }.build().unwrap();
-    let base = PlaneWall {
-        name: "base".into(),
-        height: 0.0,
-        facing: WallFacing::Up,
-        motion: WallMotion::Sinusoidal { amplitude: 0.3, frequency: 2.26, phase: 0.0 },
-        model,
-    };
-    let dt = std::f64::consts::PI / (1.0e5f64 / 0.5).sqrt() / 10.0;
-    let mut sim =
-        Simulation::new(particles, domain, model, VelocityVerlet, vec![base], Vec3::new(0.0, 0.0, -1.0), skin, dt)
-            .expect("valid set-up");
-    sim.set_spatial_sort_interval(3);
-    sim
+    .build()
 }
 
 #[test]

@@ -349,9 +349,8 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.unsorted.clear();
         self.unsorted.extend(group(0).chain(group(1)));
         sort_by_later_member(&self.unsorted, particles.len(), &mut self.later_starts, &mut self.pairs);
-        self.unsorted.clear();
-        self.unsorted.extend(self.pairs.drain(..).chain(group(2).copied()));
-        for pair in &self.unsorted {
+        self.pairs.extend(group(2));
+        for pair in &self.pairs {
             let history = if self.carried.is_empty() {
                 H::default()
             } else {
@@ -361,7 +360,6 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
                     Err(_) => H::default(),
                 }
             };
-            self.pairs.push(*pair);
             self.histories.push(history);
         }
         self.reference_positions.extend(particles.iter().map(|p| p.position));
@@ -484,17 +482,14 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         };
         // Within-block pairs by later member (every first-block index is below every
         // second-block one), joining pairs after all of them.
-        let key = |p: &Pair| if group(p) == 2 { n } else { p.i.max(p.j) as usize };
+        let key = |p: &Pair| if group(p) == 2 { n } else { later_member(p) };
         let mut entries: Vec<(Pair, H)> = pairs.into_iter().zip(histories).collect();
         entries.sort_by_key(|(p, _)| key(p));
         let first_block_end = entries.iter().filter(|(p, _)| group(p) == 0).count();
         let second_block_end = first_block_end + entries.iter().filter(|(p, _)| group(p) == 1).count();
         self.segments = PairSegments { first_block_end, second_block_end, middle };
         (self.pairs, self.histories) = entries.into_iter().unzip();
-        let within: Vec<Pair> = self.pairs[..second_block_end].to_vec();
-        let mut sorted = Vec::new();
-        sort_by_later_member(&within, n, &mut self.later_starts, &mut sorted);
-        debug_assert_eq!(sorted, within, "a stable sort of sorted pairs changes nothing");
+        count_later_members(&self.pairs[..second_block_end], n, &mut self.later_starts);
         self.reference_positions = reference_positions;
         self.carried.clear();
         self.detached = false;
@@ -520,24 +515,34 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     }
 }
 
-/// Sorts `pairs` stably by later member (larger index) into `sorted` (a counting sort over the
-/// `n` particle indices), and sets `starts` to the `n + 1` start offsets of each later member.
-fn sort_by_later_member(pairs: &[Pair], n: usize, starts: &mut Vec<u32>, sorted: &mut Vec<Pair>) {
-    let later = |p: &Pair| p.i.max(p.j) as usize;
+/// The later member (larger particle index) of a pair.
+fn later_member(p: &Pair) -> usize {
+    p.i.max(p.j) as usize
+}
+
+/// Sets `starts` to the `n + 1` offsets at which the pairs of each later member begin in a list
+/// sorted by later member (a prefix sum of the counts of `pairs`, which may be in any order).
+fn count_later_members(pairs: &[Pair], n: usize, starts: &mut Vec<u32>) {
     starts.clear();
     starts.resize(n + 1, 0);
     for p in pairs {
-        starts[later(p) + 1] += 1;
+        starts[later_member(p) + 1] += 1;
     }
     for k in 0..n {
         starts[k + 1] += starts[k];
     }
+}
+
+/// Sorts `pairs` stably by later member (larger index) into `sorted` (a counting sort over the
+/// `n` particle indices), and sets `starts` to the `n + 1` start offsets of each later member.
+fn sort_by_later_member(pairs: &[Pair], n: usize, starts: &mut Vec<u32>, sorted: &mut Vec<Pair>) {
+    count_later_members(pairs, n, starts);
     sorted.clear();
     sorted.resize(pairs.len(), Pair { i: 0, j: 0 });
     // Fill with a cursor per particle: `starts[k]` advanced past each placed pair, then the
     // cursors shifted back by one slot (as the cell grid's fill does).
     for p in pairs {
-        let slot = &mut starts[later(p)];
+        let slot = &mut starts[later_member(p)];
         sorted[*slot as usize] = *p;
         *slot += 1;
     }

@@ -494,8 +494,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let (model, domain) = (&self.model, &self.domain);
         let particles = &mut self.particles[..];
         let far = &mut self.far[..];
-        let n = particles.len();
-        let mut outcome = PassOutcome::default();
+        let outcome;
         let mut tally = PairTally::default();
         {
             // The wall histories as slices, without allocating (the vibrated bed has two walls).
@@ -510,29 +509,19 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
                 many.extend(self.wall_histories.iter_mut().map(|h| &mut h[..]));
                 &mut many[..]
             };
-            let mut start = 0;
-            while start < n {
-                let end = (start + WAVE_CHUNK).min(n);
-                let part = pass.run(particles, reference, &self.near_walls, wall_histories, far, start..end, observer);
-                outcome = outcome.then(part);
-                let filter = if outcome.beyond_half_skin { PairFilter::SkipFlagged } else { PairFilter::All };
-                let range = starts[start] as usize..starts[end] as usize;
-                let group =
-                    PairGroup { pairs: &pairs[range.clone()], histories: &mut histories[range], offset: 0, filter };
-                pair_run(
-                    model,
-                    *domain,
-                    particles,
-                    group,
-                    far,
-                    dt,
-                    HistoryUpdate::Advance,
-                    &events,
-                    observer,
-                    &mut tally,
-                );
-                start = end;
-            }
+            let block = WaveBlock {
+                particles: &mut *particles,
+                reference,
+                near_walls: &self.near_walls,
+                wall_histories,
+                far: &mut *far,
+                offset: 0,
+                pairs,
+                histories: &mut *histories,
+                pair_base: 0,
+                later_starts: starts,
+            };
+            outcome = pass.wave(block, model, *domain, &events, observer, &mut tally);
         }
         self.step += 1;
         self.stage_steps += 1;
@@ -1146,6 +1135,69 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
             }
         }
         out
+    }
+}
+
+/// A block of particles for [`FusedPass::wave`]: the particle slices are indexed alike
+/// (local indices; `particles[0]` has global index `offset`), `pairs` and `histories` start at
+/// global pair index `pair_base` and hold at least the block's within-block pairs.
+struct WaveBlock<'a, 'w, H> {
+    particles: &'a mut [Particle],
+    reference: &'a [Vec3],
+    near_walls: &'a [u8],
+    wall_histories: &'a mut [&'w mut [H]],
+    far: &'a mut [u8],
+    offset: usize,
+    pairs: &'a [Pair],
+    histories: &'a mut [H],
+    pair_base: usize,
+    /// [`NeighbourList::later_member_starts`] (global indices).
+    later_starts: &'a [u32],
+}
+
+impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
+    /// The wavefront over one block ([`Simulation::wavefront_step`]): for each slice of
+    /// [`WAVE_CHUNK`] particles the pass, then the within-block pairs whose later member is in
+    /// the slice (skipping those of flagged particles once any is flagged). Returns the
+    /// pass's outcome in the block's local indices; adds the pairs to `tally`.
+    fn wave<O: ContactObserver>(
+        &self,
+        block: WaveBlock<'_, '_, M::History>,
+        model: &M,
+        domain: PeriodicBox,
+        events: &PairEvents,
+        observer: &mut O,
+        tally: &mut PairTally,
+    ) -> PassOutcome {
+        let WaveBlock {
+            particles,
+            reference,
+            near_walls,
+            wall_histories,
+            far,
+            offset,
+            pairs,
+            histories,
+            pair_base,
+            later_starts,
+        } = block;
+        let n = particles.len();
+        let mut outcome = PassOutcome::default();
+        let mut start = 0;
+        while start < n {
+            let end = (start + WAVE_CHUNK).min(n);
+            let part = self.run(particles, reference, near_walls, wall_histories, far, start..end, observer);
+            outcome = outcome.then(part);
+            let filter = if outcome.beyond_half_skin { PairFilter::SkipFlagged } else { PairFilter::All };
+            let first = later_starts[offset + start] as usize - pair_base;
+            let last = later_starts[offset + end] as usize - pair_base;
+            let group =
+                PairGroup { pairs: &pairs[first..last], histories: &mut histories[first..last], offset, filter };
+            let update = HistoryUpdate::Advance;
+            pair_run(model, domain, particles, group, far, self.dt, update, events, observer, tally);
+            start = end;
+        }
+        outcome
     }
 }
 

@@ -33,10 +33,7 @@
 //! second core is busy the spinning side waits for it to be scheduled (it yields after a short
 //! spin), so two threads on one free core run slower than one.
 
-use super::{
-    FusedPass, HistoryUpdate, MAX_INLINE_WALLS, PairEvents, PairFilter, PairGroup, PairTally, PassOutcome, Simulation,
-    WAVE_CHUNK, pair_run,
-};
+use super::{FusedPass, MAX_INLINE_WALLS, PairEvents, PairTally, PassOutcome, Simulation, WaveBlock};
 use crate::Vec3;
 use crate::boundary::{PlaneWall, WallState};
 use crate::contact::{pair_contact, pair_loads};
@@ -401,47 +398,21 @@ fn run_side<M: ContactModel, I: Integrator>(
             next_time,
             previous_time,
         };
-        let mut outcome = PassOutcome::default();
         let mut block = PairTally::default();
-        let (n, offset) = (side.particles.len(), side.offset);
-        let mut start = 0;
-        while start < n {
-            let end = (start + WAVE_CHUNK).min(n);
-            let wall_histories = &mut side.wall_histories[..walls.len()];
-            let part = pass.run(
-                side.particles,
-                side.reference,
-                side.near_walls,
-                wall_histories,
-                side.far,
-                start..end,
-                &mut NoObserver,
-            );
-            outcome = outcome.then(part);
-            let filter = if outcome.beyond_half_skin { PairFilter::SkipFlagged } else { PairFilter::All };
-            let first = shared.later_starts[offset + start] as usize - side.pair_base;
-            let last = shared.later_starts[offset + end] as usize - side.pair_base;
-            let group = PairGroup {
-                pairs: &side.block_pairs[first..last],
-                histories: &mut side.block_histories[first..last],
-                offset,
-                filter,
-            };
-            let update = HistoryUpdate::Advance;
-            pair_run(
-                shared.model,
-                shared.domain,
-                side.particles,
-                group,
-                side.far,
-                shared.dt,
-                update,
-                &events,
-                &mut NoObserver,
-                &mut block,
-            );
-            start = end;
-        }
+        let offset = side.offset;
+        let wave = WaveBlock {
+            particles: &mut *side.particles,
+            reference: side.reference,
+            near_walls: side.near_walls,
+            wall_histories: &mut side.wall_histories[..walls.len()],
+            far: &mut *side.far,
+            offset,
+            pairs: side.block_pairs,
+            histories: &mut *side.block_histories,
+            pair_base: side.pair_base,
+            later_starts: shared.later_starts,
+        };
+        let outcome = pass.wave(wave, shared.model, shared.domain, &events, &mut NoObserver, &mut block);
         fused += 1;
         {
             let mut post = posts[me].lock().expect("no side panicked");
