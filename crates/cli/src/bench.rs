@@ -38,6 +38,9 @@ pub struct BenchOptions {
     pub skin: f64,
     /// Spatial re-sort interval (neighbour-list builds; 0: never).
     pub sort_every: u64,
+    /// After the timed run, this many rounds of `steps` steps on one thread then `steps` on
+    /// two, continuing the same bed ([`ThreadComparison`]; 0: none).
+    pub compare_threads: u64,
 }
 
 impl Default for BenchOptions {
@@ -52,8 +55,28 @@ impl Default for BenchOptions {
             analysis_every: 0,
             skin: 0.1,
             sort_every: 20,
+            compare_threads: 0,
         }
     }
+}
+
+/// Two threads against one, interleaved in time on the same bed: each round times `steps`
+/// steps on one thread, then the next `steps` on two. On a machine whose speed drifts (a
+/// shared host) the ratio within a round is steadier than that of two separate runs.
+#[derive(Clone, Debug, Serialize)]
+pub struct ThreadComparison {
+    /// Rounds run.
+    pub rounds: u64,
+    /// Steps timed per thread count and round.
+    pub steps: u64,
+    /// Particle-steps per second on one thread, per round.
+    pub one_thread: Vec<f64>,
+    /// Particle-steps per second on two threads, per round.
+    pub two_threads: Vec<f64>,
+    /// `two_threads[k] / one_thread[k]`.
+    pub ratios: Vec<f64>,
+    /// The median of `ratios`.
+    pub median_ratio: f64,
 }
 
 /// The result (`dem bench --json`).
@@ -103,6 +126,9 @@ pub struct BenchReport {
     pub rss_bytes_per_particle: Option<f64>,
     /// Version of dem.
     pub dem_version: String,
+    /// With `--compare-threads`: the rounds of one thread against two (else absent).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub thread_comparison: Option<ThreadComparison>,
     /// The allocator of the `dem` binary: `"jemalloc, transparent huge pages"` on Linux
     /// (see `crates/cli/src/main.rs`), else `"system"`.
     pub allocator: String,
@@ -215,6 +241,11 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
         samples += 1;
     }
     let particle_steps = options.n as f64 * options.steps as f64;
+    let neighbour_rebuilds = sim.neighbours().builds() - builds_before;
+    let rss_bytes_per_particle = resident_bytes().map(|b| b as f64 / options.n as f64);
+    let thread_comparison = (options.compare_threads > 0)
+        .then(|| compare_threads(sim, options.compare_threads, options.steps, options.threads))
+        .transpose()?;
     Ok(BenchReport {
         particle_steps_per_s: particle_steps / wall_s,
         ns_per_particle_step: 1e9 * wall_s / particle_steps,
@@ -226,7 +257,7 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
         skin: options.skin,
         sort_every: options.sort_every,
         spinup_wall_s,
-        neighbour_rebuilds: sim.neighbours().builds() - builds_before,
+        neighbour_rebuilds,
         mean_contacts: contacts as f64 / samples as f64,
         mean_wall_contacts: wall_contacts as f64 / samples as f64,
         listed_pairs_per_particle: listed as f64 / samples as f64 / options.n as f64,
@@ -236,7 +267,8 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
         spinup_dt_over_tc: options.spinup_dt_over_tc,
         analysis_every: options.analysis_every,
         collisions_tracked,
-        rss_bytes_per_particle: resident_bytes().map(|b| b as f64 / options.n as f64),
+        rss_bytes_per_particle,
+        thread_comparison,
         dem_version: env!("CARGO_PKG_VERSION").into(),
         allocator: if cfg!(all(target_os = "linux", not(target_env = "msvc"))) {
             "jemalloc, transparent huge pages".into()
@@ -244,6 +276,35 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
             "system".into()
         },
     })
+}
+
+/// [`ThreadComparison`]: `rounds` rounds of `steps` steps on one thread, then two; leaves the
+/// simulation on `threads` threads.
+fn compare_threads<M: contact_models::ContactModel>(
+    sim: &mut dem_core::Simulation<M, integrators::VelocityVerlet>,
+    rounds: u64,
+    steps: u64,
+    threads: usize,
+) -> Result<ThreadComparison, String> {
+    let particle_steps = sim.particles().len() as f64 * steps as f64;
+    let mut timed = |threads: usize| -> Result<f64, String> {
+        sim.set_threads(threads).map_err(|e| e.to_string())?;
+        let t = Instant::now();
+        sim.run(steps).map_err(|e| format!("the bed became unstable during the thread comparison: {e}"))?;
+        Ok(particle_steps / t.elapsed().as_secs_f64())
+    };
+    let (mut one_thread, mut two_threads) = (Vec::new(), Vec::new());
+    for _ in 0..rounds {
+        one_thread.push(timed(1)?);
+        two_threads.push(timed(2)?);
+    }
+    sim.set_threads(threads).map_err(|e| e.to_string())?;
+    let ratios: Vec<f64> = two_threads.iter().zip(&one_thread).map(|(two, one)| two / one).collect();
+    let mut sorted = ratios.clone();
+    sorted.sort_by(f64::total_cmp);
+    let middle = sorted.len() / 2;
+    let median_ratio = if sorted.len() % 2 == 1 { sorted[middle] } else { 0.5 * (sorted[middle - 1] + sorted[middle]) };
+    Ok(ThreadComparison { rounds, steps, one_thread, two_threads, ratios, median_ratio })
 }
 
 /// Resident set size of this process (bytes), from `/proc/self/statm` (Linux).

@@ -77,6 +77,10 @@ struct BenchArgs {
     /// and profile samples every this many steps (0: none).
     #[arg(long, default_value_t = 0)]
     analysis_every: u64,
+    /// After the timed run, this many rounds of --steps steps on one thread then --steps on
+    /// two, on the same bed: the two-thread speed-up measured interleaved in time (0: none).
+    #[arg(long, default_value_t = 0)]
+    compare_threads: u64,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -235,6 +239,7 @@ fn bench_command(args: BenchArgs) -> Result<(), String> {
         analysis_every: args.analysis_every,
         skin: args.skin,
         sort_every: args.sort_every,
+        compare_threads: args.compare_threads,
     };
     if !args.json {
         eprintln!("paper bed, N = {}: {} spin-up steps, then {} timed steps...", args.n, args.spinup, args.steps);
@@ -256,6 +261,15 @@ fn bench_command(args: BenchArgs) -> Result<(), String> {
             r.listed_pairs_per_particle,
             r.neighbour_rebuilds
         );
+        if let Some(c) = &r.thread_comparison {
+            for (k, ((one, two), ratio)) in c.one_thread.iter().zip(&c.two_threads).zip(&c.ratios).enumerate() {
+                println!("round {}: 1 thread {one:.4e}, 2 threads {two:.4e} particle-steps/s: {ratio:.3}x", k + 1);
+            }
+            println!(
+                "two threads against one over {} rounds of {} steps: median {:.3}x",
+                c.rounds, c.steps, c.median_ratio
+            );
+        }
     }
     Ok(())
 }

@@ -187,3 +187,28 @@ fn bench_json_has_its_keys() {
     let o = dem().args(["bench", "--threads", "3"]).output().unwrap();
     assert!(!o.status.success() && stderr(&o).contains("--threads = 3"), "{}", stderr(&o));
 }
+
+/// `dem bench --compare-threads R` reports R interleaved rounds, their ratios and the median.
+#[test]
+fn bench_compares_thread_counts_in_rounds() {
+    let args = ["bench", "--n", "1600", "--spinup", "200", "--steps", "200", "--compare-threads", "3", "--json"];
+    let o = dem().args(args).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let c = &v["thread_comparison"];
+    assert_eq!(c["rounds"], 3, "{v}");
+    assert_eq!(c["steps"], 200);
+    let column = |key: &str| -> Vec<f64> { c[key].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
+    let (one, two, ratios) = (column("one_thread"), column("two_threads"), column("ratios"));
+    assert!(one.len() == 3 && two.len() == 3 && ratios.len() == 3, "{c}");
+    for k in 0..3 {
+        assert!(one[k] > 0.0 && two[k] > 0.0 && (ratios[k] - two[k] / one[k]).abs() < 1e-12 * ratios[k], "{c}");
+    }
+    let mut sorted = ratios.clone();
+    sorted.sort_by(f64::total_cmp);
+    assert_eq!(c["median_ratio"].as_f64().unwrap(), sorted[1]);
+    // Without the flag the key is absent.
+    let o = dem().args(["bench", "--n", "400", "--spinup", "10", "--steps", "20", "--json"]).output().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v.get("thread_comparison").is_none(), "{v}");
+}

@@ -24,6 +24,7 @@ pub mod init;
 pub mod neighbour;
 pub mod observer;
 pub mod particle;
+mod pool;
 pub mod rng;
 pub mod simulation;
 pub mod state;

@@ -17,6 +17,7 @@
 use crate::Vec3;
 use crate::domain::PeriodicBox;
 use crate::particle::Particle;
+use crate::pool::StepPool;
 
 /// One entry of the pair list: indices of the two particles in the particle array, the one
 /// with the smaller global id first.
@@ -54,6 +55,22 @@ pub struct PairSegments {
 /// The block boundary for `n` particles: `n/2` (see [`PairSegments`]).
 pub fn block_boundary(n: usize) -> usize {
     n / 2
+}
+
+/// Where the second half of a build's pair search runs.
+pub(crate) enum SearchSplit<'a> {
+    /// After the first, on the calling thread.
+    Serial,
+    /// On a thread of this pool, at once.
+    Rayon(&'a rayon::ThreadPool),
+    /// On the stepping pool's thread, at once; with `keep_warm` that thread then spins for
+    /// the job that follows the build ([`StepPool::keep_warm`]).
+    Step {
+        /// The pool.
+        pool: &'a StepPool,
+        /// Keep its thread spinning after the search.
+        keep_warm: bool,
+    },
 }
 
 /// A particle's copy in cell order, for the pair search.
@@ -305,6 +322,15 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     /// thread and one thread of `pool` if given. The list is the same either way: each half's
     /// pairs go to its own groups, joined in cell order.
     pub fn rebuild_on(&mut self, particles: &[Particle], domain: &PeriodicBox, pool: Option<&rayon::ThreadPool>) {
+        let split = match pool {
+            Some(pool) => SearchSplit::Rayon(pool),
+            None => SearchSplit::Serial,
+        };
+        self.rebuild_split(particles, domain, split);
+    }
+
+    /// [`Self::rebuild_on`] with the two halves of the search run as `split` says.
+    pub(crate) fn rebuild_split(&mut self, particles: &[Particle], domain: &PeriodicBox, split: SearchSplit<'_>) {
         if !self.detached {
             self.collect_carried(particles);
         }
@@ -330,14 +356,20 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         let search = Search { grid: &self.grid, shape, domain, skin: self.skin, middle };
         let slots = self.grid.binned.len();
         let [first, second] = &mut self.scratch;
-        match pool {
-            Some(pool) => pool.in_place_scope(|scope| {
+        match split {
+            SearchSplit::Serial => {
+                search.run(0..slots / 2, first);
+                search.run(slots / 2..slots, second);
+            }
+            SearchSplit::Rayon(pool) => pool.in_place_scope(|scope| {
                 scope.spawn(|_| search.run(slots / 2..slots, second));
                 search.run(0..slots / 2, first);
             }),
-            None => {
-                search.run(0..slots / 2, first);
-                search.run(slots / 2..slots, second);
+            SearchSplit::Step { pool, keep_warm } => {
+                pool.join(|| search.run(slots / 2..slots, second), || search.run(0..slots / 2, first));
+                if keep_warm {
+                    pool.keep_warm();
+                }
             }
         }
         let group = |g: usize| first[g].iter().chain(second[g].iter());

@@ -22,13 +22,13 @@ use crate::Vec3;
 use crate::boundary::{PlaneWall, WallState};
 use crate::contact::{pair_contact, pair_loads, wall_contact, wall_loads};
 use crate::domain::PeriodicBox;
-use crate::neighbour::{NeighbourError, NeighbourList, Pair};
+use crate::neighbour::{NeighbourError, NeighbourList, Pair, SearchSplit};
 use crate::observer::{ContactEvent, ContactObserver, ForceEvent, NoObserver, Partner, PartnerId, full_step_body};
 use crate::particle::Particle;
+use crate::pool::StepPool;
 use crate::state::{RestoreError, SimulationState};
 use contact_models::{ContactForce, ContactModel};
 use integrators::Integrator;
-use std::sync::Arc;
 
 mod parallel;
 
@@ -193,9 +193,14 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
     scratch_particles: Vec<Particle>,
     scratch_histories: Vec<M::History>,
     /// The pool whose thread steps the second particle block ([`Simulation::set_threads`]).
-    pool: Option<Arc<rayon::ThreadPool>>,
+    pool: Option<StepPool>,
+    /// Set during a two-thread run: the pool's thread spins through each neighbour-list
+    /// build for the chunk that follows ([`StepPool::keep_warm`]).
+    warm_builds: bool,
     /// Two-thread scratch: each side's copies of its particles of the pairs joining the blocks.
-    halos: [[Vec<parallel::HaloBody>; 2]; 2],
+    halos: [[parallel::Halo; 2]; 2],
+    /// Two-thread scratch: per joining pair, the index of its member within each block.
+    joining_own: [Vec<u32>; 2],
     /// Two-thread scratch: the second side's copy of the joining pairs' histories.
     joining_copy: Vec<M::History>,
     /// The escape found by the last fused pass (wall, particle index).
@@ -282,7 +287,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             scratch_particles: Vec::new(),
             scratch_histories: Vec::new(),
             pool: None,
+            warm_builds: false,
             halos: Default::default(),
+            joining_own: Default::default(),
             joining_copy: Vec::new(),
             escaped: None,
             worst_pair: None,
@@ -635,7 +642,11 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             self.reorder(&order);
             self.scratch_order = order;
         }
-        self.neighbours.rebuild_on(&self.particles, &self.domain, self.pool.as_deref());
+        let split = match &self.pool {
+            Some(pool) => SearchSplit::Step { pool, keep_warm: self.warm_builds },
+            None => SearchSplit::Serial,
+        };
+        self.neighbours.rebuild_split(&self.particles, &self.domain, split);
         self.update_wall_proximity();
     }
 
@@ -702,12 +713,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         match threads {
             1 => self.pool = None,
             2 => {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(1)
-                    .thread_name(|_| "dem-step".into())
-                    .build()
-                    .map_err(|e| SetupError::ThreadPool(e.to_string()))?;
-                self.pool = Some(Arc::new(pool));
+                self.pool = Some(StepPool::new().map_err(|e| SetupError::ThreadPool(e.to_string()))?);
             }
             _ => {
                 return Err(SetupError::OutOfRange { name: "threads", value: threads as f64, allowed: "1 or 2" });

@@ -41,14 +41,12 @@ use crate::domain::PeriodicBox;
 use crate::neighbour::Pair;
 use crate::observer::NoObserver;
 use crate::particle::Particle;
+use crate::pool::SPINS_BEFORE_YIELD;
 use crate::simulation::{MAX_OVERLAP_FRACTION, SimulationError};
 use contact_models::ContactModel;
 use integrators::Integrator;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-
-/// Spins before a waiting side starts yielding its core.
-const SPINS_BEFORE_YIELD: u32 = 20_000;
 
 /// A barrier for two threads that spins instead of sleeping, and panics if the other side
 /// panicked (instead of waiting for it forever).
@@ -97,42 +95,48 @@ impl Drop for AbandonOnPanic<'_> {
     }
 }
 
-/// What the pair loop reads of a partner from the other block: a halo entry. (Copying whole
-/// 152-byte records was a `memcpy` call per joining pair, about a tenth of the step.)
+/// What the contact test of a joining pair reads of its partner from the other block: 32
+/// bytes, two to a cache line. Each step these lines move from the core that writes them to
+/// the core that reads them, so they hold only the test's inputs: with all the kinematics in
+/// one entry, filling and reading the halo took about a tenth of a two-thread step, most of
+/// it in cache-line transfers between the cores.
 #[derive(Clone, Copy, Debug, Default)]
-pub(super) struct HaloBody {
+struct HaloPoint {
     position: Vec3,
+    radius: f64,
+}
+
+/// The rest of a partner's state, read only for a contact (rare: a few joining pairs in
+/// contact per hundred steps on the fluidised bed) and, for its `far` flag, in the step that
+/// ends in a build; its cache lines mostly stay with the core that writes them.
+#[derive(Clone, Copy, Debug, Default)]
+struct HaloMotion {
     velocity: Vec3,
     angular_velocity: Vec3,
-    radius: f64,
     inverse_mass: f64,
     /// The particle moved beyond half the skin this step (its pairs wait for the build).
     far: bool,
 }
 
-impl HaloBody {
-    #[inline(always)]
-    fn of(p: &Particle, far: bool) -> Self {
-        Self {
-            position: p.position,
-            velocity: p.velocity,
-            angular_velocity: p.angular_velocity,
-            radius: p.radius,
-            inverse_mass: p.inverse_mass,
-            far,
-        }
-    }
+/// A side's copies of its particle of each joining pair, in pair order.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Halo {
+    points: Vec<HaloPoint>,
+    motions: Vec<HaloMotion>,
+}
 
-    /// A particle with this kinematics, for [`pair_contact`] (which reads nothing else).
-    fn particle(&self) -> Particle {
+impl Halo {
+    /// The partner `k` as a particle, for [`pair_contact`] (which reads nothing else).
+    fn particle(&self, k: usize) -> Particle {
+        let (point, motion) = (&self.points[k], &self.motions[k]);
         Particle {
-            position: self.position,
-            velocity: self.velocity,
-            angular_velocity: self.angular_velocity,
+            position: point.position,
+            velocity: motion.velocity,
+            angular_velocity: motion.angular_velocity,
             force: Vec3::zeros(),
             torque: Vec3::zeros(),
-            radius: self.radius,
-            inverse_mass: self.inverse_mass,
+            radius: point.radius,
+            inverse_mass: motion.inverse_mass,
             inverse_inertia: 0.0,
             id: 0,
         }
@@ -188,7 +192,7 @@ struct Shared<'a, M: ContactModel, I: Integrator> {
     /// still reads this round's.
     posts: [[Mutex<Post>; 2]; 2],
     /// `halos[round % 2][side]`, double-buffered as the posts.
-    halos: [[Mutex<Vec<HaloBody>>; 2]; 2],
+    halos: [[Mutex<Halo>; 2]; 2],
 }
 
 /// One side's block and the histories it advances.
@@ -209,6 +213,8 @@ struct Side<'a, H> {
     far: &'a mut [u8],
     /// The joining pairs' histories: the stored ones (side 0) or a copy (side 1).
     joining_histories: &'a mut [H],
+    /// Per joining pair, the index within `particles` of its member in this block.
+    joining_own: &'a [u32],
 }
 
 impl<M: ContactModel, I: Integrator> Simulation<M, I> {
@@ -219,6 +225,17 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
 
     /// [`Simulation::run`] on two threads (no observer).
     pub(super) fn run_two_threads(&mut self, steps: u64) -> Result<(), SimulationError> {
+        self.warm_builds = true;
+        let result = self.run_chunks(steps);
+        self.warm_builds = false;
+        if let Some(pool) = &self.pool {
+            pool.release_warm();
+        }
+        result
+    }
+
+    /// The chunks of [`Self::run_two_threads`] and the builds between them.
+    fn run_chunks(&mut self, steps: u64) -> Result<(), SimulationError> {
         let mut done = 0;
         while done < steps {
             if self.far_dirty {
@@ -259,6 +276,18 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let segments = self.neighbours.segments();
         let middle = segments.middle;
         let halos = std::mem::take(&mut self.halos);
+        // Each joining pair's member in each block, found once per chunk so that the halo
+        // fill and the joining pairs index without a branch on the pair's orientation.
+        let mut joining_own = std::mem::take(&mut self.joining_own);
+        for own in &mut joining_own {
+            own.clear();
+        }
+        for pair in &self.neighbours.pairs[segments.second_block_end..] {
+            let (i, j) = (pair.i as usize, pair.j as usize);
+            let (first, second) = if i < middle { (i, j) } else { (j, i) };
+            joining_own[0].push(first as u32);
+            joining_own[1].push((second - middle) as u32);
+        }
         let rebuild_threshold_sq = self.neighbours.rebuild_threshold_squared();
         let (pairs, histories, reference, later_starts) = self.neighbours.parts_mut();
         let (block_pairs_0, rest) = pairs.split_at(segments.first_block_end);
@@ -310,6 +339,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             block_histories: block_histories_0,
             far: far_0,
             joining_histories,
+            joining_own: &joining_own[0],
         };
         let side_1 = Side {
             me: 1,
@@ -323,18 +353,18 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             block_histories: block_histories_1,
             far: far_1,
             joining_histories: &mut self.joining_copy,
+            joining_own: &joining_own[1],
         };
-        let mut other = None;
-        let (fused, end, rounds) = pool.in_place_scope(|scope| {
-            let shared = &shared;
-            let other = &mut other;
-            scope.spawn(move |_| *other = Some(run_side(shared, side_1)));
-            run_side(shared, side_0)
-        });
-        debug_assert_eq!(other, Some((fused, end, rounds)), "the two sides disagree on how the chunk ended");
+        let (other, (fused, end, rounds)) = pool.join(|| run_side(&shared, side_1), || run_side(&shared, side_0));
+        debug_assert_eq!(other, (fused, end, rounds), "the two sides disagree on how the chunk ended");
+        if end == ChunkEnd::Rebuild {
+            // The build follows at once: keep the pool's thread spinning through it.
+            pool.keep_warm();
+        }
         let [last_0, last_1] = &shared.posts[(rounds - 1) % 2];
         let (post_0, post_1) = (*last_0.lock().expect("no side panicked"), *last_1.lock().expect("no side panicked"));
         self.halos = shared.halos.map(|pair| pair.map(|h| h.into_inner().expect("no side panicked")));
+        self.joining_own = joining_own;
 
         self.step += fused;
         self.stage_steps += fused;
@@ -419,7 +449,7 @@ fn run_side<M: ContactModel, I: Integrator>(
             post.fused = outcome.shifted(offset);
             post.block = block;
         }
-        fill_halo(&halos[me], shared.joining_pairs, side.particles, side.far, offset);
+        fill_halo(&halos[me], side.joining_own, side.particles, side.far);
         shared.barrier.wait();
         // One lock at a time (a guard held while taking the other's would deadlock).
         let mine = posts[me].lock().expect("no side panicked").fused;
@@ -454,15 +484,23 @@ fn run_side<M: ContactModel, I: Integrator>(
     }
 }
 
-/// Copies this side's particle of each joining pair into its halo, in pair order.
-fn fill_halo(halo: &Mutex<Vec<HaloBody>>, joining: &[Pair], particles: &[Particle], far: &[u8], offset: usize) {
-    let mut halo = halo.lock().expect("no side panicked");
-    halo.clear();
-    let own = offset..offset + particles.len();
-    halo.extend(joining.iter().map(|pair| {
-        let index = if own.contains(&(pair.i as usize)) { pair.i } else { pair.j } as usize - offset;
-        HaloBody::of(&particles[index], far[index] != 0)
-    }));
+/// Copies this side's particle of each joining pair (`own`: its index in `particles`) into
+/// its halo, in pair order.
+fn fill_halo(halo: &Mutex<Halo>, own: &[u32], particles: &[Particle], far: &[u8]) {
+    let mut guard = halo.lock().expect("no side panicked");
+    let halo = &mut *guard;
+    halo.points.clear();
+    halo.motions.clear();
+    for &k in own {
+        let p = &particles[k as usize];
+        halo.points.push(HaloPoint { position: p.position, radius: p.radius });
+        halo.motions.push(HaloMotion {
+            velocity: p.velocity,
+            angular_velocity: p.angular_velocity,
+            inverse_mass: p.inverse_mass,
+            far: far[k as usize] != 0,
+        });
+    }
 }
 
 /// The pairs joining the blocks, seen from `side`: the partner comes from the other side's
@@ -472,36 +510,32 @@ fn joining_pairs<M: ContactModel>(
     domain: &PeriodicBox,
     side: &mut Side<'_, M::History>,
     pairs: &[Pair],
-    halo: &[HaloBody],
+    halo: &Halo,
     any_far: bool,
     dt: f64,
 ) -> PairTally {
     let mut tally = PairTally::default();
     let offset = side.offset;
-    let own = offset..offset + side.particles.len();
-    for ((pair, history), partner) in pairs.iter().zip(side.joining_histories.iter_mut()).zip(halo) {
-        let (i, j) = (pair.i as usize, pair.j as usize);
-        let i_is_own = own.contains(&i);
-        let own_index = if i_is_own { i } else { j } - offset;
+    let entries = pairs.iter().zip(side.joining_histories.iter_mut()).zip(side.joining_own).zip(&halo.points);
+    for (k, (((pair, history), &own_index), partner)) in entries.enumerate() {
+        let own_index = own_index as usize;
         // As in one thread's step: pairs of a particle beyond half the skin wait for the build.
-        if any_far && (side.far[own_index] != 0 || partner.far) {
+        if any_far && (side.far[own_index] != 0 || halo.motions[k].far) {
             continue;
         }
         let own_particle = &side.particles[own_index];
-        let ((position_i, radius_i), (position_j, radius_j)) = if i_is_own {
-            ((own_particle.position, own_particle.radius), (partner.position, partner.radius))
-        } else {
-            ((partner.position, partner.radius), (own_particle.position, own_particle.radius))
-        };
-        let separation = domain.separation(&position_i, &position_j);
-        // `pair_contact`'s own test, made here so that the partner is built only for contacts.
-        let reach = radius_i + radius_j;
-        let contact = if separation.norm_squared() >= reach * reach {
+        // The contact test of `pair_contact` on own − partner: when this side holds `j` that
+        // is exactly −(x_j − x_i) (IEEE subtraction and the minimum image are odd), and the
+        // sum of the radii commutes, so the verdict is one thread's, bit for bit.
+        let apart = domain.separation(&partner.position, &own_particle.position);
+        let reach = own_particle.radius + partner.radius;
+        let i_is_own = pair.i as usize == own_index + offset;
+        let contact = if apart.norm_squared() >= reach * reach {
             None
         } else {
-            let partner = partner.particle();
+            let partner = halo.particle(k);
             let (pi, pj) = if i_is_own { (own_particle, &partner) } else { (&partner, own_particle) };
-            pair_contact(model, pi, pj, &separation, dt)
+            pair_contact(model, pi, pj, &domain.separation(&pi.position, &pj.position), dt)
         };
         let Some(contact) = contact else {
             if model.history_loaded(history) {
@@ -509,6 +543,9 @@ fn joining_pairs<M: ContactModel>(
             }
             continue;
         };
+        let (i, j) = (pair.i as usize, pair.j as usize);
+        let (radius_i, radius_j) =
+            if i_is_own { (own_particle.radius, partner.radius) } else { (partner.radius, own_particle.radius) };
         // Both sides tally (alike): each decides from it whether the chunk ends.
         tally.contacts += 1;
         let fraction = contact.state.normal_overlap / (2.0 * radius_i.min(radius_j));
@@ -518,12 +555,11 @@ fn joining_pairs<M: ContactModel>(
         }
         let f = model.force(&contact.state, history);
         let loads = pair_loads(&contact, &f);
+        let p = &mut side.particles[own_index];
         if i_is_own {
-            let p = &mut side.particles[i - offset];
             p.force += loads.force_on_i;
             p.torque += loads.torque_on_i;
         } else {
-            let p = &mut side.particles[j - offset];
             p.force -= loads.force_on_i;
             p.torque += loads.torque_on_j;
         }
