@@ -189,3 +189,31 @@ fn permute_finds_pairs_of_a_particle_outside_the_box() {
     sim.permute(&[1, 0]);
     assert_eq!(list_keys(sim.neighbours(), sim.particles()), vec![(0, 1)]);
 }
+
+/// Columns holding many particles, some at equal heights and some exactly one cutoff apart
+/// in height: the height window of the column search keeps every pair the distance test
+/// keeps (checked against the brute-force oracle), whatever the particles' order in memory.
+#[test]
+fn stacked_columns_with_ties_and_gaps_at_the_cutoff() {
+    let (domain, skin, radius) = (PeriodicBox::new(6.0, 6.0), 0.1, 0.5);
+    let cutoff = 2.0 * radius + skin;
+    let mut particles = Vec::new();
+    for (k, z) in
+        [0.0, cutoff, 2.0 * cutoff, 2.0 * cutoff + 1e-12, 3.0 * cutoff - 1e-12, 0.0, 0.5, 0.5].into_iter().enumerate()
+    {
+        // Two columns side by side across the periodic edge, and ties in height.
+        let x = if k % 2 == 0 { 0.01 } else { 5.99 };
+        particles.push(Particle::solid_sphere(100 - k as u64, Vec3::new(x, 3.0, z + 1.0), Vec3::zeros(), radius, 1.0));
+    }
+    for order in [false, true] {
+        if order {
+            particles.reverse();
+        }
+        let mut list: NeighbourList<()> = NeighbourList::new(skin);
+        list.rebuild(&particles, &domain);
+        let expected = brute_force_pairs(&particles, &domain, skin);
+        assert!(expected.len() > 8, "the configuration has pairs at many height differences: {expected:?}");
+        assert_eq!(list_keys(&list, &particles), expected);
+        assert_segments(&list, particles.len());
+    }
+}

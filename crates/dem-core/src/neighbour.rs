@@ -4,10 +4,14 @@
 //! * The pair list holds every pair closer than `R_i + R_j + skin` at the last build. It is
 //!   rebuilt only when some particle has moved more than half the skin since then, so no
 //!   contact can be missed in between.
-//! * The cell grid is periodic in `x` and `y`. In `z` the cells cover only the particles'
-//!   extent and their index wraps modulo a bounded number of layers, so memory and time do not
-//!   grow with the height of the box: a lone particle near a lid at 1000 d costs one cell,
-//!   not a thousand layers.
+//! * The grid is one of *columns*: cells of the periodic `x`–`y` plane at least one cutoff
+//!   wide, unbounded in `z`, each holding its particles sorted by height. A particle's
+//!   candidates in a neighbouring column are the run of that column within one cutoff of its
+//!   height, found by a cursor that only advances (particles of a column come by height). Memory and time so do not grow with the height of the box
+//!   (a lone particle near a lid at 1000 d costs nothing), and the search visits 9 columns
+//!   per particle, not 27 cells most of which are empty in a fluidised bed (in a 3-d grid
+//!   with cells of one cutoff the bed of the paper has about eight cells per particle; at
+//!   N = 6400 the 3-d search took about 0.7 ms per build on two threads).
 //! * The history of pair `k` lives in `histories[k]`, contiguous with the pairs, so the force
 //!   loop reads it in order. At a rebuild the histories of the pairs in contact are carried
 //!   over by a sorted merge on the key `(smaller id, larger id)` (style.md §3); each pair is
@@ -17,7 +21,7 @@
 use crate::Vec3;
 use crate::domain::PeriodicBox;
 use crate::particle::Particle;
-use crate::pool::StepPool;
+use crate::pool::{CacheLine, StepPool};
 
 /// One entry of the pair list: indices of the two particles in the particle array, the one
 /// with the smaller global id first.
@@ -88,6 +92,10 @@ struct Search<'a> {
     shape: GridShape,
     domain: &'a PeriodicBox,
     skin: f64,
+    /// The height difference beyond which no pair can be listed: the cutoff (largest diameter
+    /// plus skin), widened by a relative 1e-9 so that rounding in the window never drops a
+    /// pair the distance test would keep.
+    window: f64,
     middle: usize,
 }
 
@@ -101,30 +109,50 @@ impl Search<'_> {
             v.clear();
         }
         let binned = &grid.binned;
+        // The neighbouring columns of the column in progress: for each, the end of its run and
+        // a cursor at its first particle above the height window of the current particle.
+        // Particles of one column come by increasing height, so the cursors only advance.
+        let (mut current, mut stencil) = (usize::MAX, 0);
+        let (mut cursors, mut ends) = ([0usize; 9], [0usize; 9]);
         for (slot, a) in binned.iter().enumerate().take(slots.end).skip(slots.start) {
-            let (ix, iy, iz) = shape.cell(&a.position);
-            for &oy in offsets(shape.ny) {
-                let cy = wrap(iy, oy, shape.ny);
-                for &ox in offsets(shape.nx) {
-                    let cx = wrap(ix, ox, shape.nx);
-                    for &oz in offsets(shape.nz) {
-                        let cz = wrap(iz, oz, shape.nz);
-                        let c = shape.index(cx, cy, cz);
-                        // Each unordered pair once: from the particle earlier in cell order.
-                        let start = (grid.cell_start[c] as usize).max(slot + 1);
-                        let end = grid.cell_start[c + 1] as usize;
-                        for b in binned.get(start..end).unwrap_or(&[]) {
-                            let reach = a.radius + b.radius + self.skin;
-                            if self.domain.separation(&a.position, &b.position).norm_squared() < reach * reach {
-                                let (ka, kb) = (a.index as usize, b.index as usize);
-                                let (i, j) = if a.id < b.id { (ka, kb) } else { (kb, ka) };
-                                let pair = Pair { i: i as u32, j: j as u32 };
-                                match (i < self.middle, j < self.middle) {
-                                    (true, true) => first_block.push(pair),
-                                    (false, false) => second_block.push(pair),
-                                    _ => joining.push(pair),
-                                }
-                            }
+            let (ix, iy) = shape.column(&a.position);
+            let own = shape.index(ix, iy);
+            if own != current {
+                current = own;
+                stencil = 0;
+                for &oy in offsets(shape.ny) {
+                    let cy = wrap(iy, oy, shape.ny);
+                    for &ox in offsets(shape.nx) {
+                        let c = shape.index(wrap(ix, ox, shape.nx), cy);
+                        cursors[stencil] = grid.column_start[c] as usize;
+                        ends[stencil] = grid.column_start[c + 1] as usize;
+                        stencil += 1;
+                    }
+                }
+            }
+            let (below, above) = (a.position.z - self.window, a.position.z + self.window);
+            for (cursor, &end) in cursors.iter_mut().zip(&ends).take(stencil) {
+                // Each unordered pair once: from the particle earlier in cell order (a column
+                // wholly before `a` is skipped by this test alone).
+                if end <= slot + 1 {
+                    continue;
+                }
+                while *cursor < end && binned[*cursor].position.z <= below {
+                    *cursor += 1;
+                }
+                for b in &binned[(*cursor).max(slot + 1)..end] {
+                    if b.position.z >= above {
+                        break;
+                    }
+                    let reach = a.radius + b.radius + self.skin;
+                    if self.domain.separation(&a.position, &b.position).norm_squared() < reach * reach {
+                        let (ka, kb) = (a.index as usize, b.index as usize);
+                        let (i, j) = if a.id < b.id { (ka, kb) } else { (kb, ka) };
+                        let pair = Pair { i: i as u32, j: j as u32 };
+                        match (i < self.middle, j < self.middle) {
+                            (true, true) => first_block.push(pair),
+                            (false, false) => second_block.push(pair),
+                            _ => joining.push(pair),
                         }
                     }
                 }
@@ -133,47 +161,43 @@ impl Search<'_> {
     }
 }
 
-/// Reusable cell-grid buffers (no allocation after the first builds).
+/// Reusable grid buffers (no allocation after the first builds).
 #[derive(Clone, Debug, Default)]
 struct CellGrid {
-    /// The particles in cell order.
+    /// The particles in cell order: by column, then by height.
     binned: Vec<BinnedSphere>,
-    /// Cell of each particle.
-    cell_of: Vec<u32>,
-    /// Start of each cell in `order`; one extra entry at the end.
-    cell_start: Vec<u32>,
-    /// Particle indices sorted by cell.
+    /// Column of each particle.
+    column_of: Vec<u32>,
+    /// Start of each column in `binned` and `order`; one extra entry at the end.
+    column_start: Vec<u32>,
+    /// Particle indices in cell order.
     order: Vec<u32>,
 }
 
-/// Geometry of the grid chosen at one build.
+/// Geometry of the columns chosen at one build.
 #[derive(Clone, Copy, Debug)]
 struct GridShape {
     nx: usize,
     ny: usize,
-    nz: usize,
     inv_cx: f64,
     inv_cy: f64,
-    inv_cz: f64,
-    z_min: f64,
 }
 
 impl GridShape {
     #[inline]
-    fn cell(&self, p: &Vec3) -> (usize, usize, usize) {
+    fn column(&self, p: &Vec3) -> (usize, usize) {
         let ix = ((p.x * self.inv_cx) as usize).min(self.nx - 1);
         let iy = ((p.y * self.inv_cy) as usize).min(self.ny - 1);
-        let iz = (((p.z - self.z_min) * self.inv_cz) as usize) % self.nz;
-        (ix, iy, iz)
+        (ix, iy)
     }
 
-    /// Cells are numbered column by column (`z` fastest, then `x`, then `y`): sorted in this
-    /// order, particles in neighbouring columns lie a few records apart in memory, and those
-    /// in neighbouring rows one row of columns apart (about 110 kB at N = 102400), which
-    /// stays in a core's L2 while the pair loop sweeps the bed.
+    /// Columns are numbered along `x`, then `y`, and hold their particles by height: sorted
+    /// in this order, particles in neighbouring columns lie a few records apart in memory,
+    /// and those in neighbouring rows one row of columns apart (about 110 kB at N = 102400),
+    /// which stays in a core's L2 while the pair loop sweeps the bed.
     #[inline]
-    fn index(&self, ix: usize, iy: usize, iz: usize) -> usize {
-        (iy * self.nx + ix) * self.nz + iz
+    fn index(&self, ix: usize, iy: usize) -> usize {
+        iy * self.nx + ix
     }
 }
 
@@ -234,8 +258,9 @@ pub struct NeighbourList<H> {
     /// `later_starts[k]`: the first pair within a block whose later member has index `≥ k`
     /// (`n + 1` entries; see [`NeighbourList::later_member_starts`]).
     later_starts: Vec<u32>,
-    /// Scratch: the three groups of pairs found from each half of the cell order.
-    scratch: [[Vec<Pair>; 3]; 2],
+    /// Scratch: the three groups of pairs found from each half of the cell order (each half
+    /// on cache lines of its own: two threads push into them at once).
+    scratch: [CacheLine<[Vec<Pair>; 3]>; 2],
     /// Scratch: the within-block pairs before their sort by later member.
     unsorted: Vec<Pair>,
 }
@@ -309,9 +334,9 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     /// Rebuilds the list for `particles`, whose `x`, `y` must already be wrapped into
     /// `domain`. Histories of pairs that were in contact are carried over by global id.
     ///
-    /// The particles are first copied in cell order into a compact array (position, radius,
-    /// index: 40 bytes), so the 27-cell stencil reads contiguous memory instead of one
-    /// scattered 152-byte record per candidate. The pairs come out grouped into the three
+    /// The particles are first copied in cell order (by column, then height) into a compact
+    /// array (position, radius, id, index: 48 bytes), so the search of the 9 neighbouring
+    /// columns reads contiguous memory instead of one scattered 152-byte record per candidate. The pairs come out grouped into the three
     /// [`PairSegments`] of the two particle blocks: the pairs within each block sorted by later
     /// member (stably, in the order found), the joining pairs in the order found.
     pub fn rebuild(&mut self, particles: &[Particle], domain: &PeriodicBox) {
@@ -345,15 +370,11 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
             return;
         }
         let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
-        let shape = self.bin(particles, domain, 2.0 * max_radius + self.skin);
-        let grid = &mut self.grid;
-        grid.binned.clear();
-        grid.binned.extend(grid.order.iter().map(|&k| {
-            let p = &particles[k as usize];
-            BinnedSphere { position: p.position, radius: p.radius, index: k, id: p.id }
-        }));
+        let cutoff = 2.0 * max_radius + self.skin;
+        let shape = self.bin(particles, domain, cutoff);
         let middle = block_boundary(particles.len());
-        let search = Search { grid: &self.grid, shape, domain, skin: self.skin, middle };
+        let window = cutoff * (1.0 + 1e-9);
+        let search = Search { grid: &self.grid, shape, domain, skin: self.skin, window, middle };
         let slots = self.grid.binned.len();
         let [first, second] = &mut self.scratch;
         match split {
@@ -442,59 +463,60 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.detached = true;
     }
 
-    /// Sorts the grid into `order`: a counting sort of particles by cell.
+    /// Sorts `particles` into cell order: a counting sort by column (stable: by index within
+    /// a column), their compact copies gathered into `binned` in that order, then each
+    /// column's run sorted by height (insertion sort, stable: a column holds a few particles,
+    /// and after a spatial sort nearly in order already); `order` follows `binned`.
     fn bin(&mut self, particles: &[Particle], domain: &PeriodicBox, cutoff: f64) -> GridShape {
-        let n = particles.len();
         let nx = ((domain.lx / cutoff) as usize).max(1);
         let ny = ((domain.ly / cutoff) as usize).max(1);
-        let (mut z_min, mut z_max) = (f64::INFINITY, f64::NEG_INFINITY);
-        for p in particles {
-            z_min = z_min.min(p.position.z);
-            z_max = z_max.max(p.position.z);
-        }
-        let layers_needed = ((z_max - z_min) / cutoff) as usize + 1;
-        // Bound the number of layers by the particle count: empty layers cost memory and
-        // time, and wrapping the layer index only adds candidates that the distance test
-        // rejects.
-        let layer_cap = (8 * n).div_ceil(nx * ny).max(3);
-        let nz = layers_needed.min(layer_cap);
-        let shape = GridShape {
-            nx,
-            ny,
-            nz,
-            inv_cx: nx as f64 / domain.lx,
-            inv_cy: ny as f64 / domain.ly,
-            inv_cz: 1.0 / cutoff,
-            z_min,
-        };
-        let cells = nx * ny * nz;
+        let shape = GridShape { nx, ny, inv_cx: nx as f64 / domain.lx, inv_cy: ny as f64 / domain.ly };
+        let columns = nx * ny;
         let grid = &mut self.grid;
-        grid.cell_of.clear();
-        grid.cell_start.clear();
-        grid.cell_start.resize(cells + 1, 0);
+        grid.column_of.clear();
+        grid.column_start.clear();
+        grid.column_start.resize(columns + 1, 0);
         for p in particles {
-            let (ix, iy, iz) = shape.cell(&p.position);
-            let c = shape.index(ix, iy, iz);
-            grid.cell_of.push(c as u32);
-            grid.cell_start[c + 1] += 1;
+            let (ix, iy) = shape.column(&p.position);
+            let c = shape.index(ix, iy);
+            grid.column_of.push(c as u32);
+            grid.column_start[c + 1] += 1;
         }
-        for c in 0..cells {
-            grid.cell_start[c + 1] += grid.cell_start[c];
+        for c in 0..columns {
+            grid.column_start[c + 1] += grid.column_start[c];
         }
         grid.order.clear();
-        grid.order.resize(n, 0);
-        // Fill using a running cursor per cell; the cursor array is cell_start shifted by one
-        // slot, restored afterwards.
-        for (p, &c) in grid.cell_of.iter().enumerate() {
-            let slot = &mut grid.cell_start[c as usize];
+        grid.order.resize(particles.len(), 0);
+        // Fill using a running cursor per column; the cursor array is column_start shifted by
+        // one slot, restored afterwards.
+        for (p, &c) in grid.column_of.iter().enumerate() {
+            let slot = &mut grid.column_start[c as usize];
             grid.order[*slot as usize] = p as u32;
             *slot += 1;
         }
-        // After the fill, cell_start[c] holds the end of cell c = start of c + 1: shift back.
-        for c in (1..=cells).rev() {
-            grid.cell_start[c] = grid.cell_start[c - 1];
+        // After the fill, column_start[c] holds the end of column c = start of c + 1: shift back.
+        for c in (1..=columns).rev() {
+            grid.column_start[c] = grid.column_start[c - 1];
         }
-        grid.cell_start[0] = 0;
+        grid.column_start[0] = 0;
+        grid.binned.clear();
+        grid.binned.extend(grid.order.iter().map(|&k| {
+            let p = &particles[k as usize];
+            BinnedSphere { position: p.position, radius: p.radius, index: k, id: p.id }
+        }));
+        for c in 0..columns {
+            let run = &mut grid.binned[grid.column_start[c] as usize..grid.column_start[c + 1] as usize];
+            for k in 1..run.len() {
+                let mut m = k;
+                while m > 0 && run[m - 1].position.z > run[m].position.z {
+                    run.swap(m - 1, m);
+                    m -= 1;
+                }
+            }
+        }
+        for (slot, b) in grid.order.iter_mut().zip(&grid.binned) {
+            *slot = b.index;
+        }
         shape
     }
 

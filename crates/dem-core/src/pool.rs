@@ -98,6 +98,27 @@ impl StepPool {
     }
 }
 
+/// A value alone on its cache lines (128 bytes: a line and the adjacent line the prefetcher
+/// pairs with it), for data written by one thread while another writes its neighbour. The
+/// two halves of a build's pair search pushed into adjacent `Vec` headers (their lengths
+/// shared a line): each half then took about 40 % longer than alone.
+#[derive(Clone, Debug, Default)]
+#[repr(align(128))]
+pub(crate) struct CacheLine<T>(pub(crate) T);
+
+impl<T> std::ops::Deref for CacheLine<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        &self.0
+    }
+}
+
+impl<T> std::ops::DerefMut for CacheLine<T> {
+    fn deref_mut(&mut self) -> &mut T {
+        &mut self.0
+    }
+}
+
 /// Waits for `flag`, spinning, then yielding the core.
 fn spin_until(flag: &AtomicBool) {
     let mut spins = 0u32;

@@ -41,7 +41,7 @@ use crate::domain::PeriodicBox;
 use crate::neighbour::Pair;
 use crate::observer::NoObserver;
 use crate::particle::Particle;
-use crate::pool::SPINS_BEFORE_YIELD;
+use crate::pool::{CacheLine, SPINS_BEFORE_YIELD};
 use crate::simulation::{MAX_OVERLAP_FRACTION, SimulationError};
 use contact_models::ContactModel;
 use integrators::Integrator;
@@ -190,9 +190,11 @@ struct Shared<'a, M: ContactModel, I: Integrator> {
     barrier: SpinBarrier,
     /// `posts[round % 2][side]`: a side may write the next round's post while the other
     /// still reads this round's.
-    posts: [[Mutex<Post>; 2]; 2],
-    /// `halos[round % 2][side]`, double-buffered as the posts.
-    halos: [[Mutex<Halo>; 2]; 2],
+    /// Each on cache lines of its own: the two sides write theirs at once.
+    posts: [[CacheLine<Mutex<Post>>; 2]; 2],
+    /// `halos[round % 2][side]`, double-buffered as the posts (a fill pushes into its
+    /// `Vec`s, writing their lengths, while the other side fills its own).
+    halos: [[CacheLine<Mutex<Halo>>; 2]; 2],
 }
 
 /// One side's block and the histories it advances.
@@ -325,7 +327,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             later_starts,
             barrier: SpinBarrier::new(),
             posts: Default::default(),
-            halos: halos.map(|pair| pair.map(Mutex::new)),
+            halos: halos.map(|pair| pair.map(|halo| CacheLine(Mutex::new(halo)))),
         };
         let side_0 = Side {
             me: 0,
@@ -363,7 +365,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         }
         let [last_0, last_1] = &shared.posts[(rounds - 1) % 2];
         let (post_0, post_1) = (*last_0.lock().expect("no side panicked"), *last_1.lock().expect("no side panicked"));
-        self.halos = shared.halos.map(|pair| pair.map(|h| h.into_inner().expect("no side panicked")));
+        self.halos = shared.halos.map(|pair| pair.map(|h| h.0.into_inner().expect("no side panicked")));
         self.joining_own = joining_own;
 
         self.step += fused;
