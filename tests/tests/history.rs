@@ -137,6 +137,25 @@ fn history_survives_reordering() {
     assert_same_trajectory(&mut reference_b, &mut sorted, 100);
 }
 
+/// Records swapped through `particles_mut` (the two of the contact, and one of them with a
+/// free sphere), then `refresh`: the pair history follows the particles' ids, not the indices
+/// the pair had before (a build carries histories by index only while no particle moved in
+/// memory, and checks it by id).
+#[test]
+fn history_follows_ids_when_records_are_swapped_by_hand() {
+    let reference = mid_contact(0.1, 0.9);
+    let before = histories(&reference);
+    for (a, b) in [(3, 6), (3, 0), (6, 7)] {
+        let mut swapped = reference.clone();
+        let (ia, ib) = (index_of(&swapped, a), index_of(&swapped, b));
+        swapped.particles_mut().swap(ia, ib);
+        swapped.refresh().unwrap();
+        assert_eq!(histories(&swapped).0, before.0, "swapping ids {a} and {b} lost the pair's spring");
+        let loaded = swapped.neighbours().histories.iter().filter(|h| **h != History::default()).count();
+        assert_eq!(loaded, 1, "swapping ids {a} and {b}: one loaded pair history, that of 3-6");
+    }
+}
+
 /// `refresh` (a forced rebuild and force recomputation) in the middle of the contact leaves
 /// both springs bit for bit as they were, however often it is called: it evaluates the forces
 /// without advancing time, so without adding `v_s Δt` to the springs.

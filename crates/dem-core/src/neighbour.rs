@@ -250,7 +250,10 @@ pub struct NeighbourList<H> {
     skin: f64,
     grid: CellGrid,
     reference_positions: Vec<Vec3>,
+    /// The loaded histories of the last list keyed by ids (sorted).
     carried: Vec<((u64, u64), H)>,
+    /// The particles' ids at the last build, by index (empty after a restore).
+    ids: Vec<u64>,
     /// True after [`NeighbourList::detach`]: `carried` already holds the histories.
     detached: bool,
     builds: u64,
@@ -275,6 +278,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
             grid: CellGrid::default(),
             reference_positions: Vec::new(),
             carried: Vec::new(),
+            ids: Vec::new(),
             detached: false,
             builds: 0,
             segments: PairSegments::default(),
@@ -403,19 +407,15 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.unsorted.extend(group(0).chain(group(1)));
         sort_by_later_member(&self.unsorted, particles.len(), &mut self.later_starts, &mut self.pairs);
         self.pairs.extend(group(2));
-        for pair in &self.pairs {
-            let history = if self.carried.is_empty() {
-                H::default()
-            } else {
-                let key = (particles[pair.i as usize].id, particles[pair.j as usize].id);
-                match self.carried.binary_search_by(|(k, _)| k.cmp(&key)) {
-                    Ok(pos) => self.carried[pos].1,
-                    Err(_) => H::default(),
-                }
-            };
-            self.histories.push(history);
+        // The ids and reference positions from the compact copies (the same bits; reading
+        // them is a fifth of the memory of reading the records).
+        self.reference_positions.resize(particles.len(), Vec3::zeros());
+        self.ids.resize(particles.len(), 0);
+        for b in &self.grid.binned {
+            self.reference_positions[b.index as usize] = b.position;
+            self.ids[b.index as usize] = b.id;
         }
-        self.reference_positions.extend(particles.iter().map(|p| p.position));
+        self.attach_histories();
     }
 
     /// The pairs, their histories (mutable), the reference positions and the later-member
@@ -438,16 +438,39 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.segments
     }
 
-    /// Histories that differ from the default, keyed by global ids and sorted.
+    /// Histories that differ from the default, keyed by the ids of their pairs at the last
+    /// build (`ids`; the particles' own ids if unknown, after a restore) and sorted. The ids
+    /// of the last build, not the records' ids now: a history follows its particles even if
+    /// the records were re-ordered by hand (`Simulation::particles_mut`) since.
     fn collect_carried(&mut self, particles: &[Particle]) {
         self.carried.clear();
+        let known = self.ids.len() == particles.len();
+        let id = |k: u32| if known { self.ids[k as usize] } else { particles[k as usize].id };
         for (pair, history) in self.pairs.iter().zip(&self.histories) {
             if *history != H::default() {
-                let key = (particles[pair.i as usize].id, particles[pair.j as usize].id);
-                self.carried.push((key, *history));
+                self.carried.push(((id(pair.i), id(pair.j)), *history));
             }
         }
         self.carried.sort_unstable_by_key(|entry| entry.0);
+    }
+
+    /// Sets the histories of the new pairs from `carried` by id (the default for the
+    /// others), reading the ids from `ids` (51 kB at N = 6400) rather than from two scattered
+    /// records per listed pair.
+    fn attach_histories(&mut self) {
+        self.histories.clear();
+        if self.carried.is_empty() {
+            self.histories.resize(self.pairs.len(), H::default());
+            return;
+        }
+        for pair in &self.pairs {
+            let key = (self.ids[pair.i as usize], self.ids[pair.j as usize]);
+            let history = match self.carried.binary_search_by(|(k, _)| k.cmp(&key)) {
+                Ok(pos) => self.carried[pos].1,
+                Err(_) => H::default(),
+            };
+            self.histories.push(history);
+        }
     }
 
     /// Forgets the particle indices of the current pairs (before a re-ordering), keeping
@@ -546,6 +569,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         count_later_members(&self.pairs[..second_block_end], n, &mut self.later_starts);
         self.reference_positions = reference_positions;
         self.carried.clear();
+        self.ids.clear();
         self.detached = false;
         self.builds = builds;
     }

@@ -22,7 +22,7 @@ use crate::Vec3;
 use crate::boundary::{PlaneWall, WallState};
 use crate::contact::{pair_contact, pair_loads, wall_contact, wall_loads};
 use crate::domain::PeriodicBox;
-use crate::neighbour::{NeighbourError, NeighbourList, Pair, SearchSplit};
+use crate::neighbour::{NeighbourError, NeighbourList, Pair, SearchSplit, block_boundary};
 use crate::observer::{ContactEvent, ContactObserver, ForceEvent, NoObserver, Partner, PartnerId, full_step_body};
 use crate::particle::Particle;
 use crate::pool::StepPool;
@@ -321,7 +321,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     /// histories: the forces are those of the stored springs (see `HistoryUpdate::Keep`), and
     /// calling `refresh` on an unchanged state changes no history.
     pub fn refresh(&mut self) -> Result<(), SimulationError> {
-        self.rebuild();
+        self.rebuild()?;
         self.compute_forces(HistoryUpdate::Keep)
     }
 
@@ -566,8 +566,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         events: &PairEvents,
         observer: &mut O,
     ) -> Result<(), SimulationError> {
-        self.check_finite()?;
-        self.rebuild();
+        self.rebuild()?;
         let (pairs, histories, _, _) = self.neighbours.parts_mut();
         let mut tally = PairTally::default();
         let group = PairGroup { pairs, histories, offset: 0, filter: PairFilter::OnlyFlagged };
@@ -626,15 +625,18 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         Ok(())
     }
 
-    /// Wraps the positions into the box and rebuilds the neighbour list; every
+    /// Wraps the positions into the box, checks them finite ([`Self::check_finite`]) and
+    /// rebuilds the neighbour list; every
     /// [`spatial_sort_interval`](Self::set_spatial_sort_interval)-th build first re-orders the
-    /// particles by cell.
-    fn rebuild(&mut self) {
-        for p in &mut self.particles {
-            self.domain.wrap(&mut p.position);
-        }
+    /// particles by cell. On a non-finite particle it fails before the build (the positions
+    /// are wrapped by then).
+    fn rebuild(&mut self) -> Result<(), SimulationError> {
         let builds = self.neighbours.builds();
-        if self.sort_interval > 0 && builds > 0 && builds % self.sort_interval == 0 {
+        let sorting = self.sort_interval > 0 && builds > 0 && builds % self.sort_interval == 0;
+        // Without a re-ordering the wall proximity is known before the build: the wrapped
+        // heights are the reference heights of the build to come.
+        self.prepare_build(!sorting)?;
+        if sorting {
             let order = self.neighbours.spatial_order(&self.particles, &self.domain);
             self.scratch_order.clear();
             self.scratch_order.extend(order.iter().map(|&k| k as usize));
@@ -647,7 +649,63 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             None => SearchSplit::Serial,
         };
         self.neighbours.rebuild_split(&self.particles, &self.domain, split);
-        self.update_wall_proximity();
+        if sorting {
+            self.update_wall_proximity();
+        }
+        Ok(())
+    }
+
+    /// The start of a build: every position wrapped into the box and checked finite, and
+    /// with `proximity` [`Simulation::near_walls`] set from the wrapped heights, in one pass
+    /// over the records (three passes of about 30–50 µs each at N = 6400 before); in a
+    /// two-thread run each thread takes one particle block.
+    fn prepare_build(&mut self, proximity: bool) -> Result<(), SimulationError> {
+        let n = self.particles.len();
+        let many_walls = self.walls.len() > MAX_PROXIMITY_WALLS;
+        self.near_walls.clear();
+        self.near_walls.resize(n, if many_walls { u8::MAX } else { 0 });
+        let prepare = PrepareBuild {
+            domain: self.domain,
+            walls: &self.walls,
+            margin: self.neighbours.skin(),
+            proximity: proximity && !many_walls,
+        };
+        let mut histories: [&[M::History]; MAX_PROXIMITY_WALLS] = Default::default();
+        for (slot, h) in histories.iter_mut().zip(&self.wall_histories) {
+            *slot = h;
+        }
+        let first_bad = match &self.pool {
+            Some(pool) if self.warm_builds && n >= 2 => {
+                let middle = block_boundary(n);
+                let (particles_0, particles_1) = self.particles.split_at_mut(middle);
+                let (near_0, near_1) = self.near_walls.split_at_mut(middle);
+                let (mut histories_0, mut histories_1) = (histories, histories);
+                for ((h, h0), h1) in histories.iter().zip(&mut histories_0).zip(&mut histories_1) {
+                    (*h0, *h1) = h.split_at(middle.min(h.len()));
+                }
+                let prepare = &prepare;
+                let (bad_1, bad_0) = pool.join(
+                    move || prepare.block(particles_1, near_1, &histories_1),
+                    move || prepare.block(particles_0, near_0, &histories_0),
+                );
+                // The search follows within microseconds.
+                pool.keep_warm();
+                bad_0.or(bad_1.map(|k| k + middle))
+            }
+            _ => prepare.block(&mut self.particles, &mut self.near_walls, &histories),
+        };
+        match first_bad {
+            None => Ok(()),
+            Some(k) => {
+                let p = &self.particles[k];
+                Err(SimulationError::NonFinite {
+                    step: self.step,
+                    id: p.id,
+                    position: p.position.into(),
+                    velocity: p.velocity.into(),
+                })
+            }
+        }
     }
 
     /// Recomputes [`Simulation::near_walls`] from the reference positions of the last build
@@ -656,7 +714,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let margin = self.neighbours.skin();
         let reference = self.neighbours.reference_positions();
         self.near_walls.clear();
-        if self.walls.len() > 8 {
+        if self.walls.len() > MAX_PROXIMITY_WALLS {
             self.near_walls.resize(self.particles.len(), u8::MAX);
             return;
         }
@@ -990,6 +1048,45 @@ fn common_weight(particles: &[Particle], gravity: Vec3) -> Option<Vec3> {
     let first = particles.first()?;
     let same = particles.iter().all(|p| p.inverse_mass.to_bits() == first.inverse_mass.to_bits());
     same.then(|| gravity * first.mass())
+}
+
+/// The most walls whose proximity [`Simulation::near_walls`] records (one bit each); with
+/// more, every particle visits every wall.
+const MAX_PROXIMITY_WALLS: usize = 8;
+
+/// The per-particle work at the start of a build ([`Simulation::prepare_build`]).
+struct PrepareBuild<'a, M> {
+    domain: PeriodicBox,
+    walls: &'a [PlaneWall<M>],
+    /// The proximity margin: the skin (length).
+    margin: f64,
+    /// Set the proximity bits (else left as they are).
+    proximity: bool,
+}
+
+impl<M: ContactModel> PrepareBuild<'_, M> {
+    /// Over a block: `near[k]` and `histories[w][k]` belong to `particles[k]`. Returns the
+    /// first particle (index in the block) that was not finite.
+    fn block(&self, particles: &mut [Particle], near: &mut [u8], histories: &[&[M::History]]) -> Option<usize> {
+        let mut first_bad = None;
+        for (k, (p, near)) in particles.iter_mut().zip(near).enumerate() {
+            if first_bad.is_none() && !finite_sum(p) {
+                first_bad = Some(k);
+            }
+            self.domain.wrap(&mut p.position);
+            if self.proximity {
+                let mut bits = 0u8;
+                for (w, wall) in self.walls.iter().enumerate() {
+                    let loaded = wall.model.has_history() && wall.model.history_loaded(&histories[w][k]);
+                    if loaded || wall_proximity(wall, p.radius, p.position.z, self.margin) {
+                        bits |= 1 << w;
+                    }
+                }
+                *near = bits;
+            }
+        }
+        first_bad
+    }
 }
 
 /// Whether a particle of radius `radius` whose position at the last neighbour-list build had
