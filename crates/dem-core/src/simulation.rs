@@ -730,7 +730,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         }
     }
 
-    /// Re-orders the particles in memory by neighbour cell (columns of cells, `z` fastest),
+    /// Re-orders the particles in memory by neighbour cell (columns of the x–y plane, then height),
     /// for cache locality. Global ids, pair and wall histories follow the particles; the
     /// trajectory is unchanged up to the order of floating-point additions of forces.
     pub fn sort_spatially(&mut self) {
@@ -765,8 +765,10 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     /// walls or fewer than two particles step on one thread. The blocks are ranges of memory,
     /// so they are regions of the bed only with spatial sorting
     /// ([`Simulation::set_spatial_sort_interval`]); without it most pairs join the blocks
-    /// and the second thread gains little. The waiting side spins: with the second core busy
-    /// two threads run slower than one.
+    /// and the second thread gains little. The waiting side spins, and during a run the
+    /// pool's thread also spins through each neighbour-list build (at most 2 ms at a time,
+    /// and not after `run` returns): with the second core busy two threads run slower than
+    /// one.
     pub fn set_threads(&mut self, threads: usize) -> Result<(), SetupError> {
         match threads {
             1 => self.pool = None,

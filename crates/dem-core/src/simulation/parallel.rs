@@ -9,8 +9,9 @@
 //! 1. each side runs the wavefront over its block (the fused pass of each slice of particles,
 //!    then the block's pairs whose later member is in the slice: `Simulation::wavefront_step`)
 //!    and copies its particles of the pairs that join the blocks into its *halo* (one copy per
-//!    such pair, in pair order); barrier; both read both outcomes and stop alike if a particle
-//!    escaped;
+//!    such pair, in pair order: the contact test's inputs, position and radius, in one array
+//!    of 32-byte entries, the rest of the kinematics in another that the other side reads only
+//!    for a contact); barrier; both read both outcomes and stop alike if a particle escaped;
 //! 2. each side runs every pair joining the blocks, reading the partner from the other side's
 //!    halo and adding only its own particle's share. Both sides have now seen the same
 //!    outcomes and tallies, so without a second barrier they stop alike if a particle moved
@@ -31,7 +32,11 @@
 //! Synchronisation is a spin barrier (well under a microsecond when both cores are free): an
 //! OS barrier per phase costs more than half a step's work at N = 6400 (BENCHMARKS.md). If the
 //! second core is busy the spinning side waits for it to be scheduled (it yields after a short
-//! spin), so two threads on one free core run slower than one.
+//! spin), so two threads on one free core run slower than one. Between chunks the pool's
+//! thread takes half of the neighbour-list build (the preparation pass and the search) and
+//! spins in between (`crate::pool::StepPool`), so it is never put to sleep and woken within a
+//! run; data the two sides write at once (posts, halos, the search's output) sit on cache
+//! lines of their own.
 
 use super::{FusedPass, MAX_INLINE_WALLS, PairEvents, PairTally, PassOutcome, Simulation, WaveBlock};
 use crate::Vec3;
