@@ -156,6 +156,19 @@ fn history_follows_ids_when_records_are_swapped_by_hand() {
     }
 }
 
+/// The same after a restore: the restored list knows the ids its pairs were built for.
+#[test]
+fn history_follows_ids_when_records_are_swapped_after_a_restore() {
+    let reference = mid_contact(0.1, 0.9);
+    let before = histories(&reference);
+    let mut restored = scene(0.1, 0.9);
+    restored.restore(reference.state()).unwrap();
+    let (a, b) = (index_of(&restored, 3), index_of(&restored, 6));
+    restored.particles_mut().swap(a, b);
+    restored.refresh().unwrap();
+    assert_eq!(histories(&restored).0, before.0, "the restored pair lost its spring");
+}
+
 /// `refresh` (a forced rebuild and force recomputation) in the middle of the contact leaves
 /// both springs bit for bit as they were, however often it is called: it evaluates the forces
 /// without advancing time, so without adding `v_s Δt` to the springs.

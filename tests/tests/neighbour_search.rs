@@ -1,7 +1,7 @@
 //! The cell-list neighbour search finds exactly the pairs that testing every pair finds
 //! (`dem_core::neighbour::brute_force_pairs`), on random periodic configurations with
 //! polydisperse radii, particles at and near the periodic edges, and a few particles very high
-//! up, whose cell layers wrap in `z` onto the layers of the bed.
+//! up in the same columns as the bed (each column holds its particles by height).
 
 use dem_core::neighbour::brute_force_pairs;
 use dem_core::{NeighbourList, Particle, PeriodicBox, Vec3};
@@ -215,5 +215,56 @@ fn stacked_columns_with_ties_and_gaps_at_the_cutoff() {
         assert!(expected.len() > 8, "the configuration has pairs at many height differences: {expected:?}");
         assert_eq!(list_keys(&list, &particles), expected);
         assert_segments(&list, particles.len());
+    }
+}
+
+/// Grids of two to four columns a side (boxes just over twice the cutoff, where the stencil
+/// wraps onto itself), every particle in one column, on the box edges, or in a tall column
+/// of equal heights (the sort of a long column by height): the oracle's pairs, for 0 to 300
+/// particles.
+#[test]
+fn small_grids_and_crowded_columns() {
+    let (skin, radius) = (0.1, 0.5);
+    let cutoff = 2.0 * radius + skin;
+    let mut state = 12345u64;
+    let mut uniform = move || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for (lx, ly) in
+        [(2.0 * cutoff + 1e-9, 2.0 * cutoff + 1e-9), (2.5 * cutoff, 3.0 * cutoff), (4.0 * cutoff, 4.0 * cutoff)]
+    {
+        let domain = PeriodicBox::new(lx, ly);
+        for n in [0usize, 1, 2, 3, 5, 40, 300] {
+            for layout in 0..4 {
+                let particles: Vec<Particle> = (0..n)
+                    .map(|k| {
+                        let (x, y, z) = match layout {
+                            0 => (0.3, 0.3, uniform() * 40.0),
+                            1 => (uniform() * lx, uniform() * ly, uniform() * 10.0),
+                            2 => (
+                                [0.0, lx * (1.0 - f64::EPSILON)][k % 2],
+                                [0.0, ly / 2.0][k % 3 / 2],
+                                (k / 3) as f64 * cutoff,
+                            ),
+                            _ => (0.3 + 1e-3 * k as f64 / n as f64, 0.3, 5.0 + (k % 7) as f64 * 0.5 * cutoff),
+                        };
+                        let id = (k as u64 * 7919) % 100_003;
+                        Particle::solid_sphere(
+                            id,
+                            Vec3::new(x, y, z),
+                            Vec3::zeros(),
+                            radius * (0.5 + 0.5 * uniform()),
+                            1.0,
+                        )
+                    })
+                    .collect();
+                let mut list: NeighbourList<()> = NeighbourList::new(skin);
+                list.rebuild(&particles, &domain);
+                let label = format!("box {lx} x {ly}, {n} particles, layout {layout}");
+                assert_eq!(list_keys(&list, &particles), brute_force_pairs(&particles, &domain, skin), "{label}");
+                assert_segments(&list, particles.len());
+            }
+        }
     }
 }

@@ -98,3 +98,62 @@ fn non_finite_spin_or_position_is_reported() {
         assert!(matches!(result, Err(SimulationError::NonFinite { id: 7, .. })), "case {bad}: {result:?}");
     }
 }
+
+/// A non-finite particle found at a build leaves the wall proximity flags as they were, also
+/// at a build that re-sorts the particles (whose preparation sets no flags): repaired by hand
+/// (a spin, no move, so no refresh is needed) and stepped on, the run keeps its wall contact
+/// and matches a twin restored from its state, on one thread and two. The bad particle is
+/// reported with its own values (an infinite coordinate is not wrapped into a NaN).
+#[test]
+fn a_failed_build_keeps_the_wall_proximity() {
+    for (sort_every, threads) in [(0u64, 1usize), (1, 1), (1, 2)] {
+        let model = lsd(1.0e5, 0.9, 2.0 / 7.0, 0.5);
+        let make = |particles: Vec<dem_core::Particle>| {
+            let base = PlaneWall {
+                name: "base".into(),
+                height: 0.0,
+                facing: WallFacing::Up,
+                motion: WallMotion::Fixed,
+                model,
+            };
+            let mut sim = simulation(
+                particles,
+                PeriodicBox::new(20.0, 20.0),
+                model,
+                vec![base],
+                Vec3::new(0.0, 0.0, -1.0),
+                0.1,
+                1e-4,
+            );
+            sim.set_threads(threads).unwrap();
+            sim.set_spatial_sort_interval(sort_every);
+            sim
+        };
+        // A sphere resting on the base, and one flying fast (builds come often) with a NaN spin.
+        let resting = unit_sphere(0, Vec3::new(2.0, 2.0, 0.5 - 1e-5), Vec3::zeros());
+        let mut flying = unit_sphere(1, Vec3::new(10.0, 10.0, 10.0), Vec3::new(100.0, 0.0, 0.0));
+        flying.angular_velocity.x = f64::NAN;
+        let mut sim = make(vec![resting, flying]);
+        let error = sim.run(100).unwrap_err();
+        assert!(matches!(error, SimulationError::NonFinite { id: 1, .. }), "{error}");
+        let k = sim.particles().iter().position(|p| p.id == 1).unwrap();
+        sim.particles_mut()[k].angular_velocity = Vec3::zeros();
+        let mut twin = make(vec![resting, flying]);
+        twin.restore(sim.state()).unwrap();
+        sim.step().unwrap();
+        twin.step().unwrap();
+        let label = format!("sort_every {sort_every}, {threads} thread(s)");
+        assert_eq!(sim.statistics().wall_contacts, 1, "{label}: the resting sphere lost its wall contact");
+        assert_eq!(
+            sim.particles().iter().map(particle_bits).collect::<Vec<_>>(),
+            twin.particles().iter().map(particle_bits).collect::<Vec<_>>(),
+            "{label}"
+        );
+    }
+    let mut sim = falling_sphere();
+    sim.particles_mut()[0].position.x = f64::INFINITY;
+    match sim.run(5) {
+        Err(SimulationError::NonFinite { position, .. }) => assert_eq!(position[0], f64::INFINITY, "{position:?}"),
+        other => panic!("expected a non-finite error, got {other:?}"),
+    }
+}

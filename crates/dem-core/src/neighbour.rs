@@ -110,7 +110,8 @@ impl Search<'_> {
         }
         let binned = &grid.binned;
         // The neighbouring columns of the column in progress: for each, the end of its run and
-        // a cursor at its first particle above the height window of the current particle.
+        // a cursor at its first particle above the lower edge of the current particle's height
+        // window.
         // Particles of one column come by increasing height, so the cursors only advance.
         let (mut current, mut stencil) = (usize::MAX, 0);
         let (mut cursors, mut ends) = ([0usize; 9], [0usize; 9]);
@@ -474,8 +475,9 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     }
 
     /// Forgets the particle indices of the current pairs (before a re-ordering), keeping
-    /// their histories keyed by the ids of `particles` (the order before the re-ordering).
-    /// The next [`rebuild`](Self::rebuild) restores them.
+    /// their histories keyed by global ids: those of the last build, or of `particles` (the
+    /// order before the re-ordering) if the list does not know them (after a restore without
+    /// [`Self::set_ids`]). The next [`rebuild`](Self::rebuild) restores them.
     pub fn detach(&mut self, particles: &[Particle]) {
         self.collect_carried(particles);
         self.pairs.clear();
@@ -528,14 +530,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
             BinnedSphere { position: p.position, radius: p.radius, index: k, id: p.id }
         }));
         for c in 0..columns {
-            let run = &mut grid.binned[grid.column_start[c] as usize..grid.column_start[c + 1] as usize];
-            for k in 1..run.len() {
-                let mut m = k;
-                while m > 0 && run[m - 1].position.z > run[m].position.z {
-                    run.swap(m - 1, m);
-                    m -= 1;
-                }
-            }
+            sort_by_height(&mut grid.binned[grid.column_start[c] as usize..grid.column_start[c + 1] as usize]);
         }
         for (slot, b) in grid.order.iter_mut().zip(&grid.binned) {
             *slot = b.index;
@@ -574,6 +569,14 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.builds = builds;
     }
 
+    /// Records the ids of `particles` as those of the particles the list was built for (after
+    /// [`Self::restore`], whose saved pairs index them): the histories carried at the next
+    /// build then follow these ids even if the records are re-ordered by hand before it.
+    pub fn set_ids(&mut self, particles: &[Particle]) {
+        self.ids.clear();
+        self.ids.extend(particles.iter().map(|p| p.id));
+    }
+
     /// Bins `particles` (positions wrapped into `domain`) into the cell grid without searching
     /// pairs, and returns their indices in cell order: a spatially sorted permutation. The
     /// pair list is untouched.
@@ -590,6 +593,26 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     /// Particle indices in cell order from the last build: a spatially sorted permutation.
     pub fn cell_order(&self) -> &[u32] {
         &self.grid.order
+    }
+}
+
+/// Sorts a column's run by height, equal heights by particle index (the order the run was
+/// filled in, so the same order as a stable sort): by insertion for the few particles of a
+/// column of a fluidised bed (after a spatial sort nearly in order already), by an unstable
+/// sort on (height, index) for a long run, where insertion would be quadratic (a tall narrow
+/// box, or a bed never re-sorted).
+fn sort_by_height(run: &mut [BinnedSphere]) {
+    if run.len() > 32 {
+        // `+ 0.0` makes −0 equal to +0, as the insertion's `>` has them.
+        run.sort_unstable_by(|a, b| (a.position.z + 0.0).total_cmp(&(b.position.z + 0.0)).then(a.index.cmp(&b.index)));
+        return;
+    }
+    for k in 1..run.len() {
+        let mut m = k;
+        while m > 0 && run[m - 1].position.z > run[m].position.z {
+            run.swap(m - 1, m);
+            m -= 1;
+        }
     }
 }
 

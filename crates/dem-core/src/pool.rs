@@ -15,8 +15,14 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-/// Spins before a waiting thread starts yielding its core.
-pub(crate) const SPINS_BEFORE_YIELD: u32 = 20_000;
+/// Spins before a waiting thread starts yielding its core: about 100 µs on this project's
+/// machine (a `pause` takes about 50 ns on recent Intel cores), far above a normal wait at a
+/// step's barrier (under a microsecond, rare stalls of tens), and short enough that when the
+/// two threads must share one core (the other busy) a wait does not burn a whole time slice.
+/// With `yes > /dev/null` on the other core, two threads ran 4.6e7 particle-steps/s with
+/// 20 000 spins, 5.6–5.9e7 with 2 000, 3.2–3.8e7 with 200 (yielding that early hands the core
+/// to the other process for a whole slice), one thread 8.6–8.8e7 (N = 6400).
+pub(crate) const SPINS_BEFORE_YIELD: u32 = 2_000;
 
 /// The longest the pool's thread spins waiting for the next job ([`StepPool::keep_warm`]).
 pub(crate) const WARM_LIMIT: Duration = Duration::from_millis(2);
@@ -137,14 +143,39 @@ mod tests {
     use super::*;
 
     #[test]
-    fn join_runs_both_halves_and_returns_their_results() {
+    fn join_runs_both_halves_at_once_on_two_threads() {
         let pool = StepPool::new().unwrap();
+        let name = || std::thread::current().name().map(String::from);
         for _ in 0..100 {
             pool.keep_warm();
-            let (a, b) = pool.join(|| (0..1000u64).sum::<u64>(), || (0..100u64).sum::<u64>());
-            assert_eq!((a, b), (499_500, 4950));
+            // Each half waits for the other to start: run one after the other on one thread,
+            // they would never finish (the test would hang).
+            let (started_pool, started_here) = (AtomicBool::new(false), AtomicBool::new(false));
+            let (a, b) = pool.join(
+                || {
+                    started_pool.store(true, Ordering::Release);
+                    spin_until(&started_here);
+                    ((0..1000u64).sum::<u64>(), name())
+                },
+                || {
+                    started_here.store(true, Ordering::Release);
+                    spin_until(&started_pool);
+                    ((0..100u64).sum::<u64>(), name())
+                },
+            );
+            assert_eq!((a.0, b.0), (499_500, 4950));
+            assert_eq!(a.1.as_deref(), Some("dem-step"));
+            assert_ne!(b.1.as_deref(), Some("dem-step"));
         }
         pool.release_warm();
+    }
+
+    #[test]
+    fn a_panic_on_the_calling_side_reaches_the_caller() {
+        let pool = StepPool::new().unwrap();
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pool.join(|| 1, || panic!("boom"))));
+        assert!(outcome.is_err());
+        assert_eq!(pool.join(|| 2, || 3), (2, 3));
     }
 
     #[test]

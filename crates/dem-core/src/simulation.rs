@@ -194,9 +194,6 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
     scratch_histories: Vec<M::History>,
     /// The pool whose thread steps the second particle block ([`Simulation::set_threads`]).
     pool: Option<StepPool>,
-    /// Set during a two-thread run: the pool's thread spins through each neighbour-list
-    /// build for the chunk that follows ([`StepPool::keep_warm`]).
-    warm_builds: bool,
     /// Two-thread scratch: each side's copies of its particles of the pairs joining the blocks.
     halos: [[parallel::Halo; 2]; 2],
     /// Two-thread scratch: per joining pair, the index of its member within each block.
@@ -287,7 +284,6 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             scratch_particles: Vec::new(),
             scratch_histories: Vec::new(),
             pool: None,
-            warm_builds: false,
             halos: Default::default(),
             joining_own: Default::default(),
             joining_copy: Vec::new(),
@@ -321,7 +317,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     /// histories: the forces are those of the stored springs (see `HistoryUpdate::Keep`), and
     /// calling `refresh` on an unchanged state changes no history.
     pub fn refresh(&mut self) -> Result<(), SimulationError> {
-        self.rebuild()?;
+        self.rebuild(false)?;
         self.compute_forces(HistoryUpdate::Keep)
     }
 
@@ -550,7 +546,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         self.merge_pairs(tally);
         if any_far || unbuilt {
             self.far_dirty = true;
-            self.finish_far_step(&events, observer)?;
+            self.finish_far_step(&events, observer, false)?;
         }
         if self.statistics.max_overlap_fraction > MAX_OVERLAP_FRACTION {
             return Err(self.overlap_error(self.worst_pair));
@@ -565,8 +561,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         &mut self,
         events: &PairEvents,
         observer: &mut O,
+        warm: bool,
     ) -> Result<(), SimulationError> {
-        self.rebuild()?;
+        self.rebuild(warm)?;
         let (pairs, histories, _, _) = self.neighbours.parts_mut();
         let mut tally = PairTally::default();
         let group = PairGroup { pairs, histories, offset: 0, filter: PairFilter::OnlyFlagged };
@@ -608,7 +605,8 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
 
     /// Fails on the first particle with a non-finite position, velocity or angular velocity.
     ///
-    /// Run at every neighbour-list build and at the end of [`Simulation::run`]; a position
+    /// Run at the end of [`Simulation::run`] (every neighbour-list build makes the same check
+    /// in its preparation pass, [`Simulation::prepare_build`]); a position
     /// that becomes non-finite (and with it any velocity that drifts into it) forces a build
     /// at once, so a blow-up that reaches the positions is reported within the step; a
     /// non-finite spin of a particle in free flight (which affects nothing until its next
@@ -625,17 +623,25 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         Ok(())
     }
 
-    /// Wraps the positions into the box, checks them finite ([`Self::check_finite`]) and
-    /// rebuilds the neighbour list; every
-    /// [`spatial_sort_interval`](Self::set_spatial_sort_interval)-th build first re-orders the
-    /// particles by cell. On a non-finite particle it fails before the build (the positions
-    /// are wrapped by then).
-    fn rebuild(&mut self) -> Result<(), SimulationError> {
+    /// Checks the particles finite, wraps the positions into the box and rebuilds the
+    /// neighbour list; every [`spatial_sort_interval`](Self::set_spatial_sort_interval)-th
+    /// build first re-orders the particles by cell. `warm` (a two-thread run): the pool's
+    /// thread takes half of the work and spins between its parts ([`StepPool::keep_warm`]).
+    ///
+    /// On a non-finite particle it fails before the build, with the list, the proximity
+    /// flags and that particle as they were; the other particles' positions may be wrapped
+    /// by then (a particle that so crossed the box is flagged far at the next step, and a
+    /// build follows).
+    fn rebuild(&mut self, warm: bool) -> Result<(), SimulationError> {
         let builds = self.neighbours.builds();
         let sorting = self.sort_interval > 0 && builds > 0 && builds % self.sort_interval == 0;
         // Without a re-ordering the wall proximity is known before the build: the wrapped
         // heights are the reference heights of the build to come.
-        self.prepare_build(!sorting)?;
+        if let Err(e) = self.prepare_build(!sorting, warm) {
+            // The list stays as it was: so must the proximity flags made from it.
+            self.update_wall_proximity();
+            return Err(e);
+        }
         if sorting {
             let order = self.neighbours.spatial_order(&self.particles, &self.domain);
             self.scratch_order.clear();
@@ -645,7 +651,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             self.scratch_order = order;
         }
         let split = match &self.pool {
-            Some(pool) => SearchSplit::Step { pool, keep_warm: self.warm_builds },
+            Some(pool) => SearchSplit::Step { pool, keep_warm: warm },
             None => SearchSplit::Serial,
         };
         self.neighbours.rebuild_split(&self.particles, &self.domain, split);
@@ -659,7 +665,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     /// with `proximity` [`Simulation::near_walls`] set from the wrapped heights, in one pass
     /// over the records (three passes of about 30–50 µs each at N = 6400 before); in a
     /// two-thread run each thread takes one particle block.
-    fn prepare_build(&mut self, proximity: bool) -> Result<(), SimulationError> {
+    fn prepare_build(&mut self, proximity: bool, warm: bool) -> Result<(), SimulationError> {
         let n = self.particles.len();
         let many_walls = self.walls.len() > MAX_PROXIMITY_WALLS;
         self.near_walls.clear();
@@ -675,7 +681,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             *slot = h;
         }
         let first_bad = match &self.pool {
-            Some(pool) if self.warm_builds && n >= 2 => {
+            Some(pool) if warm && n >= 2 => {
                 let middle = block_boundary(n);
                 let (particles_0, particles_1) = self.particles.split_at_mut(middle);
                 let (near_0, near_1) = self.near_walls.split_at_mut(middle);
@@ -1023,6 +1029,8 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             state.reference_positions,
             state.neighbour_builds,
         );
+        // The saved particles are those the saved list was built for.
+        self.neighbours.set_ids(&self.particles);
         self.wall_histories = state.wall_histories;
         self.dt = state.dt;
         self.stage_start_time = state.stage_start_time;
@@ -1068,12 +1076,14 @@ struct PrepareBuild<'a, M> {
 
 impl<M: ContactModel> PrepareBuild<'_, M> {
     /// Over a block: `near[k]` and `histories[w][k]` belong to `particles[k]`. Returns the
-    /// first particle (index in the block) that was not finite.
+    /// first particle (index in the block) that was not finite; those are left untouched
+    /// (their state is reported as it was).
     fn block(&self, particles: &mut [Particle], near: &mut [u8], histories: &[&[M::History]]) -> Option<usize> {
         let mut first_bad = None;
         for (k, (p, near)) in particles.iter_mut().zip(near).enumerate() {
-            if first_bad.is_none() && !finite_sum(p) {
-                first_bad = Some(k);
+            if !finite_sum(p) {
+                first_bad.get_or_insert(k);
+                continue;
             }
             self.domain.wrap(&mut p.position);
             if self.proximity {

@@ -101,7 +101,7 @@ impl Drop for AbandonOnPanic<'_> {
 }
 
 /// What the contact test of a joining pair reads of its partner from the other block: 32
-/// bytes, two to a cache line. Each step these lines move from the core that writes them to
+/// bytes (half a cache line). Each step these lines move from the core that writes them to
 /// the core that reads them, so they hold only the test's inputs: with all the kinematics in
 /// one entry, filling and reading the halo took about a tenth of a two-thread step, most of
 /// it in cache-line transfers between the cores.
@@ -232,9 +232,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
 
     /// [`Simulation::run`] on two threads (no observer).
     pub(super) fn run_two_threads(&mut self, steps: u64) -> Result<(), SimulationError> {
-        self.warm_builds = true;
         let result = self.run_chunks(steps);
-        self.warm_builds = false;
         if let Some(pool) = &self.pool {
             pool.release_warm();
         }
@@ -264,7 +262,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
                         observing: false,
                         wants_forces: false,
                     };
-                    self.finish_far_step(&events, &mut NoObserver)?;
+                    self.finish_far_step(&events, &mut NoObserver, true)?;
                     if self.statistics.max_overlap_fraction > MAX_OVERLAP_FRACTION {
                         return Err(self.overlap_error(self.worst_pair));
                     }
@@ -523,6 +521,11 @@ fn joining_pairs<M: ContactModel>(
 ) -> PairTally {
     let mut tally = PairTally::default();
     let offset = side.offset;
+    // The partners' lines come from the other core: ask for all of them at once (independent
+    // loads, so their misses overlap), before the loop's dependent work.
+    for line in halo.points.chunks(2) {
+        std::hint::black_box(line[0].radius);
+    }
     let entries = pairs.iter().zip(side.joining_histories.iter_mut()).zip(side.joining_own).zip(&halo.points);
     for (k, (((pair, history), &own_index), partner)) in entries.enumerate() {
         let own_index = own_index as usize;
