@@ -27,6 +27,18 @@ fn fingerprint(sim: &Sim) -> (Vec<Vec<u64>>, String, u64, u64) {
     )
 }
 
+/// Pairs joining the two particle blocks that overlap now.
+fn joining_pairs_in_contact(sim: &Sim) -> usize {
+    let (list, particles) = (sim.neighbours(), sim.particles());
+    list.pairs[list.segments().second_block_end..]
+        .iter()
+        .filter(|pair| {
+            let (a, b) = (&particles[pair.i as usize], &particles[pair.j as usize]);
+            sim.domain().separation(&a.position, &b.position).norm() < a.radius + b.radius
+        })
+        .count()
+}
+
 #[test]
 fn two_threads_are_bit_identical_to_one() {
     for (count, side, seed) in [(1201, 16.0, 3), (800, 20.0, 8)] {
@@ -34,7 +46,7 @@ fn two_threads_are_bit_identical_to_one() {
         let mut two = bed(count, side, seed, 1.0e5);
         two.set_threads(2).unwrap();
         assert_eq!((one.threads(), two.threads()), (1, 2));
-        let (mut contacts, mut joining_checked) = (0usize, false);
+        let (mut contacts, mut joining_checked, mut joining_contacts) = (0usize, false, 0usize);
         for chunk in [1u64, 1, 2, 37, 500, 3, 4000, 1, 777, 9000, 13] {
             one.run(chunk).unwrap();
             two.run(chunk).unwrap();
@@ -42,10 +54,13 @@ fn two_threads_are_bit_identical_to_one() {
             contacts += one.statistics().pair_contacts;
             let s = one.neighbours().segments();
             joining_checked |= s.second_block_end < one.neighbours().pairs.len() && s.first_block_end > 0;
+            joining_contacts += joining_pairs_in_contact(&one);
         }
-        // The comparison covered builds, sorts, contacts and pairs of all three groups.
+        // The comparison covered builds, sorts, contacts and pairs of all three groups, and
+        // contacts across the blocks (whose partner kinematics come from the other side's halo).
         assert!(one.neighbours().builds() > 40, "{} builds", one.neighbours().builds());
         assert!(contacts > 0 && joining_checked, "contacts {contacts}");
+        assert!(joining_contacts > 0, "N = {count}: no contact across the blocks at the chunk ends");
     }
 }
 
