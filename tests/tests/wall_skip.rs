@@ -6,7 +6,7 @@
 //! a run whose state turns non-finite.
 
 use dem_core::{PeriodicBox, PlaneWall, SimulationError, Vec3, WallFacing, WallMotion};
-use dem_tests::{lsd, particle_bits, simulation, unit_sphere};
+use dem_tests::{lsd, particle_bits, simulation, static_wall, unit_sphere};
 
 /// Nine spheres in columns 8 d apart between a shaken base and a fixed lid 4 d up, thrown up
 /// and down at up to 6 d/τ with some spin, run for 20 000 steps with Verlet skin `skin`.
@@ -109,13 +109,7 @@ fn a_failed_build_keeps_the_wall_proximity() {
     for (sort_every, threads) in [(0u64, 1usize), (1, 1), (1, 2)] {
         let model = lsd(1.0e5, 0.9, 2.0 / 7.0, 0.5);
         let make = |particles: Vec<dem_core::Particle>| {
-            let base = PlaneWall {
-                name: "base".into(),
-                height: 0.0,
-                facing: WallFacing::Up,
-                motion: WallMotion::Fixed,
-                model,
-            };
+            let base = static_wall("base", 0.0, WallFacing::Up, model);
             let mut sim = simulation(
                 particles,
                 PeriodicBox::new(20.0, 20.0),
