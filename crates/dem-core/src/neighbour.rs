@@ -7,8 +7,9 @@
 //! * The grid is one of *columns*: cells of the periodic `x`–`y` plane at least one cutoff
 //!   wide, unbounded in `z`, each holding its particles sorted by height. A particle's
 //!   candidates in a neighbouring column are the run of that column within one cutoff of its
-//!   height, found by a cursor that only advances (particles of a column come by height). Memory and time so do not grow with the height of the box
-//!   (a lone particle near a lid at 1000 d costs nothing), and the search visits 9 columns
+//!   height, found by a cursor that only advances (particles of a column come by height).
+//!   Memory and time so do not grow with the height of the box (a lone particle near a lid
+//!   at 1000 d costs nothing), and the search visits 9 columns
 //!   per particle, not 27 cells most of which are empty in a fluidised bed (in a 3-d grid
 //!   with cells of one cutoff the bed of the paper has about eight cells per particle; at
 //!   N = 6400 the 3-d search took about 0.7 ms per build on two threads).
@@ -265,8 +266,6 @@ pub struct NeighbourList<H> {
     /// Scratch: the three groups of pairs found from each half of the cell order (each half
     /// on cache lines of its own: two threads push into them at once).
     scratch: [CacheLine<[Vec<Pair>; 3]>; 2],
-    /// Scratch: the within-block pairs before their sort by later member.
-    unsorted: Vec<Pair>,
 }
 
 impl<H: Copy + Default + PartialEq> NeighbourList<H> {
@@ -285,7 +284,6 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
             segments: PairSegments::default(),
             later_starts: Vec::new(),
             scratch: Default::default(),
-            unsorted: Vec::new(),
         }
     }
 
@@ -341,9 +339,10 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     ///
     /// The particles are first copied in cell order (by column, then height) into a compact
     /// array (position, radius, id, index: 48 bytes), so the search of the 9 neighbouring
-    /// columns reads contiguous memory instead of one scattered 152-byte record per candidate. The pairs come out grouped into the three
-    /// [`PairSegments`] of the two particle blocks: the pairs within each block sorted by later
-    /// member (stably, in the order found), the joining pairs in the order found.
+    /// columns reads contiguous memory instead of one scattered 152-byte record per candidate.
+    /// The pairs come out grouped into the three [`PairSegments`] of the two particle blocks:
+    /// the pairs within each block sorted by later member (stably, in the order found), the
+    /// joining pairs in the order found.
     pub fn rebuild(&mut self, particles: &[Particle], domain: &PeriodicBox) {
         self.rebuild_on(particles, domain, None);
     }
@@ -404,10 +403,12 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
             second_block_end: first[0].len() + second[0].len() + first[1].len() + second[1].len(),
             middle,
         };
-        self.unsorted.clear();
-        self.unsorted.extend(group(0).chain(group(1)));
-        sort_by_later_member(&self.unsorted, particles.len(), &mut self.later_starts, &mut self.pairs);
-        self.pairs.extend(group(2));
+        // The within-block pairs by later member (stably), then the joining pairs.
+        let pairs = &mut self.pairs;
+        pairs.resize(self.segments.second_block_end, Pair { i: 0, j: 0 });
+        let within = group(0).chain(group(1)).copied();
+        counting_sort(within, later_member, particles.len(), &mut self.later_starts, |slot, p| pairs[slot] = p);
+        pairs.extend(group(2));
         // The ids and reference positions from the compact copies (the same bits; reading
         // them is a fifth of the memory of reading the records).
         self.reference_positions.resize(particles.len(), Vec3::zeros());
@@ -499,31 +500,22 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         let columns = nx * ny;
         let grid = &mut self.grid;
         grid.column_of.clear();
-        grid.column_start.clear();
-        grid.column_start.resize(columns + 1, 0);
-        for p in particles {
+        grid.column_of.extend(particles.iter().map(|p| {
             let (ix, iy) = shape.column(&p.position);
-            let c = shape.index(ix, iy);
-            grid.column_of.push(c as u32);
-            grid.column_start[c + 1] += 1;
-        }
-        for c in 0..columns {
-            grid.column_start[c + 1] += grid.column_start[c];
-        }
+            shape.index(ix, iy) as u32
+        }));
         grid.order.clear();
         grid.order.resize(particles.len(), 0);
-        // Fill using a running cursor per column; the cursor array is column_start shifted by
-        // one slot, restored afterwards.
-        for (p, &c) in grid.column_of.iter().enumerate() {
-            let slot = &mut grid.column_start[c as usize];
-            grid.order[*slot as usize] = p as u32;
-            *slot += 1;
-        }
-        // After the fill, column_start[c] holds the end of column c = start of c + 1: shift back.
-        for c in (1..=columns).rev() {
-            grid.column_start[c] = grid.column_start[c - 1];
-        }
-        grid.column_start[0] = 0;
+        let (order, by_index) = (&mut grid.order, grid.column_of.iter().copied().enumerate());
+        counting_sort(
+            by_index,
+            |&(_, c)| c as usize,
+            columns,
+            &mut grid.column_start,
+            |slot, (p, _)| {
+                order[slot] = p as u32;
+            },
+        );
         grid.binned.clear();
         grid.binned.extend(grid.order.iter().map(|&k| {
             let p = &particles[k as usize];
@@ -561,7 +553,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         let second_block_end = first_block_end + entries.iter().filter(|(p, _)| group(p) == 1).count();
         self.segments = PairSegments { first_block_end, second_block_end, middle };
         (self.pairs, self.histories) = entries.into_iter().unzip();
-        count_later_members(&self.pairs[..second_block_end], n, &mut self.later_starts);
+        count_buckets(self.pairs[..second_block_end].iter().map(later_member), n, &mut self.later_starts);
         self.reference_positions = reference_positions;
         self.carried.clear();
         self.ids.clear();
@@ -621,34 +613,40 @@ fn later_member(p: &Pair) -> usize {
     p.i.max(p.j) as usize
 }
 
-/// Sets `starts` to the `n + 1` offsets at which the pairs of each later member begin in a list
-/// sorted by later member (a prefix sum of the counts of `pairs`, which may be in any order).
-fn count_later_members(pairs: &[Pair], n: usize, starts: &mut Vec<u32>) {
+/// Sets `starts` to the `buckets + 1` offsets at which each bucket begins in a list sorted by
+/// bucket: a prefix sum of the counts of `keys` (in any order).
+fn count_buckets(keys: impl Iterator<Item = usize>, buckets: usize, starts: &mut Vec<u32>) {
     starts.clear();
-    starts.resize(n + 1, 0);
-    for p in pairs {
-        starts[later_member(p) + 1] += 1;
+    starts.resize(buckets + 1, 0);
+    for key in keys {
+        starts[key + 1] += 1;
     }
-    for k in 0..n {
-        starts[k + 1] += starts[k];
+    for b in 0..buckets {
+        starts[b + 1] += starts[b];
     }
 }
 
-/// Sorts `pairs` stably by later member (larger index) into `sorted` (a counting sort over the
-/// `n` particle indices), and sets `starts` to the `n + 1` start offsets of each later member.
-fn sort_by_later_member(pairs: &[Pair], n: usize, starts: &mut Vec<u32>, sorted: &mut Vec<Pair>) {
-    count_later_members(pairs, n, starts);
-    sorted.clear();
-    sorted.resize(pairs.len(), Pair { i: 0, j: 0 });
-    // Fill with a cursor per particle: `starts[k]` advanced past each placed pair, then the
-    // cursors shifted back by one slot (as the cell grid's fill does).
-    for p in pairs {
-        let slot = &mut starts[later_member(p)];
-        sorted[*slot as usize] = *p;
-        *slot += 1;
+/// A stable counting sort of `items` over `buckets` buckets (particles by column, pairs by
+/// later member): sets `starts` as [`count_buckets`] does and calls `place(slot, item)` for
+/// each item in order. `items` is walked twice, to count and to place.
+fn counting_sort<T>(
+    items: impl Iterator<Item = T> + Clone,
+    bucket: impl Fn(&T) -> usize,
+    buckets: usize,
+    starts: &mut Vec<u32>,
+    mut place: impl FnMut(usize, T),
+) {
+    count_buckets(items.clone().map(|item| bucket(&item)), buckets, starts);
+    // A cursor per bucket: `starts[b]` advanced past each placed item, so that afterwards it
+    // holds the end of bucket b, the start of b + 1; then shifted back by one slot.
+    for item in items {
+        let cursor = &mut starts[bucket(&item)];
+        let slot = *cursor as usize;
+        *cursor += 1;
+        place(slot, item);
     }
-    for k in (1..=n).rev() {
-        starts[k] = starts[k - 1];
+    for b in (1..=buckets).rev() {
+        starts[b] = starts[b - 1];
     }
     starts[0] = 0;
 }

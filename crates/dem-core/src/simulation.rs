@@ -612,15 +612,20 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     /// non-finite spin of a particle in free flight (which affects nothing until its next
     /// contact) at the next build or the end of the run.
     fn check_finite(&self) -> Result<(), SimulationError> {
-        if let Some(p) = self.particles.iter().find(|p| !finite_sum(p)) {
-            return Err(SimulationError::NonFinite {
-                step: self.step,
-                id: p.id,
-                position: p.position.into(),
-                velocity: p.velocity.into(),
-            });
+        match self.particles.iter().find(|p| !finite_sum(p)) {
+            Some(p) => Err(self.non_finite_error(p)),
+            None => Ok(()),
         }
-        Ok(())
+    }
+
+    /// The error for the non-finite particle `p` at the current step.
+    fn non_finite_error(&self, p: &Particle) -> SimulationError {
+        SimulationError::NonFinite {
+            step: self.step,
+            id: p.id,
+            position: p.position.into(),
+            velocity: p.velocity.into(),
+        }
     }
 
     /// Checks the particles finite, wraps the positions into the box and rebuilds the
@@ -702,15 +707,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         };
         match first_bad {
             None => Ok(()),
-            Some(k) => {
-                let p = &self.particles[k];
-                Err(SimulationError::NonFinite {
-                    step: self.step,
-                    id: p.id,
-                    position: p.position.into(),
-                    velocity: p.velocity.into(),
-                })
-            }
+            Some(k) => Err(self.non_finite_error(&self.particles[k])),
         }
     }
 
@@ -725,14 +722,8 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             return;
         }
         for (index, (p, z)) in self.particles.iter().zip(reference).enumerate() {
-            let mut near = 0u8;
-            for (w, wall) in self.walls.iter().enumerate() {
-                let loaded = wall.model.has_history() && wall.model.history_loaded(&self.wall_histories[w][index]);
-                if loaded || wall_proximity(wall, p.radius, z.z, margin) {
-                    near |= 1 << w;
-                }
-            }
-            self.near_walls.push(near);
+            let loaded = |w: usize| self.wall_histories[w][index];
+            self.near_walls.push(proximity_bits(&self.walls, loaded, p.radius, z.z, margin));
         }
     }
 
@@ -1087,18 +1078,31 @@ impl<M: ContactModel> PrepareBuild<'_, M> {
             }
             self.domain.wrap(&mut p.position);
             if self.proximity {
-                let mut bits = 0u8;
-                for (w, wall) in self.walls.iter().enumerate() {
-                    let loaded = wall.model.has_history() && wall.model.history_loaded(&histories[w][k]);
-                    if loaded || wall_proximity(wall, p.radius, p.position.z, self.margin) {
-                        bits |= 1 << w;
-                    }
-                }
-                *near = bits;
+                *near = proximity_bits(self.walls, |w| histories[w][k], p.radius, p.position.z, self.margin);
             }
         }
         first_bad
     }
+}
+
+/// The [`Simulation::near_walls`] bits of a particle of radius `radius` at reference height
+/// `reference_z` whose history with wall `w` is `history(w)`: bit `w` set if that history is
+/// loaded or the wall is near ([`wall_proximity`]).
+fn proximity_bits<M: ContactModel>(
+    walls: &[PlaneWall<M>],
+    history: impl Fn(usize) -> M::History,
+    radius: f64,
+    reference_z: f64,
+    margin: f64,
+) -> u8 {
+    let mut bits = 0u8;
+    for (w, wall) in walls.iter().enumerate() {
+        let loaded = wall.model.has_history() && wall.model.history_loaded(&history(w));
+        if loaded || wall_proximity(wall, radius, reference_z, margin) {
+            bits |= 1 << w;
+        }
+    }
+    bits
 }
 
 /// Whether a particle of radius `radius` whose position at the last neighbour-list build had
@@ -1351,6 +1355,21 @@ struct PairTally {
     worst: Option<(usize, usize)>,
 }
 
+impl PairTally {
+    /// Counts a contact of `pair` (global indices) with overlap `normal_overlap` (length)
+    /// between radii `radius_i` and `radius_j`, keeping the first with the largest overlap
+    /// over the smaller diameter.
+    #[inline(always)]
+    fn record(&mut self, normal_overlap: f64, radius_i: f64, radius_j: f64, pair: Pair) {
+        self.contacts += 1;
+        let fraction = normal_overlap / (2.0 * radius_i.min(radius_j));
+        if fraction > self.max_fraction {
+            self.max_fraction = fraction;
+            self.worst = Some((pair.i as usize, pair.j as usize));
+        }
+    }
+}
+
 /// What pair events of the force computation in progress report (observer module).
 #[derive(Clone, Copy, Debug)]
 struct PairEvents {
@@ -1452,12 +1471,7 @@ fn evaluate_pair<M: ContactModel, O: ContactObserver>(
         let (step, time, g, step_dt) = (events.step, events.time - events.step_dt, &events.gravity, events.step_dt);
         emit_pair_event(observer, true, step, time, pi, pj, g, step_dt, &contact.state.normal);
     }
-    tally.contacts += 1;
-    let fraction = contact.state.normal_overlap / (2.0 * pi.radius.min(pj.radius));
-    if fraction > tally.max_fraction {
-        tally.max_fraction = fraction;
-        tally.worst = Some((pair.i as usize, pair.j as usize));
-    }
+    tally.record(contact.state.normal_overlap, pi.radius, pj.radius, pair);
     let f = match update {
         HistoryUpdate::Advance => model.force(&contact.state, history),
         HistoryUpdate::Keep => model.force(&contact.state, &mut history.clone()),

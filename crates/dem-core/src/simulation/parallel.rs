@@ -553,16 +553,10 @@ fn joining_pairs<M: ContactModel>(
             }
             continue;
         };
-        let (i, j) = (pair.i as usize, pair.j as usize);
         let (radius_i, radius_j) =
             if i_is_own { (own_particle.radius, partner.radius) } else { (partner.radius, own_particle.radius) };
         // Both sides tally (alike): each decides from it whether the chunk ends.
-        tally.contacts += 1;
-        let fraction = contact.state.normal_overlap / (2.0 * radius_i.min(radius_j));
-        if fraction > tally.max_fraction {
-            tally.max_fraction = fraction;
-            tally.worst = Some((i, j));
-        }
+        tally.record(contact.state.normal_overlap, radius_i, radius_j, *pair);
         let f = model.force(&contact.state, history);
         let loads = pair_loads(&contact, &f);
         let p = &mut side.particles[own_index];
