@@ -190,6 +190,37 @@ fn permute_finds_pairs_of_a_particle_outside_the_box() {
     assert_eq!(list_keys(sim.neighbours(), sim.particles()), vec![(0, 1)]);
 }
 
+/// A build measures the particles' columns in its preparation pass for the largest radius of
+/// the build before: when the radii change (by hand, then `refresh`), the columns must be
+/// those of the new cutoff. Box 20 d, skin 0.1 d, a 14 x 14 layer 1.4 apart: radius 0.5 gives
+/// a cutoff of 1.1 (18 columns a side) and no pairs; radius 0.68 a cutoff of 1.46 (13 columns)
+/// and every lattice neighbour within reach (gap 0.04); and back again.
+#[test]
+fn a_changed_radius_rebins_the_columns() {
+    let domain = PeriodicBox::new(20.0, 20.0);
+    let skin = 0.1;
+    let mut particles = Vec::new();
+    for (k, (i, j)) in (0..14).flat_map(|i| (0..14).map(move |j| (i, j))).enumerate() {
+        // A small offset per row so that no two heights tie.
+        let position = Vec3::new(0.7 + 1.4 * i as f64, 0.7 + 1.4 * j as f64, 1.0 + 1e-3 * j as f64);
+        particles.push(unit_sphere(k as u64, position, Vec3::zeros()));
+    }
+    let model = lsd(1.0e5, 0.9, 2.0 / 7.0, 0.5);
+    let mut sim = simulation(particles, domain, model, vec![], Vec3::zeros(), skin, 1e-3);
+    sim.run(2).unwrap();
+    assert!(sim.neighbours().pairs.is_empty());
+    for (radius, expect_pairs) in [(0.68, true), (0.5, false), (0.68, true)] {
+        for p in sim.particles_mut() {
+            p.radius = radius;
+        }
+        sim.refresh().unwrap();
+        let expected = brute_force_pairs(sim.particles(), &domain, skin);
+        assert_eq!(!expected.is_empty(), expect_pairs);
+        assert_eq!(list_keys(sim.neighbours(), sim.particles()), expected, "radius {radius}");
+        assert_segments(sim.neighbours(), sim.particles().len());
+    }
+}
+
 /// Columns holding many particles, some at equal heights and some exactly one cutoff apart
 /// in height: the height window of the column search keeps every pair the distance test
 /// keeps (checked against the brute-force oracle), whatever the particles' order in memory.

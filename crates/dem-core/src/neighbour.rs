@@ -78,6 +78,43 @@ pub(crate) enum SearchSplit<'a> {
     },
 }
 
+/// What the caller measured of the particles ahead of a build, in its own pass over the
+/// records ([`NeighbourList::columns_ahead`], [`NeighbourList::rebuild_split`]): one pass
+/// fewer over 152-byte records per build, and in a two-thread run each thread reads only its
+/// own block (the records the other core has just moved would otherwise cross between the
+/// cores' caches).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Ahead {
+    /// The largest particle radius (length).
+    pub max_radius: f64,
+    /// The largest radius the columns in the buffer of [`NeighbourList::columns_ahead`] were
+    /// computed for, if they were: they serve the build if it is `max_radius`.
+    pub columns_for: Option<f64>,
+}
+
+impl SearchSplit<'_> {
+    /// Runs `second` and `first`, at once where the split has a second thread (`second` on
+    /// it), and returns when both are done; `Serial` runs `first` then `second`.
+    fn both(&self, second: impl FnOnce() + Send, first: impl FnOnce() + Send) {
+        match self {
+            SearchSplit::Serial => {
+                first();
+                second();
+            }
+            SearchSplit::Rayon(pool) => pool.in_place_scope(|scope| {
+                scope.spawn(|_| second());
+                first();
+            }),
+            SearchSplit::Step { pool, keep_warm } => {
+                pool.join(second, first);
+                if *keep_warm {
+                    pool.keep_warm();
+                }
+            }
+        }
+    }
+}
+
 /// A particle's copy in cell order, for the pair search.
 #[derive(Clone, Copy, Debug, Default)]
 struct BinnedSphere {
@@ -178,7 +215,7 @@ struct CellGrid {
 
 /// Geometry of the columns chosen at one build.
 #[derive(Clone, Copy, Debug)]
-struct GridShape {
+pub(crate) struct GridShape {
     nx: usize,
     ny: usize,
     inv_cx: f64,
@@ -186,6 +223,21 @@ struct GridShape {
 }
 
 impl GridShape {
+    /// The columns for a box and a neighbour cutoff (length): as many as fit, each at least
+    /// one cutoff wide.
+    fn new(domain: &PeriodicBox, cutoff: f64) -> Self {
+        let nx = ((domain.lx / cutoff) as usize).max(1);
+        let ny = ((domain.ly / cutoff) as usize).max(1);
+        GridShape { nx, ny, inv_cx: nx as f64 / domain.lx, inv_cy: ny as f64 / domain.ly }
+    }
+
+    /// The column of a position wrapped into the box.
+    #[inline]
+    pub(crate) fn column_of(&self, p: &Vec3) -> u32 {
+        let (ix, iy) = self.column(p);
+        self.index(ix, iy) as u32
+    }
+
     #[inline]
     fn column(&self, p: &Vec3) -> (usize, usize) {
         let ix = ((p.x * self.inv_cx) as usize).min(self.nx - 1);
@@ -256,6 +308,8 @@ pub struct NeighbourList<H> {
     carried: Vec<((u64, u64), H)>,
     /// The particles' ids at the last build, by index (empty after a restore).
     ids: Vec<u64>,
+    /// The largest particle radius at the last build (length), if any.
+    last_max_radius: Option<f64>,
     /// True after [`NeighbourList::detach`]: `carried` already holds the histories.
     detached: bool,
     builds: u64,
@@ -279,6 +333,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
             reference_positions: Vec::new(),
             carried: Vec::new(),
             ids: Vec::new(),
+            last_max_radius: None,
             detached: false,
             builds: 0,
             segments: PairSegments::default(),
@@ -343,23 +398,53 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     /// The pairs come out grouped into the three [`PairSegments`] of the two particle blocks:
     /// the pairs within each block sorted by later member (stably, in the order found), the
     /// joining pairs in the order found.
-    pub fn rebuild(&mut self, particles: &[Particle], domain: &PeriodicBox) {
+    pub fn rebuild(&mut self, particles: &[Particle], domain: &PeriodicBox)
+    where
+        H: Send + Sync,
+    {
         self.rebuild_on(particles, domain, None);
     }
 
-    /// [`Self::rebuild`], searching the two halves of the cell order at once on the calling
-    /// thread and one thread of `pool` if given. The list is the same either way: each half's
-    /// pairs go to its own groups, joined in cell order.
-    pub fn rebuild_on(&mut self, particles: &[Particle], domain: &PeriodicBox, pool: Option<&rayon::ThreadPool>) {
+    /// [`Self::rebuild`] on the calling thread and one thread of `pool` if given: each takes
+    /// half of the copying into cell order, of the pair search (a half of the cell order) and
+    /// of the sorting of the pairs and their histories (a particle block's). The list is the
+    /// same either way: each half's pairs go to its own groups, joined in cell order.
+    pub fn rebuild_on(&mut self, particles: &[Particle], domain: &PeriodicBox, pool: Option<&rayon::ThreadPool>)
+    where
+        H: Send + Sync,
+    {
         let split = match pool {
             Some(pool) => SearchSplit::Rayon(pool),
             None => SearchSplit::Serial,
         };
-        self.rebuild_split(particles, domain, split);
+        self.rebuild_split(particles, domain, split, None);
     }
 
-    /// [`Self::rebuild_on`] with the two halves of the search run as `split` says.
-    pub(crate) fn rebuild_split(&mut self, particles: &[Particle], domain: &PeriodicBox, split: SearchSplit<'_>) {
+    /// The columns of the particles if the coming build has the largest radius of the last
+    /// one: that radius, the column shape for it, and the buffer of `n` column indices to
+    /// fill (`buffer[k]` = `shape.column_of(&particles[k].position)` of the wrapped position),
+    /// then passed as [`Ahead::columns_for`] to [`Self::rebuild_split`]. `None` before the
+    /// first build.
+    pub(crate) fn columns_ahead(&mut self, domain: &PeriodicBox, n: usize) -> Option<(f64, GridShape, &mut [u32])> {
+        let max_radius = self.last_max_radius?;
+        let shape = GridShape::new(domain, 2.0 * max_radius + self.skin);
+        self.grid.column_of.clear();
+        self.grid.column_of.resize(n, 0);
+        Some((max_radius, shape, &mut self.grid.column_of))
+    }
+
+    /// [`Self::rebuild_on`] with the two halves of the search run as `split` says, and what
+    /// the caller measured `ahead` of it (the particles must be as they were then, and the
+    /// column buffer untouched since: no [`Self::spatial_order`] in between).
+    pub(crate) fn rebuild_split(
+        &mut self,
+        particles: &[Particle],
+        domain: &PeriodicBox,
+        split: SearchSplit<'_>,
+        ahead: Option<Ahead>,
+    ) where
+        H: Send + Sync,
+    {
         if !self.detached {
             self.collect_carried(particles);
         }
@@ -373,51 +458,69 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
             self.later_starts.clear();
             return;
         }
-        let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
+        let max_radius = match ahead {
+            Some(ahead) => ahead.max_radius,
+            None => max_radius(particles),
+        };
+        self.last_max_radius = Some(max_radius);
+        let columns_known = ahead.is_some_and(|a| a.columns_for == Some(max_radius));
         let cutoff = 2.0 * max_radius + self.skin;
-        let shape = self.bin(particles, domain, cutoff);
-        let middle = block_boundary(particles.len());
+        let shape = self.bin(particles, domain, cutoff, columns_known, &split);
+        let n = particles.len();
+        let middle = block_boundary(n);
         let window = cutoff * (1.0 + 1e-9);
         let search = Search { grid: &self.grid, shape, domain, skin: self.skin, window, middle };
-        let slots = self.grid.binned.len();
         let [first, second] = &mut self.scratch;
-        match split {
-            SearchSplit::Serial => {
-                search.run(0..slots / 2, first);
-                search.run(slots / 2..slots, second);
-            }
-            SearchSplit::Rayon(pool) => pool.in_place_scope(|scope| {
-                scope.spawn(|_| search.run(slots / 2..slots, second));
-                search.run(0..slots / 2, first);
-            }),
-            SearchSplit::Step { pool, keep_warm } => {
-                pool.join(|| search.run(slots / 2..slots, second), || search.run(0..slots / 2, first));
-                if keep_warm {
-                    pool.keep_warm();
+        // Each thread records the ids and reference positions of one particle block (the
+        // records it has just moved, in its own cache), then searches one half of the cell
+        // order.
+        self.reference_positions.resize(n, Vec3::zeros());
+        self.ids.resize(n, 0);
+        let (references_0, references_1) = self.reference_positions.split_at_mut(middle);
+        let (ids_0, ids_1) = self.ids.split_at_mut(middle);
+        let (particles_0, particles_1) = particles.split_at(middle);
+        split.both(
+            || {
+                record_build(particles_1, references_1, ids_1);
+                search.run(n / 2..n, second);
+            },
+            || {
+                record_build(particles_0, references_0, ids_0);
+                search.run(0..n / 2, first);
+            },
+        );
+        let (block_0, block_1) = (first[0].len() + second[0].len(), first[1].len() + second[1].len());
+        self.segments = PairSegments { first_block_end: block_0, second_block_end: block_0 + block_1, middle };
+        // The within-block pairs by later member (stably), then the joining pairs, with their
+        // histories: a block's pairs on each thread (the first block's later members are
+        // below `middle`, the second's at or above it).
+        let total = block_0 + block_1 + first[2].len() + second[2].len();
+        self.pairs.resize(total, Pair { i: 0, j: 0 });
+        self.histories.resize(total, H::default());
+        self.later_starts.resize(n + 1, 0);
+        let (pairs_0, pairs_rest) = self.pairs.split_at_mut(block_0);
+        let (histories_0, histories_rest) = self.histories.split_at_mut(block_0);
+        let (starts_0, starts_1) = self.later_starts.split_at_mut(middle);
+        let (ids, carried) = (&self.ids[..], &self.carried[..]);
+        let (first, second) = (&*first, &*second);
+        split.both(
+            || {
+                let within = first[1].iter().chain(&second[1]).copied();
+                let later = |p: &Pair| later_member(p) - middle;
+                let (pairs_1, joining) = pairs_rest.split_at_mut(block_1);
+                counting_sort(within, later, &mut starts_1[..n - middle], block_0 as u32, |slot, p| pairs_1[slot] = p);
+                starts_1[n - middle] = (block_0 + block_1) as u32;
+                for (slot, p) in joining.iter_mut().zip(first[2].iter().chain(&second[2])) {
+                    *slot = *p;
                 }
-            }
-        }
-        let group = |g: usize| first[g].iter().chain(second[g].iter());
-        self.segments = PairSegments {
-            first_block_end: first[0].len() + second[0].len(),
-            second_block_end: first[0].len() + second[0].len() + first[1].len() + second[1].len(),
-            middle,
-        };
-        // The within-block pairs by later member (stably), then the joining pairs.
-        let pairs = &mut self.pairs;
-        pairs.resize(self.segments.second_block_end, Pair { i: 0, j: 0 });
-        let within = group(0).chain(group(1)).copied();
-        counting_sort(within, later_member, particles.len(), &mut self.later_starts, |slot, p| pairs[slot] = p);
-        pairs.extend(group(2));
-        // The ids and reference positions from the compact copies (the same bits; reading
-        // them is a fifth of the memory of reading the records).
-        self.reference_positions.resize(particles.len(), Vec3::zeros());
-        self.ids.resize(particles.len(), 0);
-        for b in &self.grid.binned {
-            self.reference_positions[b.index as usize] = b.position;
-            self.ids[b.index as usize] = b.id;
-        }
-        self.attach_histories();
+                attach_histories(pairs_rest, histories_rest, ids, carried);
+            },
+            || {
+                let within = first[0].iter().chain(&second[0]).copied();
+                counting_sort(within, later_member, starts_0, 0, |slot, p| pairs_0[slot] = p);
+                attach_histories(pairs_0, histories_0, ids, carried);
+            },
+        );
     }
 
     /// The pairs, their histories (mutable), the reference positions and the later-member
@@ -456,25 +559,6 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.carried.sort_unstable_by_key(|entry| entry.0);
     }
 
-    /// Sets the histories of the new pairs from `carried` by id (the default for the
-    /// others), reading the ids from `ids` (51 kB at N = 6400) rather than from two scattered
-    /// records per listed pair.
-    fn attach_histories(&mut self) {
-        self.histories.clear();
-        if self.carried.is_empty() {
-            self.histories.resize(self.pairs.len(), H::default());
-            return;
-        }
-        for pair in &self.pairs {
-            let key = (self.ids[pair.i as usize], self.ids[pair.j as usize]);
-            let history = match self.carried.binary_search_by(|(k, _)| k.cmp(&key)) {
-                Ok(pos) => self.carried[pos].1,
-                Err(_) => H::default(),
-            };
-            self.histories.push(history);
-        }
-    }
-
     /// Forgets the particle indices of the current pairs (before a re-ordering), keeping
     /// their histories keyed by global ids: those of the last build, or of `particles` (the
     /// order before the re-ordering) if the list does not know them (after a restore without
@@ -493,40 +577,54 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     /// a column), their compact copies gathered into `binned` in that order, then each
     /// column's run sorted by height (insertion sort, stable: a column holds a few particles,
     /// and after a spatial sort nearly in order already); `order` follows `binned`.
-    fn bin(&mut self, particles: &[Particle], domain: &PeriodicBox, cutoff: f64) -> GridShape {
-        let nx = ((domain.lx / cutoff) as usize).max(1);
-        let ny = ((domain.ly / cutoff) as usize).max(1);
-        let shape = GridShape { nx, ny, inv_cx: nx as f64 / domain.lx, inv_cy: ny as f64 / domain.ly };
-        let columns = nx * ny;
+    ///
+    /// With `columns_known` the column of each particle is already in `column_of` (for this
+    /// cutoff: [`Self::columns_ahead`]).
+    ///
+    /// The copies are gathered and sorted by height on the two threads of `split` (each the
+    /// columns of about half the particles: after a spatial sort mostly its own block's
+    /// records, in its own cache).
+    fn bin(
+        &mut self,
+        particles: &[Particle],
+        domain: &PeriodicBox,
+        cutoff: f64,
+        columns_known: bool,
+        split: &SearchSplit<'_>,
+    ) -> GridShape {
+        let shape = GridShape::new(domain, cutoff);
+        let columns = shape.nx * shape.ny;
         let grid = &mut self.grid;
-        grid.column_of.clear();
-        grid.column_of.extend(particles.iter().map(|p| {
-            let (ix, iy) = shape.column(&p.position);
-            shape.index(ix, iy) as u32
-        }));
+        if !columns_known || grid.column_of.len() != particles.len() {
+            grid.column_of.clear();
+            grid.column_of.extend(particles.iter().map(|p| shape.column_of(&p.position)));
+        }
         grid.order.clear();
         grid.order.resize(particles.len(), 0);
         let (order, by_index) = (&mut grid.order, grid.column_of.iter().copied().enumerate());
+        grid.column_start.resize(columns + 1, 0);
         counting_sort(
             by_index,
             |&(_, c)| c as usize,
-            columns,
-            &mut grid.column_start,
+            &mut grid.column_start[..columns],
+            0,
             |slot, (p, _)| {
                 order[slot] = p as u32;
             },
         );
-        grid.binned.clear();
-        grid.binned.extend(grid.order.iter().map(|&k| {
-            let p = &particles[k as usize];
-            BinnedSphere { position: p.position, radius: p.radius, index: k, id: p.id }
-        }));
-        for c in 0..columns {
-            sort_by_height(&mut grid.binned[grid.column_start[c] as usize..grid.column_start[c + 1] as usize]);
-        }
-        for (slot, b) in grid.order.iter_mut().zip(&grid.binned) {
-            *slot = b.index;
-        }
+        let n = particles.len();
+        grid.column_start[columns] = n as u32;
+        grid.binned.resize(n, BinnedSphere::default());
+        // The first column that starts in the second half of the cell order.
+        let split_column = grid.column_start.partition_point(|&start| (start as usize) < n / 2);
+        let split_slot = grid.column_start[split_column] as usize;
+        let (binned_0, binned_1) = grid.binned.split_at_mut(split_slot);
+        let (order_0, order_1) = grid.order.split_at_mut(split_slot);
+        let starts = &grid.column_start;
+        split.both(
+            || fill_columns(particles, &starts[split_column..], order_1, binned_1),
+            || fill_columns(particles, &starts[..=split_column], order_0, binned_0),
+        );
         shape
     }
 
@@ -557,6 +655,7 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.reference_positions = reference_positions;
         self.carried.clear();
         self.ids.clear();
+        self.last_max_radius = None;
         self.detached = false;
         self.builds = builds;
     }
@@ -576,8 +675,8 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         if particles.is_empty() {
             self.grid.order.clear();
         } else {
-            let max_radius = particles.iter().map(|p| p.radius).fold(0.0, f64::max);
-            self.bin(particles, domain, 2.0 * max_radius + self.skin);
+            let cutoff = 2.0 * max_radius(particles) + self.skin;
+            self.bin(particles, domain, cutoff, false, &SearchSplit::Serial);
         }
         &self.grid.order
     }
@@ -608,6 +707,11 @@ fn sort_by_height(run: &mut [BinnedSphere]) {
     }
 }
 
+/// The largest radius of `particles` (length; 0 for none).
+pub(crate) fn max_radius(particles: &[Particle]) -> f64 {
+    particles.iter().map(|p| p.radius).fold(0.0, f64::max)
+}
+
 /// The later member (larger particle index) of a pair.
 fn later_member(p: &Pair) -> usize {
     p.i.max(p.j) as usize
@@ -626,29 +730,83 @@ fn count_buckets(keys: impl Iterator<Item = usize>, buckets: usize, starts: &mut
     }
 }
 
-/// A stable counting sort of `items` over `buckets` buckets (particles by column, pairs by
-/// later member): sets `starts` as [`count_buckets`] does and calls `place(slot, item)` for
-/// each item in order. `items` is walked twice, to count and to place.
+/// A stable counting sort of `items` over `starts.len()` buckets (particles by column, pairs
+/// by later member): calls `place(slot, item)` for each item in order, `slot` counted from 0,
+/// and sets `starts[b]` to `base` + the slot at which bucket `b` begins (the end of the last
+/// bucket, the item count, is the caller's to record). `items` is walked twice, to count and
+/// to place.
 fn counting_sort<T>(
     items: impl Iterator<Item = T> + Clone,
     bucket: impl Fn(&T) -> usize,
-    buckets: usize,
-    starts: &mut Vec<u32>,
+    starts: &mut [u32],
+    base: u32,
     mut place: impl FnMut(usize, T),
 ) {
-    count_buckets(items.clone().map(|item| bucket(&item)), buckets, starts);
+    starts.fill(0);
+    for item in items.clone() {
+        starts[bucket(&item)] += 1;
+    }
+    let mut sum = 0;
+    for start in starts.iter_mut() {
+        (*start, sum) = (sum, sum + *start);
+    }
     // A cursor per bucket: `starts[b]` advanced past each placed item, so that afterwards it
-    // holds the end of bucket b, the start of b + 1; then shifted back by one slot.
+    // holds the end of bucket b, the start of b + 1; then shifted back by one bucket.
     for item in items {
         let cursor = &mut starts[bucket(&item)];
         let slot = *cursor as usize;
         *cursor += 1;
         place(slot, item);
     }
-    for b in (1..=buckets).rev() {
-        starts[b] = starts[b - 1];
+    for b in (1..starts.len()).rev() {
+        starts[b] = starts[b - 1] + base;
     }
-    starts[0] = 0;
+    if let Some(start) = starts.first_mut() {
+        *start = base;
+    }
+}
+
+/// Fills the compact copies of a run of whole columns, whose starts (in cell order, and the
+/// end of the last) are `starts`, from the particle indices `order` (by column), sorts each
+/// column by height, and sets `order` to follow the copies.
+fn fill_columns(particles: &[Particle], starts: &[u32], order: &mut [u32], binned: &mut [BinnedSphere]) {
+    for (copy, &k) in binned.iter_mut().zip(order.iter()) {
+        let p = &particles[k as usize];
+        *copy = BinnedSphere { position: p.position, radius: p.radius, index: k, id: p.id };
+    }
+    let first = starts.first().copied().unwrap_or(0);
+    for column in starts.windows(2) {
+        sort_by_height(&mut binned[(column[0] - first) as usize..(column[1] - first) as usize]);
+    }
+    for (slot, copy) in order.iter_mut().zip(binned.iter()) {
+        *slot = copy.index;
+    }
+}
+
+/// Records the ids and positions of `particles` (at a build) in `ids` and `references`,
+/// aligned with them.
+fn record_build(particles: &[Particle], references: &mut [Vec3], ids: &mut [u64]) {
+    for ((p, reference), id) in particles.iter().zip(references).zip(ids) {
+        *reference = p.position;
+        *id = p.id;
+    }
+}
+
+/// Sets the history of each of `pairs` from `carried` (sorted by id keys) by the ids of its
+/// particles (`ids`, by index: 51 kB at N = 6400, rather than two scattered records per pair),
+/// the default where none was carried.
+fn attach_histories<H: Copy + Default>(pairs: &[Pair], histories: &mut [H], ids: &[u64], carried: &[((u64, u64), H)]) {
+    if carried.is_empty() {
+        histories.fill(H::default());
+        return;
+    }
+    for (pair, history) in pairs.iter().zip(histories) {
+        let key = (ids[pair.i as usize], ids[pair.j as usize]);
+        *history = match carried.binary_search_by(|(k, _)| k.cmp(&key)) {
+            Ok(pos) => carried[pos].1,
+            Err(_) => H::default(),
+        };
+    }
 }
 
 /// All pairs closer than `R_i + R_j + skin`, by testing every pair: the oracle for tests.

@@ -3,7 +3,7 @@
 //! succession ([`StepPool::keep_warm`]).
 //!
 //! A two-thread run alternates *chunks* of steps (both threads) with neighbour-list builds
-//! (mostly the calling thread, the search on both). Left to rayon, the pool's thread falls
+//! (five parts on both threads, a few serial steps between them). Left to rayon, the pool's thread falls
 //! asleep within microseconds of finishing a job, and the calling thread sleeps on rayon's
 //! latch while it waits for the pool's half: on this project's virtual machines each wake-up
 //! took 60–80 µs, twice per build, against a build of about 1 ms at N = 6400 (BENCHMARKS.md).

@@ -22,7 +22,7 @@ use crate::Vec3;
 use crate::boundary::{PlaneWall, WallState};
 use crate::contact::{pair_contact, pair_loads, wall_contact, wall_loads};
 use crate::domain::PeriodicBox;
-use crate::neighbour::{NeighbourError, NeighbourList, Pair, SearchSplit, block_boundary};
+use crate::neighbour::{Ahead, GridShape, NeighbourError, NeighbourList, Pair, SearchSplit, block_boundary};
 use crate::observer::{ContactEvent, ContactObserver, ForceEvent, NoObserver, Partner, PartnerId, full_step_body};
 use crate::particle::Particle;
 use crate::pool::StepPool;
@@ -642,11 +642,14 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let sorting = self.sort_interval > 0 && builds > 0 && builds % self.sort_interval == 0;
         // Without a re-ordering the wall proximity is known before the build: the wrapped
         // heights are the reference heights of the build to come.
-        if let Err(e) = self.prepare_build(!sorting, warm) {
-            // The list stays as it was: so must the proximity flags made from it.
-            self.update_wall_proximity();
-            return Err(e);
-        }
+        let ahead = match self.prepare_build(!sorting, warm) {
+            Ok(ahead) => ahead,
+            Err(e) => {
+                // The list stays as it was: so must the proximity flags made from it.
+                self.update_wall_proximity();
+                return Err(e);
+            }
+        };
         if sorting {
             let order = self.neighbours.spatial_order(&self.particles, &self.domain);
             self.scratch_order.clear();
@@ -659,18 +662,21 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             Some(pool) => SearchSplit::Step { pool, keep_warm: warm },
             None => SearchSplit::Serial,
         };
-        self.neighbours.rebuild_split(&self.particles, &self.domain, split);
+        self.neighbours.rebuild_split(&self.particles, &self.domain, split, Some(ahead));
         if sorting {
             self.update_wall_proximity();
         }
         Ok(())
     }
 
-    /// The start of a build: every position wrapped into the box and checked finite, and
-    /// with `proximity` [`Simulation::near_walls`] set from the wrapped heights, in one pass
-    /// over the records (three passes of about 30–50 µs each at N = 6400 before); in a
-    /// two-thread run each thread takes one particle block.
-    fn prepare_build(&mut self, proximity: bool, warm: bool) -> Result<(), SimulationError> {
+    /// The start of a build: every position wrapped into the box and checked finite, the
+    /// largest radius found, and with `proximity` [`Simulation::near_walls`] set from the
+    /// wrapped heights and each particle's column of the neighbour grid computed (for the
+    /// largest radius of the last build: [`NeighbourList::columns_ahead`]), in one pass over
+    /// the records (five passes of about 15–50 µs each at N = 6400 before); in a two-thread
+    /// run each thread takes one particle block. `proximity` is false before a spatial
+    /// re-ordering, which invalidates both.
+    fn prepare_build(&mut self, proximity: bool, warm: bool) -> Result<Ahead, SimulationError> {
         let n = self.particles.len();
         let many_walls = self.walls.len() > MAX_PROXIMITY_WALLS;
         self.near_walls.clear();
@@ -685,28 +691,40 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         for (slot, h) in histories.iter_mut().zip(&self.wall_histories) {
             *slot = h;
         }
-        let first_bad = match &self.pool {
+        let columns = if proximity { self.neighbours.columns_ahead(&self.domain, n) } else { None };
+        let columns_for = columns.as_ref().map(|(radius, _, _)| *radius);
+        let (shape, columns) = match columns {
+            Some((_, shape, buffer)) => (Some(shape), buffer),
+            None => (None, &mut [][..]),
+        };
+        let (first_bad, max_radius) = match &self.pool {
             Some(pool) if warm && n >= 2 => {
                 let middle = block_boundary(n);
                 let (particles_0, particles_1) = self.particles.split_at_mut(middle);
                 let (near_0, near_1) = self.near_walls.split_at_mut(middle);
+                let (columns_0, columns_1) = columns.split_at_mut(middle.min(columns.len()));
                 let (mut histories_0, mut histories_1) = (histories, histories);
                 for ((h, h0), h1) in histories.iter().zip(&mut histories_0).zip(&mut histories_1) {
                     (*h0, *h1) = h.split_at(middle.min(h.len()));
                 }
                 let prepare = &prepare;
-                let (bad_1, bad_0) = pool.join(
-                    move || prepare.block(particles_1, near_1, &histories_1),
-                    move || prepare.block(particles_0, near_0, &histories_0),
+                let block_1 = BlockBuffers { near: near_1, columns: shape.map(|s| (s, columns_1)) };
+                let block_0 = BlockBuffers { near: near_0, columns: shape.map(|s| (s, columns_0)) };
+                let ((bad_1, radius_1), (bad_0, radius_0)) = pool.join(
+                    move || prepare.block(particles_1, block_1, &histories_1),
+                    move || prepare.block(particles_0, block_0, &histories_0),
                 );
                 // The search follows within microseconds.
                 pool.keep_warm();
-                bad_0.or(bad_1.map(|k| k + middle))
+                (bad_0.or(bad_1.map(|k| k + middle)), radius_0.max(radius_1))
             }
-            _ => prepare.block(&mut self.particles, &mut self.near_walls, &histories),
+            _ => {
+                let buffers = BlockBuffers { near: &mut self.near_walls, columns: shape.map(|s| (s, columns)) };
+                prepare.block(&mut self.particles, buffers, &histories)
+            }
         };
         match first_bad {
-            None => Ok(()),
+            None => Ok(Ahead { max_radius, columns_for }),
             Some(k) => Err(self.non_finite_error(&self.particles[k])),
         }
     }
@@ -1065,23 +1083,45 @@ struct PrepareBuild<'a, M> {
     proximity: bool,
 }
 
+/// A block's part of what [`PrepareBuild::block`] writes, aligned with its particles.
+struct BlockBuffers<'a> {
+    /// [`Simulation::near_walls`].
+    near: &'a mut [u8],
+    /// The columns to compute, with their shape ([`NeighbourList::columns_ahead`]).
+    columns: Option<(GridShape, &'a mut [u32])>,
+}
+
 impl<M: ContactModel> PrepareBuild<'_, M> {
-    /// Over a block: `near[k]` and `histories[w][k]` belong to `particles[k]`. Returns the
-    /// first particle (index in the block) that was not finite; those are left untouched
-    /// (their state is reported as it was).
-    fn block(&self, particles: &mut [Particle], near: &mut [u8], histories: &[&[M::History]]) -> Option<usize> {
-        let mut first_bad = None;
-        for (k, (p, near)) in particles.iter_mut().zip(near).enumerate() {
+    /// Over a block: `buffers` and `histories[w][k]` belong to `particles[k]`. Returns the
+    /// first particle (index in the block) that was not finite, and the largest radius (of
+    /// the finite ones). Particles not finite are left untouched (their state is reported as
+    /// it was).
+    fn block(
+        &self,
+        particles: &mut [Particle],
+        buffers: BlockBuffers<'_>,
+        histories: &[&[M::History]],
+    ) -> (Option<usize>, f64) {
+        let (mut first_bad, mut max_radius) = (None, 0.0f64);
+        let (shape, columns) = match buffers.columns {
+            Some((shape, columns)) => (Some(shape), columns),
+            None => (None, &mut [][..]),
+        };
+        for (k, (p, near)) in particles.iter_mut().zip(buffers.near).enumerate() {
             if !finite_sum(p) {
                 first_bad.get_or_insert(k);
                 continue;
             }
             self.domain.wrap(&mut p.position);
+            max_radius = max_radius.max(p.radius);
             if self.proximity {
                 *near = proximity_bits(self.walls, |w| histories[w][k], p.radius, p.position.z, self.margin);
             }
+            if let Some(shape) = &shape {
+                columns[k] = shape.column_of(&p.position);
+            }
         }
-        first_bad
+        (first_bad, max_radius)
     }
 }
 

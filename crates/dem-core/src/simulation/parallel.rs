@@ -33,10 +33,11 @@
 //! OS barrier per phase costs more than half a step's work at N = 6400 (BENCHMARKS.md). If the
 //! second core is busy the spinning side waits for it to be scheduled (it yields after a short
 //! spin), so two threads on one free core run slower than one. Between chunks the pool's
-//! thread takes half of the neighbour-list build (the preparation pass and the search) and
-//! spins in between (`crate::pool::StepPool`), so it is never put to sleep and woken within a
-//! run; data the two sides write at once (posts, halos, the search's output) sit on cache
-//! lines of their own.
+//! thread takes half of the neighbour-list build (the preparation pass, the copying into
+//! cell order, the search, the sorting of the pairs) and spins in between
+//! (`crate::pool::StepPool`), so it is never put to sleep and woken within a run; data the
+//! two sides write at once (posts, halos, the search's output) sit on cache lines of their
+//! own.
 
 use super::{FusedPass, MAX_INLINE_WALLS, PairEvents, PairTally, PassOutcome, Simulation, WaveBlock};
 use crate::Vec3;
