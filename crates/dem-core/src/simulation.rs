@@ -196,8 +196,8 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
     pool: Option<StepPool>,
     /// Two-thread scratch: each side's copies of its particles of the pairs joining the blocks.
     halos: [[parallel::Halo; 2]; 2],
-    /// Two-thread scratch: per joining pair, the index of its member within each block.
-    joining_own: [Vec<u32>; 2],
+    /// Two-thread scratch: where the joining pairs' members lie in the blocks and the halos.
+    joining: parallel::JoiningTables,
     /// Two-thread scratch: the second side's copy of the joining pairs' histories.
     joining_copy: Vec<M::History>,
     /// The escape found by the last fused pass (wall, particle index).
@@ -285,7 +285,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             scratch_histories: Vec::new(),
             pool: None,
             halos: Default::default(),
-            joining_own: Default::default(),
+            joining: Default::default(),
             joining_copy: Vec::new(),
             escaped: None,
             worst_pair: None,

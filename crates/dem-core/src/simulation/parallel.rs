@@ -8,10 +8,11 @@
 //!
 //! 1. each side runs the wavefront over its block (the fused pass of each slice of particles,
 //!    then the block's pairs whose later member is in the slice: `Simulation::wavefront_step`)
-//!    and copies its particles of the pairs that join the blocks into its *halo* (one copy per
-//!    such pair, in pair order: the contact test's inputs, position and radius, in one array
-//!    of 32-byte entries, the rest of the kinematics in another that the other side reads only
-//!    for a contact); barrier; both read both outcomes and stop alike if a particle escaped;
+//!    and copies its particles of the pairs that join the blocks into its *halo* (each such
+//!    particle once, by index, found per chunk in `JoiningTables`: the contact test's inputs,
+//!    position and radius, in one array of 32-byte entries, the rest of the kinematics in
+//!    another that the other side reads only for a contact); barrier; both read both outcomes
+//!    and stop alike if a particle escaped;
 //! 2. each side runs every pair joining the blocks, reading the partner from the other side's
 //!    halo and adding only its own particle's share. Both sides have now seen the same
 //!    outcomes and tallies, so without a second barrier they stop alike if a particle moved
@@ -124,15 +125,53 @@ struct HaloMotion {
     far: bool,
 }
 
-/// A side's copies of its particle of each joining pair, in pair order.
+/// A side's copies of its *boundary particles* (its members of the joining pairs, each once,
+/// by index: [`JoiningTables::boundary`]).
 #[derive(Clone, Debug, Default)]
 pub(super) struct Halo {
     points: Vec<HaloPoint>,
     motions: Vec<HaloMotion>,
 }
 
+/// Where the pairs joining the blocks find their members, set up once per chunk.
+#[derive(Clone, Debug, Default)]
+pub(super) struct JoiningTables {
+    /// `own[side][k]`: the index within the side's block of its member of joining pair `k`.
+    own: [Vec<u32>; 2],
+    /// `boundary[side]`: the side's members of joining pairs, each once, by increasing index
+    /// within the block: the particles its halo copies, in this order.
+    boundary: [Vec<u32>; 2],
+    /// `slot[side][k]`: where the side's member of joining pair `k` lies in its halo.
+    slot: [Vec<u32>; 2],
+}
+
+impl JoiningTables {
+    /// The tables for the joining pairs `pairs` of blocks split at `middle`.
+    fn fill(&mut self, pairs: &[Pair], middle: usize) {
+        for side in 0..2 {
+            self.own[side].clear();
+        }
+        for pair in pairs {
+            let (i, j) = (pair.i as usize, pair.j as usize);
+            let (first, second) = if i < middle { (i, j) } else { (j, i) };
+            self.own[0].push(first as u32);
+            self.own[1].push((second - middle) as u32);
+        }
+        for side in 0..2 {
+            let (own, boundary, slot) = (&self.own[side], &mut self.boundary[side], &mut self.slot[side]);
+            boundary.clear();
+            boundary.extend_from_slice(own);
+            boundary.sort_unstable();
+            boundary.dedup();
+            slot.clear();
+            slot.extend(own.iter().map(|k| boundary.partition_point(|b| b < k) as u32));
+        }
+    }
+}
+
 impl Halo {
-    /// The partner `k` as a particle, for [`pair_contact`] (which reads nothing else).
+    /// The partner in halo slot `k` as a particle, for [`pair_contact`] (which reads nothing
+    /// else).
     fn particle(&self, k: usize) -> Particle {
         let (point, motion) = (&self.points[k], &self.motions[k]);
         Particle {
@@ -223,6 +262,10 @@ struct Side<'a, H> {
     joining_histories: &'a mut [H],
     /// Per joining pair, the index within `particles` of its member in this block.
     joining_own: &'a [u32],
+    /// This block's boundary particles, by index ([`JoiningTables::boundary`]).
+    boundary: &'a [u32],
+    /// Per joining pair, the halo slot of its member in the other block.
+    partner_slots: &'a [u32],
 }
 
 impl<M: ContactModel, I: Integrator> Simulation<M, I> {
@@ -281,18 +324,17 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let pool = self.pool.clone().expect("a thread pool");
         let segments = self.neighbours.segments();
         let middle = segments.middle;
-        let halos = std::mem::take(&mut self.halos);
-        // Each joining pair's member in each block, found once per chunk so that the halo
-        // fill and the joining pairs index without a branch on the pair's orientation.
-        let mut joining_own = std::mem::take(&mut self.joining_own);
-        for own in &mut joining_own {
-            own.clear();
-        }
-        for pair in &self.neighbours.pairs[segments.second_block_end..] {
-            let (i, j) = (pair.i as usize, pair.j as usize);
-            let (first, second) = if i < middle { (i, j) } else { (j, i) };
-            joining_own[0].push(first as u32);
-            joining_own[1].push((second - middle) as u32);
+        let mut halos = std::mem::take(&mut self.halos);
+        // Each joining pair's member in each block and its halo slot, found once per chunk so
+        // that the halo fill and the joining pairs index without a branch on the pair's
+        // orientation.
+        let mut tables = std::mem::take(&mut self.joining);
+        tables.fill(&self.neighbours.pairs[segments.second_block_end..], middle);
+        for parity in &mut halos {
+            for (halo, boundary) in parity.iter_mut().zip(&tables.boundary) {
+                halo.points.resize(boundary.len(), HaloPoint::default());
+                halo.motions.resize(boundary.len(), HaloMotion::default());
+            }
         }
         let rebuild_threshold_sq = self.neighbours.rebuild_threshold_squared();
         let (pairs, histories, reference, later_starts) = self.neighbours.parts_mut();
@@ -345,7 +387,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             block_histories: block_histories_0,
             far: far_0,
             joining_histories,
-            joining_own: &joining_own[0],
+            joining_own: &tables.own[0],
+            boundary: &tables.boundary[0],
+            partner_slots: &tables.slot[1],
         };
         let side_1 = Side {
             me: 1,
@@ -359,7 +403,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             block_histories: block_histories_1,
             far: far_1,
             joining_histories: &mut self.joining_copy,
-            joining_own: &joining_own[1],
+            joining_own: &tables.own[1],
+            boundary: &tables.boundary[1],
+            partner_slots: &tables.slot[0],
         };
         let (other, (fused, end, rounds)) = pool.join(|| run_side(&shared, side_1), || run_side(&shared, side_0));
         debug_assert_eq!(other, (fused, end, rounds), "the two sides disagree on how the chunk ended");
@@ -370,7 +416,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let [last_0, last_1] = &shared.posts[(rounds - 1) % 2];
         let (post_0, post_1) = (*last_0.lock().expect("no side panicked"), *last_1.lock().expect("no side panicked"));
         self.halos = shared.halos.map(|pair| pair.map(|h| h.0.into_inner().expect("no side panicked")));
-        self.joining_own = joining_own;
+        self.joining = tables;
 
         self.step += fused;
         self.stage_steps += fused;
@@ -449,13 +495,13 @@ fn run_side<M: ContactModel, I: Integrator>(
             later_starts: shared.later_starts,
         };
         let outcome = pass.wave(wave, shared.model, shared.domain, &events, &mut NoObserver, &mut block);
+        fill_halo(&halos[me], side.boundary, side.particles, side.far);
         fused += 1;
         {
             let mut post = posts[me].lock().expect("no side panicked");
             post.fused = outcome.shifted(offset);
             post.block = block;
         }
-        fill_halo(&halos[me], side.joining_own, side.particles, side.far);
         shared.barrier.wait();
         // One lock at a time (a guard held while taking the other's would deadlock).
         let mine = posts[me].lock().expect("no side panicked").fused;
@@ -490,22 +536,23 @@ fn run_side<M: ContactModel, I: Integrator>(
     }
 }
 
-/// Copies this side's particle of each joining pair (`own`: its index in `particles`) into
-/// its halo, in pair order.
-fn fill_halo(halo: &Mutex<Halo>, own: &[u32], particles: &[Particle], far: &[u8]) {
+/// Copies this side's boundary particles (`boundary`: their indices in `particles`, by
+/// increasing index) into its halo, each once and in memory order. On the bed of the paper
+/// (N = 6400: about 150 joining pairs, 130–137 boundary particles a side) this took 0.6–0.7 µs
+/// per step against 1.0–1.1 µs for a copy per joining pair in pair order (the halo's lines,
+/// read by the other core, must each be taken back from it before they are written).
+fn fill_halo(halo: &Mutex<Halo>, boundary: &[u32], particles: &[Particle], far: &[u8]) {
     let mut guard = halo.lock().expect("no side panicked");
     let halo = &mut *guard;
-    halo.points.clear();
-    halo.motions.clear();
-    for &k in own {
+    for ((point, motion), &k) in halo.points.iter_mut().zip(halo.motions.iter_mut()).zip(boundary) {
         let p = &particles[k as usize];
-        halo.points.push(HaloPoint { position: p.position, radius: p.radius });
-        halo.motions.push(HaloMotion {
+        *point = HaloPoint { position: p.position, radius: p.radius };
+        *motion = HaloMotion {
             velocity: p.velocity,
             angular_velocity: p.angular_velocity,
             inverse_mass: p.inverse_mass,
             far: far[k as usize] != 0,
-        });
+        };
     }
 }
 
@@ -527,11 +574,12 @@ fn joining_pairs<M: ContactModel>(
     for line in halo.points.chunks(2) {
         std::hint::black_box(line[0].radius);
     }
-    let entries = pairs.iter().zip(side.joining_histories.iter_mut()).zip(side.joining_own).zip(&halo.points);
-    for (k, (((pair, history), &own_index), partner)) in entries.enumerate() {
-        let own_index = own_index as usize;
+    let entries = pairs.iter().zip(side.joining_histories.iter_mut()).zip(side.joining_own).zip(side.partner_slots);
+    for (((pair, history), &own_index), &slot) in entries {
+        let (own_index, slot) = (own_index as usize, slot as usize);
+        let partner = &halo.points[slot];
         // As in one thread's step: pairs of a particle beyond half the skin wait for the build.
-        if any_far && (side.far[own_index] != 0 || halo.motions[k].far) {
+        if any_far && (side.far[own_index] != 0 || halo.motions[slot].far) {
             continue;
         }
         let own_particle = &side.particles[own_index];
@@ -544,7 +592,7 @@ fn joining_pairs<M: ContactModel>(
         let contact = if apart.norm_squared() >= reach * reach {
             None
         } else {
-            let partner = halo.particle(k);
+            let partner = halo.particle(slot);
             let (pi, pj) = if i_is_own { (own_particle, &partner) } else { (&partner, own_particle) };
             pair_contact(model, pi, pj, &domain.separation(&pi.position, &pj.position), dt)
         };
