@@ -9,10 +9,10 @@
 //! 1. each side runs the wavefront over its block (the fused pass of each slice of particles,
 //!    then the block's pairs whose later member is in the slice: `Simulation::wavefront_step`)
 //!    and copies its particles of the pairs that join the blocks into its *halo* (each such
-//!    particle once, by index, found per chunk in `JoiningTables`: the contact test's inputs,
-//!    position and radius, in one array of 32-byte entries, the rest of the kinematics in
-//!    another that the other side reads only for a contact); barrier; both read both outcomes
-//!    and stop alike if a particle escaped;
+//!    particle once, by index, found per chunk in `JoiningTables`: the positions, which the
+//!    contact test reads, in one array, the rest of the kinematics in another that the other
+//!    side reads only for a contact; the radii, fixed within a run, in the tables); barrier;
+//!    both read both outcomes and stop alike if a particle escaped;
 //! 2. each side runs every pair joining the blocks, reading the partner from the other side's
 //!    halo and adding only its own particle's share. Both sides have now seen the same
 //!    outcomes and tallies, so without a second barrier they stop alike if a particle moved
@@ -102,17 +102,6 @@ impl Drop for AbandonOnPanic<'_> {
     }
 }
 
-/// What the contact test of a joining pair reads of its partner from the other block: 32
-/// bytes (half a cache line). Each step these lines move from the core that writes them to
-/// the core that reads them, so they hold only the test's inputs: with all the kinematics in
-/// one entry, filling and reading the halo took about a tenth of a two-thread step, most of
-/// it in cache-line transfers between the cores.
-#[derive(Clone, Copy, Debug, Default)]
-struct HaloPoint {
-    position: Vec3,
-    radius: f64,
-}
-
 /// The rest of a partner's state, read only for a contact (rare: a few joining pairs in
 /// contact per hundred steps on the fluidised bed) and, for its `far` flag, in the step that
 /// ends in a build; its cache lines mostly stay with the core that writes them.
@@ -129,7 +118,12 @@ struct HaloMotion {
 /// by index: [`JoiningTables::boundary`]).
 #[derive(Clone, Debug, Default)]
 pub(super) struct Halo {
-    points: Vec<HaloPoint>,
+    /// What the contact test of a joining pair reads of its partner each step: 24 bytes.
+    /// These lines move from the core that writes them to the core that reads them every
+    /// step, so they hold nothing else (with all the kinematics in one entry, filling and
+    /// reading the halo took about a tenth of a two-thread step, most of it in cache-line
+    /// transfers between the cores); the radius, fixed within a run, is in the tables.
+    positions: Vec<Vec3>,
     motions: Vec<HaloMotion>,
 }
 
@@ -143,11 +137,14 @@ pub(super) struct JoiningTables {
     boundary: [Vec<u32>; 2],
     /// `slot[side][k]`: where the side's member of joining pair `k` lies in its halo.
     slot: [Vec<u32>; 2],
+    /// `radius[side][s]`: the radius of the particle in halo slot `s` (length; radii do not
+    /// change within a run, so they are copied once per chunk).
+    radius: [Vec<f64>; 2],
 }
 
 impl JoiningTables {
-    /// The tables for the joining pairs `pairs` of blocks split at `middle`.
-    fn fill(&mut self, pairs: &[Pair], middle: usize) {
+    /// The tables for the joining pairs `pairs` of `particles`, in blocks split at `middle`.
+    fn fill(&mut self, pairs: &[Pair], particles: &[Particle], middle: usize) {
         for side in 0..2 {
             self.own[side].clear();
         }
@@ -165,22 +162,25 @@ impl JoiningTables {
             boundary.dedup();
             slot.clear();
             slot.extend(own.iter().map(|k| boundary.partition_point(|b| b < k) as u32));
+            let block = &particles[if side == 0 { 0..middle } else { middle..particles.len() }];
+            self.radius[side].clear();
+            self.radius[side].extend(boundary.iter().map(|&k| block[k as usize].radius));
         }
     }
 }
 
 impl Halo {
-    /// The partner in halo slot `k` as a particle, for [`pair_contact`] (which reads nothing
-    /// else).
-    fn particle(&self, k: usize) -> Particle {
-        let (point, motion) = (&self.points[k], &self.motions[k]);
+    /// The partner in halo slot `k`, of radius `radius`, as a particle, for [`pair_contact`]
+    /// (which reads nothing else).
+    fn particle(&self, k: usize, radius: f64) -> Particle {
+        let motion = &self.motions[k];
         Particle {
-            position: point.position,
+            position: self.positions[k],
             velocity: motion.velocity,
             angular_velocity: motion.angular_velocity,
             force: Vec3::zeros(),
             torque: Vec3::zeros(),
-            radius: point.radius,
+            radius,
             inverse_mass: motion.inverse_mass,
             inverse_inertia: 0.0,
             id: 0,
@@ -266,6 +266,8 @@ struct Side<'a, H> {
     boundary: &'a [u32],
     /// Per joining pair, the halo slot of its member in the other block.
     partner_slots: &'a [u32],
+    /// The radii of the other block's halo slots.
+    partner_radii: &'a [f64],
 }
 
 impl<M: ContactModel, I: Integrator> Simulation<M, I> {
@@ -329,10 +331,10 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         // that the halo fill and the joining pairs index without a branch on the pair's
         // orientation.
         let mut tables = std::mem::take(&mut self.joining);
-        tables.fill(&self.neighbours.pairs[segments.second_block_end..], middle);
+        tables.fill(&self.neighbours.pairs[segments.second_block_end..], &self.particles, middle);
         for parity in &mut halos {
             for (halo, boundary) in parity.iter_mut().zip(&tables.boundary) {
-                halo.points.resize(boundary.len(), HaloPoint::default());
+                halo.positions.resize(boundary.len(), Vec3::zeros());
                 halo.motions.resize(boundary.len(), HaloMotion::default());
             }
         }
@@ -390,6 +392,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             joining_own: &tables.own[0],
             boundary: &tables.boundary[0],
             partner_slots: &tables.slot[1],
+            partner_radii: &tables.radius[1],
         };
         let side_1 = Side {
             me: 1,
@@ -406,6 +409,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             joining_own: &tables.own[1],
             boundary: &tables.boundary[1],
             partner_slots: &tables.slot[0],
+            partner_radii: &tables.radius[0],
         };
         let (other, (fused, end, rounds)) = pool.join(|| run_side(&shared, side_1), || run_side(&shared, side_0));
         debug_assert_eq!(other, (fused, end, rounds), "the two sides disagree on how the chunk ended");
@@ -544,9 +548,9 @@ fn run_side<M: ContactModel, I: Integrator>(
 fn fill_halo(halo: &Mutex<Halo>, boundary: &[u32], particles: &[Particle], far: &[u8]) {
     let mut guard = halo.lock().expect("no side panicked");
     let halo = &mut *guard;
-    for ((point, motion), &k) in halo.points.iter_mut().zip(halo.motions.iter_mut()).zip(boundary) {
+    for ((position, motion), &k) in halo.positions.iter_mut().zip(halo.motions.iter_mut()).zip(boundary) {
         let p = &particles[k as usize];
-        *point = HaloPoint { position: p.position, radius: p.radius };
+        *position = p.position;
         *motion = HaloMotion {
             velocity: p.velocity,
             angular_velocity: p.angular_velocity,
@@ -571,13 +575,13 @@ fn joining_pairs<M: ContactModel>(
     let offset = side.offset;
     // The partners' lines come from the other core: ask for all of them at once (independent
     // loads, so their misses overlap), before the loop's dependent work.
-    for line in halo.points.chunks(2) {
-        std::hint::black_box(line[0].radius);
+    for position in &halo.positions {
+        std::hint::black_box(position.x);
     }
     let entries = pairs.iter().zip(side.joining_histories.iter_mut()).zip(side.joining_own).zip(side.partner_slots);
     for (((pair, history), &own_index), &slot) in entries {
         let (own_index, slot) = (own_index as usize, slot as usize);
-        let partner = &halo.points[slot];
+        let (partner_position, partner_radius) = (&halo.positions[slot], side.partner_radii[slot]);
         // As in one thread's step: pairs of a particle beyond half the skin wait for the build.
         if any_far && (side.far[own_index] != 0 || halo.motions[slot].far) {
             continue;
@@ -586,13 +590,13 @@ fn joining_pairs<M: ContactModel>(
         // The contact test of `pair_contact` on own − partner: when this side holds `j` that
         // is exactly −(x_j − x_i) (IEEE subtraction and the minimum image are odd), and the
         // sum of the radii commutes, so the verdict is one thread's, bit for bit.
-        let apart = domain.separation(&partner.position, &own_particle.position);
-        let reach = own_particle.radius + partner.radius;
+        let apart = domain.separation(partner_position, &own_particle.position);
+        let reach = own_particle.radius + partner_radius;
         let i_is_own = pair.i as usize == own_index + offset;
         let contact = if apart.norm_squared() >= reach * reach {
             None
         } else {
-            let partner = halo.particle(slot);
+            let partner = halo.particle(slot, partner_radius);
             let (pi, pj) = if i_is_own { (own_particle, &partner) } else { (&partner, own_particle) };
             pair_contact(model, pi, pj, &domain.separation(&pi.position, &pj.position), dt)
         };
@@ -603,7 +607,7 @@ fn joining_pairs<M: ContactModel>(
             continue;
         };
         let (radius_i, radius_j) =
-            if i_is_own { (own_particle.radius, partner.radius) } else { (partner.radius, own_particle.radius) };
+            if i_is_own { (own_particle.radius, partner_radius) } else { (partner_radius, own_particle.radius) };
         // Both sides tally (alike): each decides from it whether the chunk ends.
         tally.record(contact.state.normal_overlap, radius_i, radius_j, *pair);
         let f = model.force(&contact.state, history);
