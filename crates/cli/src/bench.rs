@@ -77,6 +77,9 @@ pub struct ThreadComparison {
     pub ratios: Vec<f64>,
     /// The median of `ratios`.
     pub median_ratio: f64,
+    /// The fastest two-thread round over the fastest one-thread round: on a shared host the
+    /// least disturbed round of each (other tenants only ever slow a round down).
+    pub best_ratio: f64,
 }
 
 /// The result (`dem bench --json`).
@@ -304,7 +307,9 @@ fn compare_threads<M: contact_models::ContactModel>(
     sorted.sort_by(f64::total_cmp);
     let middle = sorted.len() / 2;
     let median_ratio = if sorted.len() % 2 == 1 { sorted[middle] } else { 0.5 * (sorted[middle - 1] + sorted[middle]) };
-    Ok(ThreadComparison { rounds, steps, one_thread, two_threads, ratios, median_ratio })
+    let fastest = |rates: &[f64]| rates.iter().copied().fold(0.0, f64::max);
+    let best_ratio = fastest(&two_threads) / fastest(&one_thread);
+    Ok(ThreadComparison { rounds, steps, one_thread, two_threads, ratios, median_ratio, best_ratio })
 }
 
 /// Resident set size of this process (bytes), from `/proc/self/statm` (Linux).

@@ -266,8 +266,8 @@ fn bench_command(args: BenchArgs) -> Result<(), String> {
                 println!("round {}: 1 thread {one:.4e}, 2 threads {two:.4e} particle-steps/s: {ratio:.3}x", k + 1);
             }
             println!(
-                "two threads against one over {} rounds of {} steps: median {:.3}x",
-                c.rounds, c.steps, c.median_ratio
+                "two threads against one over {} rounds of {} steps: median {:.3}x, fastest rounds {:.3}x",
+                c.rounds, c.steps, c.median_ratio, c.best_ratio
             );
         }
     }

@@ -188,7 +188,8 @@ fn bench_json_has_its_keys() {
     assert!(!o.status.success() && stderr(&o).contains("--threads = 3"), "{}", stderr(&o));
 }
 
-/// `dem bench --compare-threads R` reports R interleaved rounds, their ratios and the median.
+/// `dem bench --compare-threads R` reports R interleaved rounds, their ratios, the median and
+/// the ratio of the fastest rounds.
 #[test]
 fn bench_compares_thread_counts_in_rounds() {
     let args = ["bench", "--n", "1600", "--spinup", "200", "--steps", "200", "--compare-threads", "3", "--json"];
@@ -207,6 +208,9 @@ fn bench_compares_thread_counts_in_rounds() {
     let mut sorted = ratios.clone();
     sorted.sort_by(f64::total_cmp);
     assert_eq!(c["median_ratio"].as_f64().unwrap(), sorted[1]);
+    let fastest = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    let best = c["best_ratio"].as_f64().unwrap();
+    assert!((best - fastest(&two) / fastest(&one)).abs() < 1e-12 * best, "{c}");
     // Without the flag the key is absent.
     let o = dem().args(["bench", "--n", "400", "--spinup", "10", "--steps", "20", "--json"]).output().unwrap();
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
