@@ -11,14 +11,19 @@
 //!    and copies its particles of the pairs that join the blocks into its *halo* (each such
 //!    particle once, by index, found per chunk in `JoiningTables`: the positions, which the
 //!    contact test reads, in one array, the rest of the kinematics in another that the other
-//!    side reads only for a contact; the radii, fixed within a run, in the tables); barrier;
-//!    both read both outcomes and stop alike if a particle escaped;
+//!    side reads only for a contact; the radii, fixed within a run, in the tables); barrier,
+//!    which hands both sides the union of their flags (a particle escaped, one moved beyond
+//!    half the skin, an overlap beyond the limit); both stop alike if a particle escaped;
 //! 2. each side runs every pair joining the blocks, reading the partner from the other side's
-//!    halo and adding only its own particle's share. Both sides have now seen the same
-//!    outcomes and tallies, so without a second barrier they stop alike if a particle moved
+//!    halo and adding only its own particle's share. Both sides have now seen the same flags
+//!    and joining pairs, so without a second barrier they stop alike if a particle moved
 //!    beyond half the skin (the caller then checks, rebuilds and evaluates the pairs of the
 //!    flagged particles, as one thread does), on an excessive overlap or at the last step.
 //!
+//! Within a chunk neither side takes a lock the other takes or writes a line the other
+//! writes, but for the barrier's two words: the halos are atomics stored before the barrier
+//! and loaded after it (plain moves on x86-64), and each side's *post* (its pass outcome and
+//! tallies, under a lock of its own) is read by the calling thread only when the chunk ends.
 //! Halos and posts are double-buffered by the parity of the step: a side that runs ahead
 //! into the next step writes the other buffer, and it cannot run two steps ahead without
 //! passing the next barrier, which the other side reaches only after its joining pairs.
@@ -53,14 +58,31 @@ use crate::simulation::{MAX_OVERLAP_FRACTION, SimulationError};
 use contact_models::ContactModel;
 use integrators::Integrator;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
-/// A barrier for two threads that spins instead of sleeping, and panics if the other side
-/// panicked (instead of waiting for it forever).
+/// A barrier for two threads that spins instead of sleeping, panics if the other side
+/// panicked (instead of waiting for it forever), and hands each side the union of both
+/// sides' flags ([`Flags`]): what they must agree on to stop alike travels in the barrier's
+/// own words, so neither reads the other's data for it (each such read took a cache line
+/// from the other core, on the step's critical path).
 struct SpinBarrier {
+    /// 1 + (flags << 1) added by each arriving side; reset by the second.
     arrived: AtomicUsize,
+    /// `(generation << 8) | flags of both`, advanced by the second side to arrive.
     generation: AtomicUsize,
     abandoned: AtomicBool,
+}
+
+/// What the sides report at the barrier: bits of a byte.
+struct Flags;
+
+impl Flags {
+    /// A particle escaped through a wall in this fused pass.
+    const ESCAPED: usize = 1;
+    /// A particle moved beyond half the skin.
+    const FAR: usize = 2;
+    /// An overlap of a wall contact or a within-block pair beyond the limit.
+    const OVERLAP: usize = 4;
 }
 
 impl SpinBarrier {
@@ -68,16 +90,23 @@ impl SpinBarrier {
         Self { arrived: AtomicUsize::new(0), generation: AtomicUsize::new(0), abandoned: AtomicBool::new(false) }
     }
 
-    fn wait(&self) {
+    /// Waits for the other side; returns the union of both sides' `flags` (under 256).
+    fn wait(&self, flags: usize) -> usize {
         let generation = self.generation.load(Ordering::Acquire);
-        if self.arrived.fetch_add(1, Ordering::AcqRel) == 1 {
-            // The second to arrive releases the first.
+        let before = self.arrived.fetch_add(1 + (flags << 1), Ordering::AcqRel);
+        if before & 1 == 1 {
+            // The second to arrive releases the first, with both sides' flags.
+            let both = flags | (before >> 1);
             self.arrived.store(0, Ordering::Relaxed);
-            self.generation.store(generation.wrapping_add(1), Ordering::Release);
-            return;
+            self.generation.store(((generation >> 8).wrapping_add(1) << 8) | both, Ordering::Release);
+            return both;
         }
         let mut spins = 0u32;
-        while self.generation.load(Ordering::Acquire) == generation {
+        loop {
+            let now = self.generation.load(Ordering::Acquire);
+            if now != generation {
+                return now & 0xff;
+            }
             if self.abandoned.load(Ordering::Relaxed) {
                 panic!("the other stepping thread panicked");
             }
@@ -88,6 +117,28 @@ impl SpinBarrier {
                 std::thread::yield_now();
             }
         }
+    }
+}
+
+/// A position whose coordinates one thread stores and the other loads after a barrier:
+/// relaxed atomic loads and stores are plain moves on x86-64, and reading them takes no lock
+/// (a lock is a write, which takes the lock's cache line from the other core).
+#[derive(Debug, Default)]
+struct SharedVec3([AtomicU64; 3]);
+
+impl SharedVec3 {
+    #[inline]
+    fn store(&self, v: &Vec3) {
+        for (slot, x) in self.0.iter().zip(v.iter()) {
+            slot.store(x.to_bits(), Ordering::Relaxed);
+        }
+    }
+
+    #[inline]
+    fn load(&self) -> Vec3 {
+        let [x, y, z] = &self.0;
+        let f = |a: &AtomicU64| f64::from_bits(a.load(Ordering::Relaxed));
+        Vec3::new(f(x), f(y), f(z))
     }
 }
 
@@ -105,26 +156,35 @@ impl Drop for AbandonOnPanic<'_> {
 /// The rest of a partner's state, read only for a contact (rare: a few joining pairs in
 /// contact per hundred steps on the fluidised bed) and, for its `far` flag, in the step that
 /// ends in a build; its cache lines mostly stay with the core that writes them.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Debug, Default)]
 struct HaloMotion {
-    velocity: Vec3,
-    angular_velocity: Vec3,
-    inverse_mass: f64,
+    velocity: SharedVec3,
+    angular_velocity: SharedVec3,
+    /// The inverse mass's bits (1/mass).
+    inverse_mass: AtomicU64,
     /// The particle moved beyond half the skin this step (its pairs wait for the build).
-    far: bool,
+    far: AtomicBool,
 }
 
 /// A side's copies of its *boundary particles* (its members of the joining pairs, each once,
-/// by index: [`JoiningTables::boundary`]).
-#[derive(Clone, Debug, Default)]
+/// by index: [`JoiningTables::boundary`]), written by its side before a barrier and read by
+/// the other after it (the barrier orders the two).
+#[derive(Debug, Default)]
 pub(super) struct Halo {
     /// What the contact test of a joining pair reads of its partner each step: 24 bytes.
     /// These lines move from the core that writes them to the core that reads them every
     /// step, so they hold nothing else (with all the kinematics in one entry, filling and
     /// reading the halo took about a tenth of a two-thread step, most of it in cache-line
     /// transfers between the cores); the radius, fixed within a run, is in the tables.
-    positions: Vec<Vec3>,
+    positions: Vec<SharedVec3>,
     motions: Vec<HaloMotion>,
+}
+
+/// Scratch: a clone starts empty (it is refilled at the start of each chunk).
+impl Clone for Halo {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
 }
 
 /// Where the pairs joining the blocks find their members, set up once per chunk.
@@ -175,13 +235,13 @@ impl Halo {
     fn particle(&self, k: usize, radius: f64) -> Particle {
         let motion = &self.motions[k];
         Particle {
-            position: self.positions[k],
-            velocity: motion.velocity,
-            angular_velocity: motion.angular_velocity,
+            position: self.positions[k].load(),
+            velocity: motion.velocity.load(),
+            angular_velocity: motion.angular_velocity.load(),
             force: Vec3::zeros(),
             torque: Vec3::zeros(),
             radius,
-            inverse_mass: motion.inverse_mass,
+            inverse_mass: f64::from_bits(motion.inverse_mass.load(Ordering::Relaxed)),
             inverse_inertia: 0.0,
             id: 0,
         }
@@ -237,9 +297,9 @@ struct Shared<'a, M: ContactModel, I: Integrator> {
     /// still reads this round's.
     /// Each on cache lines of its own: the two sides write theirs at once.
     posts: [[CacheLine<Mutex<Post>>; 2]; 2],
-    /// `halos[round % 2][side]`, double-buffered as the posts (a fill pushes into its
-    /// `Vec`s, writing their lengths, while the other side fills its own).
-    halos: [[CacheLine<Mutex<Halo>>; 2]; 2],
+    /// `halos[round % 2][side]`, double-buffered as the posts (a side may fill its next
+    /// round's halo while the other still reads this round's), each on lines of its own.
+    halos: [[CacheLine<Halo>; 2]; 2],
 }
 
 /// One side's block and the histories it advances.
@@ -334,8 +394,8 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         tables.fill(&self.neighbours.pairs[segments.second_block_end..], &self.particles, middle);
         for parity in &mut halos {
             for (halo, boundary) in parity.iter_mut().zip(&tables.boundary) {
-                halo.positions.resize(boundary.len(), Vec3::zeros());
-                halo.motions.resize(boundary.len(), HaloMotion::default());
+                halo.positions.resize_with(boundary.len(), SharedVec3::default);
+                halo.motions.resize_with(boundary.len(), HaloMotion::default);
             }
         }
         let rebuild_threshold_sq = self.neighbours.rebuild_threshold_squared();
@@ -375,7 +435,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             later_starts,
             barrier: SpinBarrier::new(),
             posts: Default::default(),
-            halos: halos.map(|pair| pair.map(|halo| CacheLine(Mutex::new(halo)))),
+            halos: halos.map(|pair| pair.map(CacheLine)),
         };
         let side_0 = Side {
             me: 0,
@@ -419,7 +479,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         }
         let [last_0, last_1] = &shared.posts[(rounds - 1) % 2];
         let (post_0, post_1) = (*last_0.lock().expect("no side panicked"), *last_1.lock().expect("no side panicked"));
-        self.halos = shared.halos.map(|pair| pair.map(|h| h.0.into_inner().expect("no side panicked")));
+        self.halos = shared.halos.map(|pair| pair.map(|h| h.0));
         self.joining = tables;
 
         self.step += fused;
@@ -501,37 +561,41 @@ fn run_side<M: ContactModel, I: Integrator>(
         let outcome = pass.wave(wave, shared.model, shared.domain, &events, &mut NoObserver, &mut block);
         fill_halo(&halos[me], side.boundary, side.particles, side.far);
         fused += 1;
-        {
-            let mut post = posts[me].lock().expect("no side panicked");
-            post.fused = outcome.shifted(offset);
-            post.block = block;
+        // The post is read only at the end of the chunk, by the calling thread (its lock
+        // stays on this core's lines meanwhile); what both sides need now is in the flags.
+        *posts[me].lock().expect("no side panicked") =
+            Post { fused: outcome.shifted(offset), block, ..Post::default() };
+        let mut flags = 0;
+        if outcome.escaped.is_some() {
+            flags |= Flags::ESCAPED;
         }
-        shared.barrier.wait();
-        // One lock at a time (a guard held while taking the other's would deadlock).
-        let mine = posts[me].lock().expect("no side panicked").fused;
-        let theirs = posts[other].lock().expect("no side panicked").fused;
-        let walls_now = if me == 0 { mine.then(theirs) } else { theirs.then(mine) };
-        if walls_now.escaped.is_some() {
+        if outcome.beyond_half_skin {
+            flags |= Flags::FAR;
+        }
+        if outcome.stats.max_overlap_fraction.max(block.max_fraction) > MAX_OVERLAP_FRACTION {
+            flags |= Flags::OVERLAP;
+        }
+        let both = shared.barrier.wait(flags);
+        if both & Flags::ESCAPED != 0 {
             return (fused, ChunkEnd::Escaped, round);
         }
-        let any_far = walls_now.beyond_half_skin;
-        let joining = {
-            let halo = halos[other].lock().expect("no side panicked");
-            joining_pairs(shared.model, &shared.domain, &mut side, shared.joining_pairs, &halo, any_far, shared.dt)
-        };
+        let any_far = both & Flags::FAR != 0;
+        let joining = joining_pairs(
+            shared.model,
+            &shared.domain,
+            &mut side,
+            shared.joining_pairs,
+            &halos[other],
+            any_far,
+            shared.dt,
+        );
         if me == 0 {
             posts[me].lock().expect("no side panicked").joining = joining;
         }
         if any_far {
             return (fused, ChunkEnd::Rebuild, round);
         }
-        let mine = posts[me].lock().expect("no side panicked").block;
-        let theirs = posts[other].lock().expect("no side panicked").block;
-        let largest =
-            [walls_now.stats.max_overlap_fraction, mine.max_fraction, theirs.max_fraction, joining.max_fraction]
-                .into_iter()
-                .fold(0.0, f64::max);
-        if largest > MAX_OVERLAP_FRACTION {
+        if both & Flags::OVERLAP != 0 || joining.max_fraction > MAX_OVERLAP_FRACTION {
             return (fused, ChunkEnd::Overlap, round);
         }
         if fused == shared.max_steps {
@@ -545,18 +609,14 @@ fn run_side<M: ContactModel, I: Integrator>(
 /// (N = 6400: about 150 joining pairs, 130–137 boundary particles a side) this took 0.6–0.7 µs
 /// per step against 1.0–1.1 µs for a copy per joining pair in pair order (the halo's lines,
 /// read by the other core, must each be taken back from it before they are written).
-fn fill_halo(halo: &Mutex<Halo>, boundary: &[u32], particles: &[Particle], far: &[u8]) {
-    let mut guard = halo.lock().expect("no side panicked");
-    let halo = &mut *guard;
-    for ((position, motion), &k) in halo.positions.iter_mut().zip(halo.motions.iter_mut()).zip(boundary) {
+fn fill_halo(halo: &Halo, boundary: &[u32], particles: &[Particle], far: &[u8]) {
+    for ((position, motion), &k) in halo.positions.iter().zip(&halo.motions).zip(boundary) {
         let p = &particles[k as usize];
-        *position = p.position;
-        *motion = HaloMotion {
-            velocity: p.velocity,
-            angular_velocity: p.angular_velocity,
-            inverse_mass: p.inverse_mass,
-            far: far[k as usize] != 0,
-        };
+        position.store(&p.position);
+        motion.velocity.store(&p.velocity);
+        motion.angular_velocity.store(&p.angular_velocity);
+        motion.inverse_mass.store(p.inverse_mass.to_bits(), Ordering::Relaxed);
+        motion.far.store(far[k as usize] != 0, Ordering::Relaxed);
     }
 }
 
@@ -576,21 +636,21 @@ fn joining_pairs<M: ContactModel>(
     // The partners' lines come from the other core: ask for all of them at once (independent
     // loads, so their misses overlap), before the loop's dependent work.
     for position in &halo.positions {
-        std::hint::black_box(position.x);
+        std::hint::black_box(position.0[0].load(Ordering::Relaxed));
     }
     let entries = pairs.iter().zip(side.joining_histories.iter_mut()).zip(side.joining_own).zip(side.partner_slots);
     for (((pair, history), &own_index), &slot) in entries {
         let (own_index, slot) = (own_index as usize, slot as usize);
-        let (partner_position, partner_radius) = (&halo.positions[slot], side.partner_radii[slot]);
         // As in one thread's step: pairs of a particle beyond half the skin wait for the build.
-        if any_far && (side.far[own_index] != 0 || halo.motions[slot].far) {
+        if any_far && (side.far[own_index] != 0 || halo.motions[slot].far.load(Ordering::Relaxed)) {
             continue;
         }
+        let (partner_position, partner_radius) = (halo.positions[slot].load(), side.partner_radii[slot]);
         let own_particle = &side.particles[own_index];
         // The contact test of `pair_contact` on own − partner: when this side holds `j` that
         // is exactly −(x_j − x_i) (IEEE subtraction and the minimum image are odd), and the
         // sum of the radii commutes, so the verdict is one thread's, bit for bit.
-        let apart = domain.separation(partner_position, &own_particle.position);
+        let apart = domain.separation(&partner_position, &own_particle.position);
         let reach = own_particle.radius + partner_radius;
         let i_is_own = pair.i as usize == own_index + offset;
         let contact = if apart.norm_squared() >= reach * reach {
