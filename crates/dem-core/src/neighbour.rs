@@ -651,7 +651,13 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         let second_block_end = first_block_end + entries.iter().filter(|(p, _)| group(p) == 1).count();
         self.segments = PairSegments { first_block_end, second_block_end, middle };
         (self.pairs, self.histories) = entries.into_iter().unzip();
-        count_buckets(self.pairs[..second_block_end].iter().map(later_member), n, &mut self.later_starts);
+        // The starts of the (already sorted) within-block pairs: a counting sort that places
+        // nothing.
+        self.later_starts.clear();
+        self.later_starts.resize(n + 1, 0);
+        let within = self.pairs[..second_block_end].iter();
+        counting_sort(within, |p| later_member(p), &mut self.later_starts[..n], 0, |_, _| {});
+        self.later_starts[n] = second_block_end as u32;
         self.reference_positions = reference_positions;
         self.carried.clear();
         self.ids.clear();
@@ -715,19 +721,6 @@ pub(crate) fn max_radius(particles: &[Particle]) -> f64 {
 /// The later member (larger particle index) of a pair.
 fn later_member(p: &Pair) -> usize {
     p.i.max(p.j) as usize
-}
-
-/// Sets `starts` to the `buckets + 1` offsets at which each bucket begins in a list sorted by
-/// bucket: a prefix sum of the counts of `keys` (in any order).
-fn count_buckets(keys: impl Iterator<Item = usize>, buckets: usize, starts: &mut Vec<u32>) {
-    starts.clear();
-    starts.resize(buckets + 1, 0);
-    for key in keys {
-        starts[key + 1] += 1;
-    }
-    for b in 0..buckets {
-        starts[b + 1] += starts[b];
-    }
 }
 
 /// A stable counting sort of `items` over `starts.len()` buckets (particles by column, pairs

@@ -3,10 +3,11 @@
 //! succession ([`StepPool::keep_warm`]).
 //!
 //! A two-thread run alternates *chunks* of steps (both threads) with neighbour-list builds
-//! (five parts on both threads, a few serial steps between them). Left to rayon, the pool's thread falls
-//! asleep within microseconds of finishing a job, and the calling thread sleeps on rayon's
-//! latch while it waits for the pool's half: on this project's virtual machines each wake-up
-//! took 60–80 µs, twice per build, against a build of about 1 ms at N = 6400 (BENCHMARKS.md).
+//! (five parts on both threads, a few serial steps between them). Left to rayon, the pool's
+//! thread falls asleep within microseconds of finishing a job, and the calling thread sleeps
+//! on rayon's latch while it waits for the pool's half: on this project's virtual machines
+//! each wake-up took 60–80 µs, twice per build, against a build of about 1 ms at N = 6400
+//! (BENCHMARKS.md).
 //! So the calling thread spins for the pool's half, and between the jobs of one build the
 //! pool's thread spins on a job of its own until the next job is given (or for at most
 //! [`WARM_LIMIT`], so that a slow build at large N, or a run that ends, leaves the core free).

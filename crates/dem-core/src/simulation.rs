@@ -681,22 +681,23 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let many_walls = self.walls.len() > MAX_PROXIMITY_WALLS;
         self.near_walls.clear();
         self.near_walls.resize(n, if many_walls { u8::MAX } else { 0 });
+        let margin = self.neighbours.skin();
+        let ahead = if proximity { self.neighbours.columns_ahead(&self.domain, n) } else { None };
+        let (columns_for, column_shape, columns) = match ahead {
+            Some((radius, shape, buffer)) => (Some(radius), Some(shape), buffer),
+            None => (None, None, &mut [][..]),
+        };
         let prepare = PrepareBuild {
             domain: self.domain,
             walls: &self.walls,
-            margin: self.neighbours.skin(),
+            margin,
             proximity: proximity && !many_walls,
+            column_shape,
         };
         let mut histories: [&[M::History]; MAX_PROXIMITY_WALLS] = Default::default();
         for (slot, h) in histories.iter_mut().zip(&self.wall_histories) {
             *slot = h;
         }
-        let columns = if proximity { self.neighbours.columns_ahead(&self.domain, n) } else { None };
-        let columns_for = columns.as_ref().map(|(radius, _, _)| *radius);
-        let (shape, columns) = match columns {
-            Some((_, shape, buffer)) => (Some(shape), buffer),
-            None => (None, &mut [][..]),
-        };
         let (first_bad, max_radius) = match &self.pool {
             Some(pool) if warm && n >= 2 => {
                 let middle = block_boundary(n);
@@ -708,20 +709,15 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
                     (*h0, *h1) = h.split_at(middle.min(h.len()));
                 }
                 let prepare = &prepare;
-                let block_1 = BlockBuffers { near: near_1, columns: shape.map(|s| (s, columns_1)) };
-                let block_0 = BlockBuffers { near: near_0, columns: shape.map(|s| (s, columns_0)) };
                 let ((bad_1, radius_1), (bad_0, radius_0)) = pool.join(
-                    move || prepare.block(particles_1, block_1, &histories_1),
-                    move || prepare.block(particles_0, block_0, &histories_0),
+                    move || prepare.block(particles_1, near_1, columns_1, &histories_1),
+                    move || prepare.block(particles_0, near_0, columns_0, &histories_0),
                 );
                 // The search follows within microseconds.
                 pool.keep_warm();
                 (bad_0.or(bad_1.map(|k| k + middle)), radius_0.max(radius_1))
             }
-            _ => {
-                let buffers = BlockBuffers { near: &mut self.near_walls, columns: shape.map(|s| (s, columns)) };
-                prepare.block(&mut self.particles, buffers, &histories)
-            }
+            _ => prepare.block(&mut self.particles, &mut self.near_walls, columns, &histories),
         };
         match first_bad {
             None => Ok(Ahead { max_radius, columns_for }),
@@ -1081,33 +1077,24 @@ struct PrepareBuild<'a, M> {
     margin: f64,
     /// Set the proximity bits (else left as they are).
     proximity: bool,
-}
-
-/// A block's part of what [`PrepareBuild::block`] writes, aligned with its particles.
-struct BlockBuffers<'a> {
-    /// [`Simulation::near_walls`].
-    near: &'a mut [u8],
-    /// The columns to compute, with their shape ([`NeighbourList::columns_ahead`]).
-    columns: Option<(GridShape, &'a mut [u32])>,
+    /// Compute each particle's column for this shape ([`NeighbourList::columns_ahead`]).
+    column_shape: Option<GridShape>,
 }
 
 impl<M: ContactModel> PrepareBuild<'_, M> {
-    /// Over a block: `buffers` and `histories[w][k]` belong to `particles[k]`. Returns the
-    /// first particle (index in the block) that was not finite, and the largest radius (of
-    /// the finite ones). Particles not finite are left untouched (their state is reported as
-    /// it was).
+    /// Over a block: `near[k]`, `columns[k]` (empty without a column shape) and
+    /// `histories[w][k]` belong to `particles[k]`. Returns the first particle (index in the
+    /// block) that was not finite, and the largest radius (of the finite ones). Particles not
+    /// finite are left untouched (their state is reported as it was).
     fn block(
         &self,
         particles: &mut [Particle],
-        buffers: BlockBuffers<'_>,
+        near: &mut [u8],
+        columns: &mut [u32],
         histories: &[&[M::History]],
     ) -> (Option<usize>, f64) {
         let (mut first_bad, mut max_radius) = (None, 0.0f64);
-        let (shape, columns) = match buffers.columns {
-            Some((shape, columns)) => (Some(shape), columns),
-            None => (None, &mut [][..]),
-        };
-        for (k, (p, near)) in particles.iter_mut().zip(buffers.near).enumerate() {
+        for (k, (p, near)) in particles.iter_mut().zip(near).enumerate() {
             if !finite_sum(p) {
                 first_bad.get_or_insert(k);
                 continue;
@@ -1117,7 +1104,7 @@ impl<M: ContactModel> PrepareBuild<'_, M> {
             if self.proximity {
                 *near = proximity_bits(self.walls, |w| histories[w][k], p.radius, p.position.z, self.margin);
             }
-            if let Some(shape) = &shape {
+            if let Some(shape) = &self.column_shape {
                 columns[k] = shape.column_of(&p.position);
             }
         }

@@ -20,13 +20,13 @@
 //!    beyond half the skin (the caller then checks, rebuilds and evaluates the pairs of the
 //!    flagged particles, as one thread does), on an excessive overlap or at the last step.
 //!
-//! Within a chunk neither side takes a lock the other takes or writes a line the other
-//! writes, but for the barrier's two words: the halos are atomics stored before the barrier
-//! and loaded after it (plain moves on x86-64), and each side's *post* (its pass outcome and
-//! tallies, under a lock of its own) is read by the calling thread only when the chunk ends.
-//! Halos and posts are double-buffered by the parity of the step: a side that runs ahead
-//! into the next step writes the other buffer, and it cannot run two steps ahead without
-//! passing the next barrier, which the other side reaches only after its joining pairs.
+//! Within a chunk neither side takes a lock or writes a line the other writes, but for the
+//! barrier's two words: the halos are atomics stored before the barrier and loaded after it
+//! (plain moves on x86-64), and each side's *post* (its last pass outcome and tallies) is
+//! returned when the chunk ends. Halos are double-buffered by the parity of the step: a side
+//! that runs ahead into the next step writes the other buffer, and it cannot run two steps
+//! ahead without passing the next barrier, which the other side reaches only after its
+//! joining pairs.
 //!
 //! Both sides evaluate each joining pair with the same inputs and arithmetic, so they agree
 //! bit for bit; the calling side advances the stored histories of those pairs and the other a
@@ -42,8 +42,7 @@
 //! thread takes half of the neighbour-list build (the preparation pass, the copying into
 //! cell order, the search, the sorting of the pairs) and spins in between
 //! (`crate::pool::StepPool`), so it is never put to sleep and woken within a run; data the
-//! two sides write at once (posts, halos, the search's output) sit on cache lines of their
-//! own.
+//! two sides write at once (halos, the search's output) sit on cache lines of their own.
 
 use super::{FusedPass, MAX_INLINE_WALLS, PairEvents, PairTally, PassOutcome, Simulation, WaveBlock};
 use crate::Vec3;
@@ -57,7 +56,6 @@ use crate::pool::{CacheLine, SPINS_BEFORE_YIELD};
 use crate::simulation::{MAX_OVERLAP_FRACTION, SimulationError};
 use contact_models::ContactModel;
 use integrators::Integrator;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
 /// A barrier for two threads that spins instead of sleeping, panics if the other side
@@ -248,8 +246,9 @@ impl Halo {
     }
 }
 
-/// What a side reports at a barrier: the fused pass of the current step (global indices) and
-/// the pair tallies of its block and (the calling side only) of the joining pairs.
+/// What a side reports at the end of a chunk: the fused pass of its last step (global
+/// indices) and the pair tallies of its block and (the calling side only) of the joining
+/// pairs.
 #[derive(Clone, Copy, Debug, Default)]
 struct Post {
     fused: PassOutcome,
@@ -293,12 +292,8 @@ struct Shared<'a, M: ContactModel, I: Integrator> {
     /// `NeighbourList::later_member_starts` (global pair indices).
     later_starts: &'a [u32],
     barrier: SpinBarrier,
-    /// `posts[round % 2][side]`: a side may write the next round's post while the other
-    /// still reads this round's.
-    /// Each on cache lines of its own: the two sides write theirs at once.
-    posts: [[CacheLine<Mutex<Post>>; 2]; 2],
-    /// `halos[round % 2][side]`, double-buffered as the posts (a side may fill its next
-    /// round's halo while the other still reads this round's), each on lines of its own.
+    /// `halos[round % 2][side]`: a side may fill its next round's halo while the other still
+    /// reads this round's; each on lines of its own.
     halos: [[CacheLine<Halo>; 2]; 2],
 }
 
@@ -434,7 +429,6 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             close_first,
             later_starts,
             barrier: SpinBarrier::new(),
-            posts: Default::default(),
             halos: halos.map(|pair| pair.map(CacheLine)),
         };
         let side_0 = Side {
@@ -471,14 +465,13 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             partner_slots: &tables.slot[0],
             partner_radii: &tables.radius[0],
         };
-        let (other, (fused, end, rounds)) = pool.join(|| run_side(&shared, side_1), || run_side(&shared, side_0));
-        debug_assert_eq!(other, (fused, end, rounds), "the two sides disagree on how the chunk ended");
+        let ((other, post_1), ((fused, end), post_0)) =
+            pool.join(|| run_side(&shared, side_1), || run_side(&shared, side_0));
+        debug_assert_eq!(other, (fused, end), "the two sides disagree on how the chunk ended");
         if end == ChunkEnd::Rebuild {
             // The build follows at once: keep the pool's thread spinning through it.
             pool.keep_warm();
         }
-        let [last_0, last_1] = &shared.posts[(rounds - 1) % 2];
-        let (post_0, post_1) = (*last_0.lock().expect("no side panicked"), *last_1.lock().expect("no side panicked"));
         self.halos = shared.halos.map(|pair| pair.map(|h| h.0));
         self.joining = tables;
 
@@ -500,12 +493,12 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     }
 }
 
-/// One side's loop through a chunk: the fused passes run, how the chunk ended and the rounds
-/// (loop iterations) it took; both sides return the same.
+/// One side's loop through a chunk: the fused passes run and how the chunk ended (both sides
+/// return the same), and the side's post of its last step.
 fn run_side<M: ContactModel, I: Integrator>(
     shared: &Shared<'_, M, I>,
     mut side: Side<'_, M::History>,
-) -> (u64, ChunkEnd, usize) {
+) -> ((u64, ChunkEnd), Post) {
     let _guard = AbandonOnPanic(&shared.barrier);
     let (me, other) = (side.me, 1 - side.me);
     let walls = shared.walls;
@@ -521,7 +514,7 @@ fn run_side<M: ContactModel, I: Integrator>(
         wants_forces: false,
     };
     loop {
-        let (posts, halos) = (&shared.posts[round % 2], &shared.halos[round % 2]);
+        let halos = &shared.halos[round % 2];
         round += 1;
         // The wavefront of step `step + fused + 1` over this block, set up as
         // `Simulation::wavefront_step` sets it up.
@@ -561,10 +554,9 @@ fn run_side<M: ContactModel, I: Integrator>(
         let outcome = pass.wave(wave, shared.model, shared.domain, &events, &mut NoObserver, &mut block);
         fill_halo(&halos[me], side.boundary, side.particles, side.far);
         fused += 1;
-        // The post is read only at the end of the chunk, by the calling thread (its lock
-        // stays on this core's lines meanwhile); what both sides need now is in the flags.
-        *posts[me].lock().expect("no side panicked") =
-            Post { fused: outcome.shifted(offset), block, ..Post::default() };
+        // The post is read only at the end of the chunk; what both sides need now is in the
+        // flags.
+        let mut post = Post { fused: outcome.shifted(offset), block, joining: PairTally::default() };
         let mut flags = 0;
         if outcome.escaped.is_some() {
             flags |= Flags::ESCAPED;
@@ -577,7 +569,7 @@ fn run_side<M: ContactModel, I: Integrator>(
         }
         let both = shared.barrier.wait(flags);
         if both & Flags::ESCAPED != 0 {
-            return (fused, ChunkEnd::Escaped, round);
+            return ((fused, ChunkEnd::Escaped), post);
         }
         let any_far = both & Flags::FAR != 0;
         let joining = joining_pairs(
@@ -590,16 +582,16 @@ fn run_side<M: ContactModel, I: Integrator>(
             shared.dt,
         );
         if me == 0 {
-            posts[me].lock().expect("no side panicked").joining = joining;
+            post.joining = joining;
         }
         if any_far {
-            return (fused, ChunkEnd::Rebuild, round);
+            return ((fused, ChunkEnd::Rebuild), post);
         }
         if both & Flags::OVERLAP != 0 || joining.max_fraction > MAX_OVERLAP_FRACTION {
-            return (fused, ChunkEnd::Overlap, round);
+            return ((fused, ChunkEnd::Overlap), post);
         }
         if fused == shared.max_steps {
-            return (fused, ChunkEnd::Done, round);
+            return ((fused, ChunkEnd::Done), post);
         }
     }
 }
