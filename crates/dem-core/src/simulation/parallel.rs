@@ -291,7 +291,9 @@ struct Shared<'a, M: ContactModel, I: Integrator> {
     close_first: bool,
     /// `NeighbourList::later_member_starts` (global pair indices).
     later_starts: &'a [u32],
-    barrier: SpinBarrier,
+    /// On lines of its own: both sides write it every step, and the fields around it are
+    /// read every step by both.
+    barrier: CacheLine<SpinBarrier>,
     /// `halos[round % 2][side]`: a side may fill its next round's halo while the other still
     /// reads this round's; each on lines of its own.
     halos: [[CacheLine<Halo>; 2]; 2],
@@ -428,7 +430,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             max_steps,
             close_first,
             later_starts,
-            barrier: SpinBarrier::new(),
+            barrier: CacheLine(SpinBarrier::new()),
             halos: halos.map(|pair| pair.map(CacheLine)),
         };
         let side_0 = Side {
@@ -499,7 +501,7 @@ fn run_side<M: ContactModel, I: Integrator>(
     shared: &Shared<'_, M, I>,
     mut side: Side<'_, M::History>,
 ) -> ((u64, ChunkEnd), Post) {
-    let _guard = AbandonOnPanic(&shared.barrier);
+    let _guard = AbandonOnPanic(&shared.barrier.0);
     let (me, other) = (side.me, 1 - side.me);
     let walls = shared.walls;
     let mut fused = 0u64;
