@@ -148,6 +148,11 @@ pub struct StageSummary {
     pub steady_state_step: Option<u64>,
     /// For a stage run `until_steady`: `steady-state` or `max_steps`, what ended it.
     pub ended_by: Option<String>,
+    /// Threads that stepped the stage in this invocation of `dem run` (null if it did not
+    /// step it): the run's `--threads`, except 1 for a stage with in-run collision tracking
+    /// (the tracker takes each step's contact events in order). The steps at which profiles
+    /// are sampled are on one thread in either case.
+    pub threads: Option<usize>,
 }
 
 /// `summary.json`.
@@ -212,6 +217,15 @@ impl Progress {
             bar.set_message(name.to_string());
         } else if self.every != Duration::MAX {
             eprintln!("stage '{name}' starts at step {}", self.done);
+        }
+    }
+
+    /// A line for the user (not in quiet mode), above the bar if there is one.
+    fn note(&self, message: &str) {
+        if let Some(bar) = &self.bar {
+            bar.println(message);
+        } else if self.every != Duration::MAX {
+            eprintln!("{message}");
         }
     }
 
@@ -493,6 +507,7 @@ pub fn execute<M: ContactModel>(
             steps_done: 0,
             steady_state_step: None,
             ended_by: None,
+            threads: None,
         })
         .collect();
     let scenario_text = scenario.to_string();
@@ -554,6 +569,11 @@ pub fn execute<M: ContactModel>(
         }
         progress.stage(&stage.name);
         let tracked = tracking.as_ref().is_some_and(|t| t.stages[k]);
+        stage_summaries[k].threads = Some(if tracked { 1 } else { built.simulation.stepping_threads() });
+        if tracked && built.simulation.stepping_threads() > 1 {
+            progress
+                .note(&format!("stage '{}' tracks collisions in-run ([analysis]): it steps on one thread", stage.name));
+        }
         if tracked
             && !resumed_mid_stage
             && let Some(t) = &mut tracking

@@ -146,11 +146,21 @@ fn two_threads_write_the_same_outputs() {
     let two = dir.join("two");
     run_ok(dem().args(["run", "-q", "--threads", "2"]).arg(&file).arg("--out").arg(&two));
     assert_same_outputs(&reference, &two);
+    // The last stage tracks collisions in-run, so it steps on one thread.
+    assert_eq!(stage_threads(&reference), [1, 1]);
+    assert_eq!(stage_threads(&two), [2, 1]);
     let mixed = dir.join("mixed");
     run_ok(dem().args(["run", "-q", "--threads", "2", "--stop-after", "1900"]).arg(&file).arg("--out").arg(&mixed));
     run_ok(dem().args(["run", "-q", "--threads", "1", "--resume"]).arg(&mixed));
     assert_same_outputs(&reference, &mixed);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `threads` of each stage in `summary.json` of `dir`.
+fn stage_threads(dir: &Path) -> Vec<u64> {
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    summary["stages"].as_array().unwrap().iter().map(|s| s["threads"].as_u64().unwrap()).collect()
 }
 
 /// A small deterministic generator for the kill delays (no dependence on the clock).

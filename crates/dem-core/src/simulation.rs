@@ -798,6 +798,13 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         if self.pool.is_some() { 2 } else { 1 }
     }
 
+    /// Threads that [`Simulation::run`] steps on now: [`Simulation::threads`], except 1 with
+    /// more than four walls or fewer than two particles. [`Simulation::run_observed`] with an
+    /// active observer always steps on one.
+    pub fn stepping_threads(&self) -> usize {
+        if self.runs_two_threads() { 2 } else { 1 }
+    }
+
     /// The interval set by [`Self::set_spatial_sort_interval`] (builds; 0: never).
     pub fn spatial_sort_interval(&self) -> u64 {
         self.sort_interval
