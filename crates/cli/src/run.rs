@@ -569,8 +569,9 @@ pub fn execute<M: ContactModel>(
         }
         progress.stage(&stage.name);
         let tracked = tracking.as_ref().is_some_and(|t| t.stages[k]);
-        stage_summaries[k].threads = Some(if tracked { 1 } else { built.simulation.stepping_threads() });
-        if tracked && built.simulation.stepping_threads() > 1 {
+        let available = built.simulation.stepping_threads();
+        stage_summaries[k].threads = Some(if tracked { 1 } else { available });
+        if tracked && available > 1 {
             progress
                 .note(&format!("stage '{}' tracks collisions in-run ([analysis]): it steps on one thread", stage.name));
         }
