@@ -37,7 +37,7 @@ pub const FAILED_CHECKPOINT_FILE: &str = "checkpoint.failed.bin";
 pub const MAGIC: &[u8; 8] = b"DEMCHKPT";
 /// Version of the layout and of the payload's types. Bumped whenever either changes; a file
 /// of another version is refused.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 const HEADER_LEN: usize = 8 + 4 + 8 + 8;
 
 /// Where the run loop stood at a checkpoint.
@@ -79,6 +79,12 @@ pub struct CollisionTally {
 pub struct CheckpointHead {
     /// Version of `dem` that wrote it.
     pub dem_version: String,
+    /// The run it belongs to: its random id and the hash of its resolved scenario
+    /// (`checkpoint.identity.json` of the run directory holds the same).
+    pub identity: crate::rundir::RunIdentity,
+    /// Stepping threads the run used when the checkpoint was written (a resumed run keeps
+    /// them unless told otherwise).
+    pub threads: usize,
     /// Contact model of the particles: `lsd` or `hertz-mindlin` (decides the history type).
     pub model: String,
     /// The resolved scenario, as TOML.
@@ -113,6 +119,9 @@ pub enum CheckpointError {
     /// There is no checkpoint in the directory.
     #[error("no checkpoint in {0} (neither {CHECKPOINT_FILE} nor {PREVIOUS_CHECKPOINT_FILE}): the run never wrote one")]
     Missing(PathBuf),
+    /// The directory does not exist.
+    #[error("{0} does not exist: nothing to resume")]
+    NoDirectory(PathBuf),
 }
 
 /// FNV-1a, 64 bits (Fowler, Noll, Vo): enough to catch truncation and damage, not tampering.
@@ -226,6 +235,9 @@ pub fn write_rotating(dir: &Path, name: &str, previous: Option<&str>, bytes: &[u
 /// or the previous one if the latest is missing or damaged. Also returns the reason the latest
 /// was passed over, if it was.
 pub fn read_latest(dir: &Path) -> Result<(Vec<u8>, PathBuf, Option<String>), CheckpointError> {
+    if !dir.is_dir() {
+        return Err(CheckpointError::NoDirectory(dir.to_path_buf()));
+    }
     let mut skipped = None;
     for name in [CHECKPOINT_FILE, PREVIOUS_CHECKPOINT_FILE] {
         let path = dir.join(name);
@@ -260,6 +272,8 @@ mod tests {
     fn sample() -> (CheckpointHead, SimulationState<[f64; 3]>) {
         let head = CheckpointHead {
             dem_version: "test".into(),
+            identity: crate::rundir::RunIdentity::new("name = 'x'\n"),
+            threads: 2,
             model: "lsd".into(),
             scenario: "name = 'x'\n".into(),
             position: RunPosition {
@@ -299,6 +313,7 @@ mod tests {
         let (h, s) = decode::<[f64; 3]>(&bytes, Path::new("x")).unwrap();
         assert_eq!(h.position, head.position);
         assert_eq!((h.model, h.scenario), (head.model, head.scenario));
+        assert_eq!((h.identity, h.threads), (head.identity, head.threads));
         assert_eq!(s, state);
         assert_eq!(s.dt.to_bits(), state.dt.to_bits());
         assert_eq!(s.particles[0].velocity.y.to_bits(), (-0.0f64).to_bits());
@@ -349,7 +364,10 @@ mod tests {
         assert_eq!(bytes, first);
         assert!(path.ends_with(PREVIOUS_CHECKPOINT_FILE));
         assert!(skipped.unwrap().contains("truncated"));
-        std::fs::remove_dir_all(&dir).unwrap();
+        std::fs::remove_file(dir.join(CHECKPOINT_FILE)).unwrap();
+        std::fs::remove_file(dir.join(PREVIOUS_CHECKPOINT_FILE)).unwrap();
         assert!(matches!(read_latest(&dir), Err(CheckpointError::Missing(_))));
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(matches!(read_latest(&dir), Err(CheckpointError::NoDirectory(_))));
     }
 }

@@ -18,7 +18,9 @@ pub mod checkpoint;
 pub mod collide;
 pub mod output;
 pub mod run;
+pub mod rundir;
 pub mod scenario;
+pub mod signals;
 pub mod study;
 pub mod validate;
 

@@ -10,7 +10,7 @@ use clap::{Parser, Subcommand};
 static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
 use dem_cli::bench::{BenchOptions, run_bench};
 use dem_cli::build::{Built, build_hertz, build_lsd};
-use dem_cli::checkpoint::{decode, decode_head, read_latest};
+use dem_cli::checkpoint::{CheckpointHead, decode, decode_head, read_latest};
 use dem_cli::collide::{
     Impact, ModelArgs, ModelChoice, collide_once, convergence, convergence_changes, convergence_csv, history_csv,
     sweep, sweep_compare, sweep_csv, write_convergence_figures, write_sweep_figures,
@@ -18,8 +18,12 @@ use dem_cli::collide::{
 use dem_cli::load_scenario;
 use dem_cli::output::{atomic_write, timestamp};
 use dem_cli::run::{ProgressMode, RunControl, execute};
+use dem_cli::rundir::{
+    DirLock, RUN_LOCK_FILE, RunIdentity, path_component, prepare_fresh, scenario_differences, scenario_hash,
+};
 use dem_cli::scenario::ModelKind;
 use dem_cli::scenario::parse_scenario;
+use dem_cli::signals::{self, StopRequest};
 use dem_core::Vec3;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -195,20 +199,25 @@ struct RunArgs {
     /// Override a value: section.key=value (repeatable), e.g. --set contact.mu=0.3 --set stages.0.steps=1000.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
-    /// Output directory (default runs/<scenario>-<UTC timestamp>).
+    /// Output directory (default runs/<scenario>-<UTC timestamp>). An existing run directory is
+    /// refused unless --overwrite.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Replace the run directory given by --out (its outputs are deleted first).
+    #[arg(long, requires = "out")]
+    overwrite: bool,
     /// Continue the run in DIR from its last checkpoint (no FILE, --preset, --set or --out).
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["file", "preset", "set", "out", "print_config"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["file", "preset", "set", "out", "overwrite", "print_config"])]
     resume: Option<PathBuf>,
     /// Stop after this many steps in total (counted from the start of the run), writing a
     /// checkpoint: continue later with --resume (for job time limits).
     #[arg(long, value_name = "STEPS")]
     stop_after: Option<u64>,
     /// Stepping threads: 1 or 2 (bit-identical trajectories; steps with in-run collision
-    /// tracking or sampling use one). Two only pay with the second core free.
-    #[arg(long, default_value_t = 1)]
-    threads: usize,
+    /// tracking or sampling use one). Two only pay with the second core free. Default 1, or
+    /// with --resume the thread count the run had.
+    #[arg(long)]
+    threads: Option<usize>,
     /// Print the resolved scenario and exit.
     #[arg(long)]
     print_config: bool,
@@ -218,13 +227,47 @@ struct RunArgs {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            // A usage error exits 1 like every other error (README, "exit status"); --help and
+            // --version succeed.
+            return if e.use_stderr() { ExitCode::FAILURE } else { ExitCode::SUCCESS };
+        }
+    };
     match cli.command {
-        Command::Run(args) => finish(run(args)),
+        Command::Run(args) => {
+            let stop = stop_on_signals();
+            finish_stoppable(run(args, &stop))
+        }
         Command::Collide(args) => finish(collide_command(*args)),
         Command::Bench(args) => finish(bench_command(args)),
         Command::Analyze(args) => finish(dem_cli::analyze::analyze(&args).map(|_| ())),
-        Command::Study(args) => finish(dem_cli::study::study(&args)),
+        Command::Study(args) => {
+            let stop = stop_on_signals();
+            finish_stoppable(dem_cli::study::study(&args, Some(&stop)))
+        }
+    }
+}
+
+/// The commands that run for long (`run`, `study`) stop cleanly on SIGTERM, SIGINT and SIGHUP
+/// (module `dem_cli::signals`); the others keep the default action of these signals.
+fn stop_on_signals() -> StopRequest {
+    let stop = StopRequest::new();
+    if let Err(e) = signals::install(&stop) {
+        eprintln!("warning: cannot install the signal handlers ({e}): a signal will end the run without a checkpoint");
+    }
+    stop
+}
+
+/// Exit status 128 + the signal's number for a command stopped by a signal, as a shell reports
+/// a process killed by it.
+fn finish_stoppable(result: Result<Option<i32>, String>) -> ExitCode {
+    match result {
+        Ok(Some(signal)) => ExitCode::from((128 + signal).clamp(0, 255) as u8),
+        Ok(None) => ExitCode::SUCCESS,
+        Err(message) => finish(Err(message)),
     }
 }
 
@@ -359,17 +402,79 @@ fn collide_command(args: CollideArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn resume(dir: &std::path::Path, control: RunControl, quiet: bool) -> Result<(), String> {
+/// Refuses a checkpoint that does not belong to the run in `dir` (another run's, copied in), or
+/// a run directory whose `scenario.toml` was changed since the run started, saying what differs.
+fn check_identity(dir: &std::path::Path, path: &std::path::Path, head: &CheckpointHead) -> Result<(), String> {
+    let own = RunIdentity::read(dir)?;
+    let scenario_path = dir.join("scenario.toml");
+    let on_disk = std::fs::read_to_string(&scenario_path).ok();
+    let differences = |text: &str| {
+        let d = scenario_differences(text, &head.scenario, 6);
+        if d.is_empty() {
+            String::new()
+        } else {
+            format!(" (scenario.toml here -> the checkpoint's: {})", d.join("; "))
+        }
+    };
+    if head.identity.run_id != own.run_id {
+        let what = match &on_disk {
+            Some(text) if scenario_hash(text) != head.identity.scenario_hash => {
+                format!("of another scenario{}", differences(text))
+            }
+            Some(_) => "of the same scenario, started separately".to_string(),
+            None => "of another run".to_string(),
+        };
+        return Err(format!(
+            "{} belongs to run {}, not to the run of {} (run {}): it is a checkpoint {what}, copied in; resume each run from its own directory, or start this one afresh with --out {} --overwrite",
+            path.display(),
+            head.identity.run_id,
+            dir.display(),
+            own.run_id,
+            dir.display()
+        ));
+    }
+    if head.identity.scenario_hash != own.scenario_hash || scenario_hash(&head.scenario) != own.scenario_hash {
+        return Err(format!(
+            "{}: the checkpoint's scenario is not the one run {} started with ({})",
+            path.display(),
+            own.run_id,
+            dir.join(dem_cli::rundir::IDENTITY_FILE).display()
+        ));
+    }
+    match on_disk {
+        Some(text) if scenario_hash(&text) != own.scenario_hash => Err(format!(
+            "{} was changed since the run started{}: a resumed run continues the scenario it started with; restore the file (the checkpoint holds it: dem run --resume refuses to let the two disagree)",
+            scenario_path.display(),
+            differences(&text)
+        )),
+        Some(_) => Ok(()),
+        None => Err(format!("{} is missing: the run directory is incomplete", scenario_path.display())),
+    }
+}
+
+fn resume(
+    dir: &std::path::Path,
+    threads: Option<usize>,
+    control: RunControl,
+    quiet: bool,
+) -> Result<Option<i32>, String> {
+    if !dir.is_dir() {
+        return Err(format!("--resume {}: no such directory", dir.display()));
+    }
+    let _lock = DirLock::acquire(dir, RUN_LOCK_FILE, "dem run").map_err(|e| e.to_string())?;
     let (bytes, path, skipped) = read_latest(dir).map_err(|e| e.to_string())?;
     if let Some(reason) = skipped {
         eprintln!("warning: {reason}; resuming from {}", path.display());
     }
     let head = decode_head(&bytes, &path).map_err(|e| e.to_string())?;
+    check_identity(dir, &path, &head)?;
+    let threads = threads.unwrap_or(head.threads.max(1));
     let source = format!("the scenario in checkpoint {}", path.display());
     let mut scenario = parse_scenario(&head.scenario, &source, &[]).map_err(|e| e.to_string())?;
     scenario.resolve();
     dem_cli::validate::validate(&scenario, &source).map_err(|e| e.to_string())?;
     let control = RunControl {
+        threads,
         resume: Some(head.position.clone()),
         resume_tracker: head.tracker.clone(),
         resume_sampler: head.sampler.clone(),
@@ -399,7 +504,12 @@ fn resume(dir: &std::path::Path, control: RunControl, quiet: bool) -> Result<(),
     }
     .map_err(|e| format!("{e}\n(outputs written so far are in {})", dir.display()))?;
     report_done(&summary, dir, quiet);
-    Ok(())
+    Ok(signal_of(&summary, &control))
+}
+
+/// The signal that stopped the run, if one did.
+fn signal_of(summary: &dem_cli::run::RunSummary, control: &RunControl) -> Option<i32> {
+    summary.signal.as_ref().and(control.stop.as_ref()).and_then(StopRequest::requested)
 }
 
 /// `built` with the state of the checkpoint in `bytes`.
@@ -425,9 +535,13 @@ fn continue_run<M: contact_models::ContactModel>(
 
 fn report_done(summary: &dem_cli::run::RunSummary, out: &std::path::Path, quiet: bool) {
     if !quiet {
+        let how = match (&summary.signal, summary.status.as_str()) {
+            (Some(signal), _) => format!("stopped by {signal} (continue with --resume)"),
+            (None, "stopped") => "stopped (continue with --resume)".into(),
+            _ => "done".into(),
+        };
         eprintln!(
-            "{}: {} steps in {:.1} s ({:.3e} particle-steps/s); outputs in {}",
-            if summary.status == "stopped" { "stopped (continue with --resume)" } else { "done" },
+            "{how}: {} steps in {:.1} s ({:.3e} particle-steps/s); outputs in {}",
             summary.steps,
             summary.wall_s,
             summary.particle_steps_per_s,
@@ -436,56 +550,68 @@ fn report_done(summary: &dem_cli::run::RunSummary, out: &std::path::Path, quiet:
     }
 }
 
-fn run(args: RunArgs) -> Result<(), String> {
-    if !(1..=2).contains(&args.threads) {
-        return Err(format!("--threads = {} is out of range: allowed 1 or 2", args.threads));
+fn run(args: RunArgs, stop: &StopRequest) -> Result<Option<i32>, String> {
+    if let Some(threads) = args.threads
+        && !(1..=2).contains(&threads)
+    {
+        return Err(format!("--threads = {threads} is out of range: allowed 1 or 2"));
     }
-    let control = RunControl { stop_after: args.stop_after, threads: args.threads, ..RunControl::default() };
+    let control = RunControl {
+        stop_after: args.stop_after,
+        threads: args.threads.unwrap_or(1),
+        stop: Some(stop.clone()),
+        ..RunControl::default()
+    };
     if let Some(dir) = &args.resume {
-        return resume(dir, control, args.quiet);
+        return resume(dir, args.threads, control, args.quiet);
     }
     let (scenario, source) =
         load_scenario(args.file.as_deref(), args.preset.as_deref(), &args.set).map_err(|e| e.to_string())?;
     if args.print_config {
         print!("{scenario}");
-        return Ok(());
+        return Ok(None);
     }
-    let out = args.out.unwrap_or_else(|| {
-        PathBuf::from("runs").join(format!("{}-{}", scenario.name, timestamp(std::time::SystemTime::now())))
-    });
+    let out = args.out.clone().unwrap_or_else(|| default_out(&scenario.name));
     let mode = if args.quiet { ProgressMode::Quiet } else { ProgressMode::Auto };
     let summary = match scenario.contact.model {
         ModelKind::Lsd => {
             let built = build_lsd(&scenario, &source).map_err(|e| e.to_string())?;
-            start_run(built, &scenario, &out, mode, args.quiet, &control)?
+            start_run(built, &scenario, &out, mode, args.overwrite, &control)?
         }
         ModelKind::HertzMindlin => {
             let built = build_hertz(&scenario, &source).map_err(|e| e.to_string())?;
-            start_run(built, &scenario, &out, mode, args.quiet, &control)?
+            start_run(built, &scenario, &out, mode, args.overwrite, &control)?
         }
     }
     .map_err(|e| format!("{e}\n(outputs written so far are in {})", out.display()))?;
     report_done(&summary, &out, args.quiet);
-    Ok(())
+    Ok(signal_of(&summary, &control))
 }
 
-fn prepare_output(out: &std::path::Path, scenario: &dem_cli::scenario::Scenario) -> Result<(), String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create output directory {}: {e}", out.display()))?;
-    atomic_write(&out.join("scenario.toml"), scenario.to_string().as_bytes()).map_err(|e| e.to_string())
+/// `runs/<name>-<UTC time>`, the name reduced to one path component, with `-2`, `-3`, ...
+/// added when a run of the same name started in the same second.
+fn default_out(name: &str) -> PathBuf {
+    let stem = format!("{}-{}", path_component(name), timestamp(std::time::SystemTime::now()));
+    let runs = PathBuf::from("runs");
+    (1..)
+        .map(|k| runs.join(if k == 1 { stem.clone() } else { format!("{stem}-{k}") }))
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| runs.join(stem))
 }
 
 /// Creates the output directory (only after the engine was built, so that a scenario refused
-/// while placing particles leaves nothing behind) and runs.
+/// while placing particles leaves nothing behind), locks it and runs.
 fn start_run<M: contact_models::ContactModel>(
     mut built: Built<M>,
     scenario: &dem_cli::scenario::Scenario,
     out: &std::path::Path,
     mode: ProgressMode,
-    quiet: bool,
+    overwrite: bool,
     control: &RunControl,
 ) -> Result<Result<dem_cli::run::RunSummary, dem_cli::run::RunError>, String> {
-    prepare_output(out, scenario)?;
-    if !quiet {
+    let _lock = prepare_fresh(out, overwrite)?;
+    atomic_write(&out.join("scenario.toml"), scenario.to_string().as_bytes()).map_err(|e| e.to_string())?;
+    if mode != ProgressMode::Quiet {
         eprintln!(
             "{}: {} particles, t_c = {:.6e}, {} stage(s), {} steps; writing to {}",
             scenario.name,

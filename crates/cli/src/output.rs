@@ -16,6 +16,24 @@ pub enum OutputError {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// The output directory was deleted or replaced while the run was writing into it.
+    #[error(
+        "the output directory {0} was deleted or replaced while the run was writing into it; the run stopped (its outputs there are lost)"
+    )]
+    DirectoryGone(PathBuf),
+    /// A file continued from a checkpoint is shorter than it was when the checkpoint was
+    /// written.
+    #[error(
+        "{path} holds {length} bytes, but the checkpoint was written when it held {expected}: the file was cut or replaced after that checkpoint (or the checkpoint was copied from a later point of the run); restore the file, or start the run afresh with --overwrite"
+    )]
+    BehindCheckpoint {
+        /// The file.
+        path: PathBuf,
+        /// Its length now (bytes).
+        length: u64,
+        /// Its length when the checkpoint was written (bytes).
+        expected: u64,
+    },
     /// Something that should have been caught earlier.
     #[error("internal error: {0}")]
     Invalid(String),
@@ -74,10 +92,7 @@ impl EnergyLog {
         let file = OpenOptions::new().write(true).open(path).map_err(io(path))?;
         let length = file.metadata().map_err(io(path))?.len();
         if length < bytes {
-            return Err(OutputError::Invalid(format!(
-                "{} holds {length} bytes, fewer than the {bytes} the checkpoint saw: it was changed since",
-                path.display()
-            )));
+            return Err(OutputError::BehindCheckpoint { path: path.to_path_buf(), length, expected: bytes });
         }
         file.set_len(bytes).map_err(io(path))?;
         let mut file = file;

@@ -26,7 +26,9 @@ use crate::checkpoint::{
     encode, write_rotating,
 };
 use crate::output::{EnergyLog, OutputError, atomic_write};
+use crate::rundir::{DirWatch, RunIdentity};
 use crate::scenario::{CheckpointSettings, Scenario};
+use crate::signals::{StopRequest, signal_name};
 use analysis::EnergySample;
 use analysis::distributions::VelocityDistributions;
 use analysis::dump::{DumpBox, write_frame};
@@ -160,8 +162,11 @@ pub struct StageSummary {
 pub struct RunSummary {
     /// Scenario name.
     pub scenario: String,
-    /// `completed`, `stopped` (by `--stop-after`; resume with `--resume`) or `failed`.
+    /// `completed`, `stopped` (by `--stop-after` or a signal; resume with `--resume`) or
+    /// `failed`.
     pub status: String,
+    /// The signal that stopped the run (`SIGTERM`, `SIGINT`, `SIGHUP`), if one did.
+    pub signal: Option<String>,
     /// The error that stopped the run, if any.
     pub error: Option<String>,
     /// Particles.
@@ -270,6 +275,10 @@ pub struct RunControl {
     /// Stepping threads (1 or 2; the trajectory is the same, see `Simulation::set_threads`;
     /// 0 means 1). Steps with in-run collision tracking or sampling run on one thread.
     pub threads: usize,
+    /// A request to stop (from a signal handler or another thread), polled between chunks of
+    /// at most 1000 steps: the run then stops as with `stop_after`, with a checkpoint and the
+    /// summary's status `stopped`.
+    pub stop: Option<StopRequest>,
 }
 
 /// In-situ sampling of profiles and distributions.
@@ -487,6 +496,8 @@ pub fn execute<M: ContactModel>(
     control: &RunControl,
 ) -> Result<RunSummary, RunError> {
     built.simulation.set_threads(control.threads.max(1)).map_err(|e| RunError::Setup(e.to_string()))?;
+    // Everything below writes into `out_dir`: notice if it is deleted or replaced meanwhile.
+    let watch = DirWatch::new(out_dir)?;
     let u = built.velocity_scale;
     let energy_unit = if built.simulation.walls()[built.base].motion.peak_velocity() > 0.0 {
         format!("m u_b^2 per particle, u_b = 2 pi A f = {u} sqrt(g d)")
@@ -511,6 +522,16 @@ pub fn execute<M: ContactModel>(
         })
         .collect();
     let scenario_text = scenario.to_string();
+    let identity = match &control.resume {
+        Some(_) => RunIdentity::read(out_dir).map_err(RunError::Setup)?,
+        None => {
+            let identity = RunIdentity::new(&scenario_text);
+            identity.write(out_dir)?;
+            identity
+        }
+    };
+    let record =
+        RunRecord { scenario_text: &scenario_text, identity: &identity, threads: control.threads.max(1), out_dir };
     let (mut energy, first_stage, mut first_done, wall_before) = match &control.resume {
         Some(position) => {
             for (summary, &done) in stage_summaries.iter_mut().zip(&position.stage_steps_done) {
@@ -547,7 +568,7 @@ pub fn execute<M: ContactModel>(
             t.log.flush()?;
         }
         let at = position(0, 0, &stage_summaries, energy.bytes(), &tracking);
-        write_checkpoint(built, &scenario_text, at, &tracking, &insitu, out_dir, CHECKPOINT_FILE)?;
+        write_checkpoint(built, &record, at, &tracking, &insitu, CHECKPOINT_FILE)?;
     }
     let closed = built.simulation.walls().iter().all(|w| w.motion.peak_velocity() == 0.0);
     let guard = closed.then(|| {
@@ -556,6 +577,7 @@ pub fn execute<M: ContactModel>(
     });
     let mut outcome: Result<(), RunError> = Ok(());
     let mut stopped = false;
+    let mut stop_signal: Option<i32> = None;
     let mut current = (first_stage, first_done);
 
     'stages: for (k, stage) in built.stages.clone().iter().enumerate().skip(first_stage) {
@@ -660,8 +682,16 @@ pub fn execute<M: ContactModel>(
                     t.log.flush()?;
                 }
                 let at = position(k, done, &stage_summaries, energy.bytes(), &tracking);
-                write_checkpoint(built, &scenario_text, at, &tracking, &insitu, out_dir, CHECKPOINT_FILE)?;
+                write_checkpoint(built, &record, at, &tracking, &insitu, CHECKPOINT_FILE)?;
                 checkpoints.written(built.simulation.step_count());
+            }
+            watch.check()?;
+            if let Some(signal) = control.stop.as_ref().and_then(StopRequest::requested) {
+                stop_signal = Some(signal);
+                stopped = true;
+                // The stage's bookkeeping below (ended_by) is for a stage that ran out.
+                current = (k, done);
+                break 'stages;
             }
         }
         if stage.until_steady && !steady && done >= stage.max_steps {
@@ -680,7 +710,8 @@ pub fn execute<M: ContactModel>(
     }
     let at = position(current.0, current.1, &stage_summaries, energy.bytes(), &tracking);
     let name = if outcome.is_err() { FAILED_CHECKPOINT_FILE } else { CHECKPOINT_FILE };
-    write_checkpoint(built, &scenario_text, at, &tracking, &insitu, out_dir, name)?;
+    watch.check()?;
+    write_checkpoint(built, &record, at, &tracking, &insitu, name)?;
     let insitu_summary = match &insitu {
         Some(s) => Some(write_insitu(&s.sampler, out_dir)?),
         None => None,
@@ -708,6 +739,7 @@ pub fn execute<M: ContactModel>(
     let summary = RunSummary {
         scenario: scenario.name.clone(),
         status: status.into(),
+        signal: stop_signal.map(signal_name),
         error: outcome.as_ref().err().map(|e| e.to_string()),
         particles: sim.particles().len(),
         steps: sim.step_count(),
@@ -722,6 +754,7 @@ pub fn execute<M: ContactModel>(
         insitu: insitu_summary,
     };
     let json = serde_json::to_string_pretty(&summary).map_err(|e| OutputError::Invalid(e.to_string()))?;
+    watch.check()?;
     atomic_write(&out_dir.join("summary.json"), json.as_bytes())?;
     outcome.map(|_| summary)
 }
@@ -801,27 +834,36 @@ impl Checkpointer {
     }
 }
 
+/// What every checkpoint of a run records besides the state, and where it goes.
+struct RunRecord<'a> {
+    scenario_text: &'a str,
+    identity: &'a RunIdentity,
+    threads: usize,
+    out_dir: &'a Path,
+}
+
 /// Writes the checkpoint `name` (rotating the previous one for `checkpoint.bin`).
 fn write_checkpoint<M: ContactModel>(
     built: &Built<M>,
-    scenario_text: &str,
+    record: &RunRecord,
     position: RunPosition,
     tracking: &Option<Tracking>,
     insitu: &Option<InSitu>,
-    out_dir: &Path,
     name: &str,
 ) -> Result<(), OutputError> {
     let head = CheckpointHead {
         dem_version: env!("CARGO_PKG_VERSION").into(),
+        identity: record.identity.clone(),
+        threads: record.threads,
         model: built.model_name.into(),
-        scenario: scenario_text.into(),
+        scenario: record.scenario_text.into(),
         position,
         tracker: tracking.as_ref().map(|t| t.tracker.clone()),
         sampler: insitu.as_ref().map(|s| s.sampler.clone()),
     };
     let bytes = encode(&head, &built.simulation.state())?;
     let previous = (name == CHECKPOINT_FILE).then_some(PREVIOUS_CHECKPOINT_FILE);
-    write_rotating(out_dir, name, previous, &bytes)
+    write_rotating(record.out_dir, name, previous, &bytes)
 }
 
 /// Steps between output checks: the largest divisor-friendly chunk that never skips an

@@ -22,7 +22,9 @@
 pub mod report;
 
 use crate::output::atomic_write;
+use crate::rundir::DirLock;
 use crate::scenario::{Scenario, Stage};
+use crate::signals::{StopRequest, signal_name, terminate};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::fmt::Write as _;
@@ -284,6 +286,26 @@ pub fn load_study(text: &str, source: &str, dir: &Path, args: &StudyArgs) -> Res
     }
     if !args.mu.is_empty() {
         file.mu = args.mu.iter().map(|s| Number::Text(s.clone())).collect();
+    }
+    // kappa and mu are the grid's axes: an override of either would be silently replaced by
+    // the grid (in `set`) or would replace it (in --set).
+    let axis = |entry: &str| {
+        let key = entry.split_once('=').map_or(entry, |(k, _)| k).trim();
+        ["contact.kappa", "contact.mu"].contains(&key).then(|| key.to_string())
+    };
+    for (entry, place) in args
+        .set
+        .iter()
+        .map(|e| (e, "--set"))
+        .chain(file.set.iter().map(|e| (e, "set")))
+        .chain(file.overrides.iter().flat_map(|o| o.set.iter().map(|e| (e, "overrides.set"))))
+    {
+        if let Some(key) = axis(entry) {
+            let flag = key.trim_start_matches("contact.");
+            return Err(format!(
+                "{source}: {place} {entry}: {key} is an axis of the study grid (every point sets it); give its values with --{flag} or `{flag} = [...]` in the study file"
+            ));
+        }
     }
     file.set.extend(args.set.iter().cloned());
     if let Some(j) = args.jobs {
@@ -576,7 +598,13 @@ fn spawn(args: &[&std::ffi::OsStr], log: &Path) -> Result<Child, String> {
     let exe = std::env::current_exe().map_err(|e| format!("cannot find the dem executable: {e}"))?;
     let out = log_file(log)?;
     let err = out.try_clone().map_err(|e| e.to_string())?;
-    Command::new(exe)
+    let mut command = Command::new(exe);
+    // Each child in a process group of its own: a Ctrl-C at the terminal reaches the study
+    // alone, which then stops each child with one SIGTERM (a second signal would make the
+    // child exit at once, without its checkpoint).
+    #[cfg(unix)]
+    std::os::unix::process::CommandExt::process_group(&mut command, 0);
+    command
         .args(args)
         .stdin(Stdio::null())
         .stdout(out)
@@ -694,8 +722,10 @@ fn new_state(study: &Study, jobs: usize, old: Option<StudyState>) -> StudyState 
     }
 }
 
-/// Runs `dem study`.
-pub fn study(args: &StudyArgs) -> Result<(), String> {
+/// Runs `dem study`. With `stop`, a stop request (a signal) stops the points running (each
+/// `dem run` gets SIGTERM and checkpoints), leaves the study resumable and returns the signal's
+/// number; `Ok(None)` when the study ran to its end.
+pub fn study(args: &StudyArgs, stop: Option<&StopRequest>) -> Result<Option<i32>, String> {
     if let Some(dir) = &args.collect {
         let study = load_dir_study(dir, args)?;
         let jobs = args.jobs.or(study.file.jobs).unwrap_or_else(cores);
@@ -703,7 +733,7 @@ pub fn study(args: &StudyArgs) -> Result<(), String> {
         refresh_state(dir, &study, jobs)?;
         let index = report::write_report(dir, &study, args.quiet)?;
         say(false, format!("report: {}", index.display()));
-        return Ok(());
+        return Ok(None);
     }
     if let Some(kind) = &args.emit_jobs {
         if kind != "slurm" {
@@ -735,17 +765,10 @@ pub fn study(args: &StudyArgs) -> Result<(), String> {
         let dir = args.out.clone().unwrap_or_else(|| {
             PathBuf::from("studies").join(format!(
                 "{}-{}",
-                study.file.name,
+                crate::rundir::path_component(&study.file.name),
                 crate::output::timestamp(std::time::SystemTime::now())
             ))
         });
-        if dir.join("study.toml").exists() && !args.print_config {
-            return Err(format!(
-                "{} already holds a study: continue it with --resume {}",
-                dir.display(),
-                dir.display()
-            ));
-        }
         (study, dir, false)
     };
     if args.print_config {
@@ -753,21 +776,39 @@ pub fn study(args: &StudyArgs) -> Result<(), String> {
         for p in &study.points {
             println!("# point {}: kappa {}, mu {}", p.name, p.kappa, p.mu);
         }
-        return Ok(());
+        return Ok(None);
     }
+    // The lock comes before anything is written: of two studies started at once on one
+    // directory, the second is refused before it can write study.toml.
+    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let _lock = DirLock::acquire(&dir, LOCK_FILE, "dem study").map_err(|e| e.to_string())?;
     if !resuming {
+        if dir.join("study.toml").exists() {
+            return Err(format!(
+                "{} already holds a study: continue it with --resume {}",
+                dir.display(),
+                dir.display()
+            ));
+        }
         prepare_dir(&dir, &study)?;
     }
     if args.emit_jobs.is_some() {
         let script = emit_slurm(&dir, &study)?;
         say(false, format!("{} points; job array script {}", study.points.len(), script.display()));
-        return Ok(());
+        return Ok(None);
     }
     let jobs = args.jobs.or(study.file.jobs).unwrap_or_else(cores);
-    lock(&dir)?;
-    let result = run_points(&dir, &study, jobs, args.quiet, args.retry_failed);
-    let _ = std::fs::remove_file(dir.join(LOCK_FILE));
-    result?;
+    if let Some(signal) = run_points(&dir, &study, jobs, args.quiet, args.retry_failed, stop)? {
+        say(
+            false,
+            format!(
+                "study stopped by {}: the points that were running stopped with a checkpoint; continue with dem study --resume {}",
+                signal_name(signal),
+                dir.display()
+            ),
+        );
+        return Ok(Some(signal));
+    }
     let index = report::write_report(&dir, &study, args.quiet)?;
     let state: StudyState =
         read_json(&dir.join("study.json")).and_then(|v| serde_json::from_value(v).ok()).unwrap_or_default();
@@ -781,33 +822,28 @@ pub fn study(args: &StudyArgs) -> Result<(), String> {
             failed.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", ")
         ));
     }
-    Ok(())
+    Ok(None)
 }
 
-/// The lock of a study directory: the pid of the `dem study` working on it.
+/// The lock of a study directory: the pid of the `dem study` working on it
+/// ([`crate::rundir::DirLock`]).
 pub const LOCK_FILE: &str = "study.lock";
-
-/// Refuses a directory that another live `dem study` is working on; otherwise takes it (a lock
-/// left by a killed study is taken over).
-fn lock(dir: &Path) -> Result<(), String> {
-    let path = dir.join(LOCK_FILE);
-    if let Some(pid) = std::fs::read_to_string(&path).ok().and_then(|t| t.trim().parse::<u32>().ok()) {
-        if pid != std::process::id() && alive_with(pid, "study") {
-            return Err(format!(
-                "{} is in use by dem study process {pid}: wait for it, or stop it and run --resume",
-                dir.display()
-            ));
-        }
-    }
-    atomic_write(&path, std::process::id().to_string().as_bytes()).map_err(|e| e.to_string())
-}
 
 fn cores() -> usize {
     std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
 }
 
-/// Runs every unfinished point, `jobs` at a time, writing study.json at every change.
-pub fn run_points(dir: &Path, study: &Study, jobs: usize, quiet: bool, retry_failed: bool) -> Result<(), String> {
+/// Runs every unfinished point, `jobs` at a time, writing study.json at every change. When
+/// `stop` is requested, sends SIGTERM to the processes running, waits for them (each `dem run`
+/// writes a checkpoint), marks their points `pending` and returns the signal's number.
+pub fn run_points(
+    dir: &Path,
+    study: &Study,
+    jobs: usize,
+    quiet: bool,
+    retry_failed: bool,
+    stop: Option<&StopRequest>,
+) -> Result<Option<i32>, String> {
     let window = study.file.collision_window.as_ref().is_some_and(|w| w.steps > 0);
     let old: Option<StudyState> = read_json(&dir.join("study.json")).and_then(|v| serde_json::from_value(v).ok());
     let mut state = new_state(study, jobs, old.clone());
@@ -856,6 +892,10 @@ pub fn run_points(dir: &Path, study: &Study, jobs: usize, quiet: bool, retry_fai
     write_state(dir, &mut state)?;
     queue.reverse();
     loop {
+        if let Some(signal) = stop.and_then(StopRequest::requested) {
+            stop_points(dir, &mut state, &mut running, signal, t0, quiet)?;
+            return Ok(Some(signal));
+        }
         while running.len() < jobs {
             let Some(k) = queue.pop() else { break };
             let p = &study.points[k];
@@ -987,7 +1027,51 @@ pub fn run_points(dir: &Path, study: &Study, jobs: usize, quiet: bool, retry_fai
             state.points.iter().filter(|p| p.status == "finished").count()
         ),
     );
-    Ok(())
+    Ok(None)
+}
+
+/// Stops the processes of `running` (SIGTERM; a `dem run` checkpoints and exits, a
+/// `dem analyze` simply ends and is redone on resume), waits for them, and marks their points
+/// `pending`.
+fn stop_points(
+    dir: &Path,
+    state: &mut StudyState,
+    running: &mut Vec<Task>,
+    signal: i32,
+    t0: Instant,
+    quiet: bool,
+) -> Result<(), String> {
+    say(
+        quiet,
+        format!(
+            "[{}] {}: stopping {} process(es)",
+            hms(t0.elapsed().as_secs_f64()),
+            signal_name(signal),
+            running.len()
+        ),
+    );
+    for task in running.iter() {
+        match &task.proc {
+            Proc::Child(c) => terminate(c.id()),
+            Proc::Adopted(pid, _) => terminate(*pid),
+        }
+    }
+    for mut task in running.drain(..) {
+        match &mut task.proc {
+            Proc::Child(c) => {
+                let _ = c.wait();
+            }
+            Proc::Adopted(pid, needle) => {
+                while alive_with(*pid, needle) {
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+            }
+        }
+        let ps = &mut state.points[task.point];
+        ps.status = "pending".into();
+        ps.pid = None;
+    }
+    write_state(dir, state)
 }
 
 fn fail(state: &mut StudyState, k: usize, e: String, t0: Instant, quiet: bool) {
@@ -1015,11 +1099,13 @@ fn start_point(paths: &PointPaths, window: bool, retry_failed: bool) -> Result<(
         }
         DiskState::Failed(e) if !retry_failed => Err(e),
         DiskState::Failed(_) | DiskState::Fresh => {
+            // --overwrite: a failed run retried, or a directory with nothing usable, starts afresh.
             let args = [
                 os("run"),
                 paths.scenario.clone().into_os_string(),
                 os("--out"),
                 paths.run.clone().into_os_string(),
+                os("--overwrite"),
                 os("--quiet"),
             ];
             let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
@@ -1148,7 +1234,7 @@ pub fn emit_slurm(dir: &Path, study: &Study) -> Result<PathBuf, String> {
     );
     let _ = writeln!(s, "  \"$DEM\" run --resume \"$RUN\" --quiet");
     let _ = writeln!(s, "elif ! grep -q '\"completed\"' \"$RUN/summary.json\" 2>/dev/null; then");
-    let _ = writeln!(s, "  \"$DEM\" run \"$STUDY/scenarios/$P.toml\" --out \"$RUN\" --quiet");
+    let _ = writeln!(s, "  \"$DEM\" run \"$STUDY/scenarios/$P.toml\" --out \"$RUN\" --overwrite --quiet");
     let _ = writeln!(s, "fi");
     if window {
         let _ =

@@ -163,9 +163,17 @@ fn killed_study_resumes_without_rerunning_finished_points() {
         let Ok(state) = serde_json::from_str::<Value>(&text) else { return false };
         point_status(&state, "kappa0.75_mu0.1") == "finished" && second.join("checkpoint.bin").is_file()
     });
-    // SIGKILL the study and its children (the whole process group), as a lost node would.
+    // SIGKILL the study and its children, as a lost node would: the study's process group,
+    // and each child's (a study starts every child in a process group of its own, so that a
+    // Ctrl-C reaches the study alone).
+    let children: Vec<u64> =
+        json(&state_path)["points"].as_array().unwrap().iter().filter_map(|p| p["pid"].as_u64()).collect();
+    assert!(!children.is_empty(), "a point is running");
     let k = Command::new("kill").args(["-s", "KILL", "--", &format!("-{pgid}")]).status().unwrap();
     assert!(k.success());
+    for pid in children {
+        let _ = Command::new("kill").args(["-s", "KILL", "--", &format!("-{pid}")]).status();
+    }
     let _ = child.wait();
     let first = out.join("points").join("kappa0.75_mu0.1");
     let summary_before = std::fs::read(first.join("summary.json")).unwrap();
@@ -318,5 +326,69 @@ fn bad_study_files_name_the_key() {
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(text.matches("# point ").count(), 28, "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// SIGTERM to a study stops the point it runs cleanly (the `dem run` child gets SIGTERM and
+/// checkpoints), marks it pending, exits with 128 + 15, and `--resume` continues the point from
+/// its checkpoint to the end.
+#[cfg(unix)]
+#[test]
+fn sigterm_stops_a_study_resumably() {
+    let dir = scratch("sigterm");
+    let out = dir.join("study");
+    let file = write_study(
+        &dir,
+        "kappa = [0.75]\nmu = [0.5]\njobs = 1\n\
+         overrides = [{ set = [\"stages.0.steps=3000000\", \"stages.0.until_steady=false\", \"checkpoint.every_steps=0\"] }]",
+    );
+    let mut child = dem().args(["study"]).arg(&file).arg("--out").arg(&out).arg("--quiet").spawn().unwrap();
+    let state_path = out.join("study.json");
+    let point = out.join("points").join("kappa0.75_mu0.5");
+    wait_for("the point to run", Duration::from_secs(60), || {
+        std::fs::read_to_string(&state_path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+            .is_some_and(|s| point_status(&s, "kappa0.75_mu0.5") == "running")
+            && point.join("energy.csv").is_file()
+    });
+    std::thread::sleep(Duration::from_millis(300));
+    let k = Command::new("kill").args(["-s", "TERM", &child.id().to_string()]).status().unwrap();
+    assert!(k.success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(128 + 15), "{status:?}");
+    let state = json(&state_path);
+    assert_eq!(point_status(&state, "kappa0.75_mu0.5"), "pending", "{state}");
+    let summary = json(&point.join("summary.json"));
+    assert_eq!(summary["status"], "stopped", "{summary}");
+    assert_eq!(summary["signal"], "SIGTERM", "{summary}");
+    assert!(!out.join("study.lock").exists(), "the lock is released");
+    let o = dem().args(["study", "--resume"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("started kappa0.75_mu0.5 (dem run --resume)"), "{}", stderr(&o));
+    let state = json(&state_path);
+    assert_eq!(point_status(&state, "kappa0.75_mu0.5"), "finished", "{state}");
+    assert_eq!(json(&point.join("summary.json"))["status"], "completed");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// kappa and mu are the grid's axes: overriding them with --set (or in the study file's `set`)
+/// is refused, pointing to --kappa/--mu, before anything is written.
+#[test]
+fn a_grid_axis_cannot_be_set() {
+    let dir = scratch("axis");
+    let out = dir.join("study");
+    let file = write_study(&dir, "kappa = [0.75]\nmu = [0.5]");
+    let o =
+        dem().args(["study"]).arg(&file).args(["--out"]).arg(&out).args(["--set", "contact.mu=-1"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("--set contact.mu=-1") && e.contains("axis of the study grid") && e.contains("--mu"), "{e}");
+    let file =
+        write_study(&dir, "kappa = [0.75]\nmu = [0.5]\n[[overrides]]\nmu = 0.5\nset = [\"contact.kappa = 0.3\"]");
+    let o = dem().args(["study"]).arg(&file).args(["--out"]).arg(&out).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("contact.kappa is an axis") && stderr(&o).contains("--kappa"), "{}", stderr(&o));
+    assert!(!out.exists(), "nothing written");
     let _ = std::fs::remove_dir_all(&dir);
 }
