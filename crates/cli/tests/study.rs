@@ -300,6 +300,25 @@ fn emitted_slurm_jobs_and_collect() {
     assert!(md.contains(&format!("| {name} | 0.7500 | 0.5 | finished |")), "{md}");
     assert!(md.contains("| kappa0.2857_mu0.5 | 0.2857 | 0.5 | not run |"), "{md}");
     assert!(out.join("report").join("ke_t_mu.png").is_file());
+    // The report is a function of the data: collected again, every file has the same bytes.
+    let files = |d: &Path| -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.is_file())
+            .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
+            .collect();
+        v.sort();
+        v
+    };
+    let first = files(&out.join("report"));
+    let o = dem().args(["study", "--collect"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let second = files(&out.join("report"));
+    assert_eq!(first.len(), second.len());
+    for ((name, a), (_, b)) in first.iter().zip(&second) {
+        assert!(a == b, "report/{name} differs between two --collect of the same data");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
