@@ -15,10 +15,25 @@
 //!   (`contact_models::regime::classify`); the contact time is the number of steps with
 //!   overlap times Δt.
 //!
-//! Open contacts and per-particle contact counts live in B-tree maps (no hashing); a collision
-//! is binary if neither particle was in another contact when it began and no other contact
-//! began on either while it lasted (per-particle epochs). Nothing is allocated per step beyond
-//! the growth of each open contact's force history.
+//! * Force histories are kept run-length encoded ([`ForceHistory`]: one entry per stick or slip
+//!   run, not per step) and replayed into the classifier step by step, so the regime is
+//!   exactly (bit for bit in the phase durations) the one of the full per-step history.
+//! * Bounded memory: a contact that lasts longer than [`TrackerConfig::max_history_steps`]
+//!   drops its history and ends [`HistoryOutcome::Enduring`] (its record is measured as any
+//!   other; [`TrackedCollision::regime_name`] gives `enduring`); and the entries held by all
+//!   contacts in progress together never exceed [`TrackerConfig::max_history_runs`]: a contact
+//!   whose next entry would pass the cap drops its history and ends
+//!   [`HistoryOutcome::CapReached`] (`unclassified`), counted by
+//!   [`CollisionTracker::histories_dropped`]. Both depend only on the sequence of contact
+//!   events, so a resumed run decides exactly as an uninterrupted one.
+//!   [`TrackerConfig::memory_bound_bytes`] bounds the tracker's memory.
+//!
+//! Open contacts and per-particle contact counts live in B-tree maps (no hashing) holding only
+//! contacts in progress and the particles in them; a collision is binary if neither particle
+//! was in another contact when it began and no other contact began on either while it lasted
+//! (per-particle epochs). Nothing is allocated per step beyond the growth of an open contact's
+//! force history at a change between stick and slip; completed records are kept (up to
+//! [`TrackerConfig::max_records`]) until [`CollisionTracker::take_records`].
 
 use crate::posthoc::{Body, CollisionRecord, Wall};
 use contact_models::ContactModel;
@@ -49,10 +64,53 @@ pub struct TrackerConfig {
     pub dt: f64,
     /// Keep at most this many records; later collisions are counted, not kept.
     pub max_records: usize,
+    /// Steps of contact (steps with overlap) up to which a contact's force history is kept: a
+    /// contact that lasts more steps drops its history at its `max_history_steps + 1`-th step
+    /// and ends [`HistoryOutcome::Enduring`] (CSV regime `enduring`). `u64::MAX` keeps every
+    /// history whole however long the contact (no per-contact bound; memory is then bounded
+    /// by [`TrackerConfig::max_history_runs`] alone). See [`max_history_steps_for`].
+    pub max_history_steps: u64,
+    /// Entries ([`ForceHistory`] runs, 8 bytes each) held by all contacts in progress
+    /// together: a contact whose next entry would make the total exceed this drops its
+    /// history and ends [`HistoryOutcome::CapReached`] (`unclassified`), counted by
+    /// [`CollisionTracker::histories_dropped`]. `u64::MAX` for no cap.
+    pub max_history_runs: u64,
+}
+
+/// [`TrackerConfig::max_history_runs`] of [`TrackerConfig::new`]: 2²⁴ entries (128 MiB of
+/// entries, at most 256 MiB allocated, see [`TrackerConfig::memory_bound_bytes`]).
+pub const DEFAULT_MAX_HISTORY_RUNS: u64 = 1 << 24;
+
+/// The force-history bound the run uses, in contact times: histories are kept for contacts of
+/// up to 10 contact times (see [`max_history_steps_for`]).
+pub const DEFAULT_HISTORY_CONTACT_TIMES: f64 = 10.0;
+
+/// [`TrackerConfig::max_history_steps`] for contacts of up to `contact_times` contact times of
+/// `contact_time` (time) each at time step `dt` (time): `⌈contact_times × contact_time / dt⌉`,
+/// or `None` unless that is a finite number ≥ 0 (it saturates at `u64::MAX` beyond 2⁶⁴).
+pub fn max_history_steps_for(contact_times: f64, contact_time: f64, dt: f64) -> Option<u64> {
+    let steps = (contact_times * contact_time / dt).ceil();
+    // `as` saturates: a finite value beyond u64::MAX gives u64::MAX.
+    (steps.is_finite() && steps >= 0.0).then_some(steps as u64)
+}
+
+/// Bytes the allocator may add to each allocation beyond its size-class rounding, at most
+/// (glibc's malloc: 16).
+const ALLOCATION_OVERHEAD: u64 = 32;
+
+/// Heap bytes of a B-tree map of `entries` entries with keys of `key` bytes and values of
+/// `value` bytes, at most: every node but the root holds at least 5 of its at most 11 entries
+/// (so there are at most `entries / 5 + 1` nodes), and a node is its entries, a 16-byte
+/// header, 12 child pointers if internal, and the allocator's overhead.
+fn btree_bytes(entries: u64, key: usize, value: usize) -> u64 {
+    let node = (11 * (key + value) + 16 + 12 * 8) as u64 + ALLOCATION_OVERHEAD;
+    (entries / 5 + 1).saturating_mul(node)
 }
 
 impl TrackerConfig {
-    /// κ, μ, e_n, the walls (base first), Δt; force histories on; 1 % rule; 1e6 records.
+    /// κ, μ, e_n, the walls (base first), Δt; force histories on; 1 % rule; 1e6 records; no
+    /// per-contact bound on the force history (`max_history_steps = u64::MAX`, set it with
+    /// [`max_history_steps_for`]); at most [`DEFAULT_MAX_HISTORY_RUNS`] history entries held.
     pub fn new(kappa: f64, mu: f64, restitution: f64, walls: Vec<Wall>, dt: f64) -> Self {
         Self {
             kappa,
@@ -63,8 +121,170 @@ impl TrackerConfig {
             min_phase_fraction: DEFAULT_MIN_PHASE_FRACTION,
             dt,
             max_records: 1_000_000,
+            max_history_steps: u64::MAX,
+            max_history_runs: DEFAULT_MAX_HISTORY_RUNS,
         }
     }
+
+    /// An upper bound (bytes) on the heap memory of a [`CollisionTracker`] with this
+    /// configuration while at most `contacts_in_progress` contacts are in progress and at most
+    /// `records_held` completed records are kept (not yet taken; the tracker keeps at most
+    /// `max_records`). The sum of:
+    /// * the map of contacts in progress and the map of their particles (two per contact),
+    ///   B-tree nodes at least 5/11 full;
+    /// * the history entries, 8 bytes each: at most
+    ///   `E = min(max_history_runs, contacts × max_history_steps)` held (none without
+    ///   `force_history`), in allocations of at most `2 E + 4 × contacts` entries (a history
+    ///   grows by doubling from 4), plus the allocator's overhead per contact;
+    /// * the records, `size_of::<TrackedCollision>()` each, allocated at most twice over;
+    /// * the walls;
+    ///
+    /// plus a quarter for the allocator's rounding to its size classes (jemalloc's are at
+    /// most 25 % apart; glibc adds at most 16 bytes per allocation, counted above). Saturates
+    /// at `u64::MAX`. The bound does not depend on the steps run.
+    pub fn memory_bound_bytes(&self, contacts_in_progress: u64, records_held: u64) -> u64 {
+        let contacts = contacts_in_progress;
+        let maps = btree_bytes(contacts, size_of::<(u64, PartnerId)>(), size_of::<Open>()).saturating_add(btree_bytes(
+            contacts.saturating_mul(2),
+            size_of::<u64>(),
+            size_of::<Busy>(),
+        ));
+        let entry = size_of::<u64>() as u64;
+        let (entries, allocations) = if self.force_history {
+            (self.max_history_runs.min(contacts.saturating_mul(self.max_history_steps)), contacts)
+        } else {
+            (0, 0)
+        };
+        let histories = entries
+            .saturating_mul(2)
+            .saturating_add(allocations.saturating_mul(4))
+            .saturating_mul(entry)
+            .saturating_add(allocations.saturating_mul(ALLOCATION_OVERHEAD));
+        let records = records_held
+            .min(self.max_records as u64)
+            .saturating_mul(2 * size_of::<TrackedCollision>() as u64)
+            .saturating_add(ALLOCATION_OVERHEAD);
+        let walls = (self.walls.len() * size_of::<Wall>()) as u64 + ALLOCATION_OVERHEAD;
+        let total = maps.saturating_add(histories).saturating_add(records).saturating_add(walls);
+        total.saturating_add(total / 4)
+    }
+}
+
+/// A contact's force history, run-length encoded: the steps the classifier counts (those with
+/// `f_n > 0`, see `contact_models::regime::phases`: every step but those with `f_n <= 0`) as
+/// runs of equal sliding flag, one 8-byte entry per run (`count << 1 | sliding`), plus the
+/// number of steps with `f_n > 0` for the contact time. Memory is proportional to the changes
+/// between stick and slip, not to the steps.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ForceHistory {
+    runs: Vec<u64>,
+    /// Steps with `f_n > 0` (unlike the runs, not those with `f_n` NaN).
+    positive: u64,
+}
+
+/// The longest run one entry holds (steps); a longer one continues in the next entry.
+const MAX_RUN: u64 = u64::MAX >> 1;
+
+impl ForceHistory {
+    /// An empty history.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Whether [`ForceHistory::push`] of this step would add an entry (a new run).
+    pub fn needs_entry(&self, normal_force: f64, sliding: bool) -> bool {
+        if normal_force <= 0.0 {
+            return false;
+        }
+        match self.runs.last() {
+            Some(&last) => (last & 1 == 1) != sliding || last >> 1 == MAX_RUN,
+            None => true,
+        }
+    }
+
+    /// Adds one step with normal force `normal_force` (force, positive when repulsive) and the
+    /// sliding flag; a step with `normal_force <= 0` is left out, as the classifier skips it.
+    /// Allocates only when it starts a run.
+    pub fn push(&mut self, normal_force: f64, sliding: bool) {
+        if normal_force > 0.0 {
+            self.positive += 1;
+        } else if normal_force <= 0.0 {
+            return;
+        }
+        if self.needs_entry(normal_force, sliding) {
+            self.runs.push(2 | u64::from(sliding));
+        } else if let Some(last) = self.runs.last_mut() {
+            *last += 2;
+        }
+    }
+
+    /// Entries held (runs).
+    pub fn entries(&self) -> usize {
+        self.runs.len()
+    }
+
+    /// The runs in order: `(sliding, steps)`.
+    pub fn runs(&self) -> impl Iterator<Item = (bool, u64)> + '_ {
+        self.runs.iter().map(|&r| (r & 1 == 1, r >> 1))
+    }
+
+    /// The history replayed step by step as `(normal_force, sliding)` samples for
+    /// `contact_models::regime::classify`: `(1.0, sliding)` for each counted step (the
+    /// classifier reads only the sign of `f_n` and the flag), so its phases accumulate the
+    /// same additions of `dt` as from the full history.
+    pub fn samples(&self) -> Samples<'_> {
+        Samples { runs: &self.runs, left: 0, sliding: false }
+    }
+
+    /// Contact time (time) at step `dt` (time): steps with `f_n > 0` times `dt`.
+    pub fn contact_time(&self, dt: f64) -> f64 {
+        self.positive as f64 * dt
+    }
+
+    /// The regime, as `classify` gives it from the full history: phases of at most
+    /// `min_phase_fraction` of [`ForceHistory::contact_time`] merged.
+    pub fn classify(&self, dt: f64, min_phase_fraction: f64) -> Regime {
+        classify(self.samples(), dt, self.contact_time(dt), min_phase_fraction)
+    }
+}
+
+/// The steps of a [`ForceHistory`] (see [`ForceHistory::samples`]).
+#[derive(Clone, Debug)]
+pub struct Samples<'a> {
+    runs: &'a [u64],
+    left: u64,
+    sliding: bool,
+}
+
+impl Iterator for Samples<'_> {
+    type Item = (f64, bool);
+
+    fn next(&mut self) -> Option<(f64, bool)> {
+        while self.left == 0 {
+            let (&first, rest) = self.runs.split_first()?;
+            self.runs = rest;
+            self.left = first >> 1;
+            self.sliding = first & 1 == 1;
+        }
+        self.left -= 1;
+        Some((1.0, self.sliding))
+    }
+}
+
+/// What became of a tracked collision's force history.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum HistoryOutcome {
+    /// Kept whole and classified: [`TrackedCollision::regime`] is `Some`.
+    Classified,
+    /// The contact lasted more than [`TrackerConfig::max_history_steps`]: its history was
+    /// dropped, no regime (CSV `enduring`).
+    Enduring,
+    /// The history was dropped at the cap [`TrackerConfig::max_history_runs`]: no regime (CSV
+    /// `unclassified`).
+    CapReached,
+    /// No force history was recorded ([`TrackerConfig::force_history`] off): no regime (CSV
+    /// `unclassified`).
+    NotRecorded,
 }
 
 /// One tracked collision.
@@ -74,8 +294,37 @@ pub struct TrackedCollision {
     pub record: CollisionRecord,
     /// Steps with overlap.
     pub contact_steps: u64,
-    /// The regime from the force history (`None` without [`TrackerConfig::force_history`]).
+    /// The regime from the force history (`None` unless `history` is
+    /// [`HistoryOutcome::Classified`]).
     pub regime: Option<Regime>,
+    /// What became of the force history.
+    pub history: HistoryOutcome,
+}
+
+impl TrackedCollision {
+    /// The name of the regime for CSV and JSON outputs: the classified regime's
+    /// (`contact_models::Regime::name`), `enduring` for a contact that outlasted the
+    /// force-history bound, else `unclassified`.
+    pub fn regime_name(&self) -> &'static str {
+        match (self.history, self.regime) {
+            (_, Some(r)) => r.name(),
+            (HistoryOutcome::Enduring, None) => "enduring",
+            _ => "unclassified",
+        }
+    }
+}
+
+/// A contact's force history while it lasts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+enum Held {
+    /// Not recorded (force histories off, or the contact is not recorded).
+    Off,
+    /// Being recorded.
+    Kept(ForceHistory),
+    /// Dropped: the contact outlasted `max_history_steps`.
+    Enduring,
+    /// Dropped at the cap `max_history_runs`.
+    CapReached,
 }
 
 /// Contact counts of one particle.
@@ -101,7 +350,7 @@ struct Open {
     /// bodies as busy but is not recorded.
     recorded: bool,
     steps: u64,
-    forces: Vec<(f64, bool)>,
+    history: Held,
 }
 
 /// The in-run collision tracker (a [`ContactObserver`]). Serialisable, so that a checkpoint
@@ -119,6 +368,10 @@ pub struct CollisionTracker {
     dropped: u64,
     /// Contacts with a wall index not in `config.walls` (ignored).
     ignored: u64,
+    /// History entries held by the contacts in progress (≤ `config.max_history_runs`).
+    history_entries: u64,
+    /// Histories dropped at the cap `max_history_runs`.
+    histories_dropped: u64,
 }
 
 /// A body of a record and its state.
@@ -147,7 +400,16 @@ fn wall_body(velocity: f64) -> CollisionBody {
 impl CollisionTracker {
     /// A tracker with nothing recorded yet.
     pub fn new(config: TrackerConfig) -> Self {
-        Self { config, open: BTreeMap::new(), busy: BTreeMap::new(), records: Vec::new(), dropped: 0, ignored: 0 }
+        Self {
+            config,
+            open: BTreeMap::new(),
+            busy: BTreeMap::new(),
+            records: Vec::new(),
+            dropped: 0,
+            ignored: 0,
+            history_entries: 0,
+            histories_dropped: 0,
+        }
     }
 
     /// The configuration.
@@ -162,7 +424,15 @@ impl CollisionTracker {
         self.config.dt = dt;
         for o in self.open.values_mut() {
             o.recorded = false;
+            o.history = Held::Off;
         }
+        self.history_entries = 0;
+    }
+
+    /// Sets [`TrackerConfig::max_history_steps`] (steps) for the steps from now on (for a new
+    /// stage's time step, with [`CollisionTracker::set_dt`]).
+    pub fn set_max_history_steps(&mut self, steps: u64) {
+        self.config.max_history_steps = steps;
     }
 
     /// Takes note of the contacts in progress in `sim` (pairs and walls with a loaded history),
@@ -180,7 +450,7 @@ impl CollisionTracker {
             epochs: (0, 0),
             recorded: false,
             steps: 0,
-            forces: Vec::new(),
+            history: Held::Off,
         };
         let list = sim.neighbours();
         for (pair, history) in list.pairs.iter().zip(&list.histories) {
@@ -222,8 +492,11 @@ impl CollisionTracker {
         busy
     }
 
-    /// Removes a contact's share of its particles' open counts.
+    /// Removes a contact's share of its particles' open counts and of the history entries.
     fn release(&mut self, open: &Open) {
+        if let Held::Kept(h) = &open.history {
+            self.history_entries = self.history_entries.saturating_sub(h.entries() as u64);
+        }
         let mut end = |id: u64| {
             if let Some(b) = self.busy.get_mut(&id) {
                 b.open = b.open.saturating_sub(1);
@@ -262,6 +535,19 @@ impl CollisionTracker {
     /// Contacts in progress.
     pub fn in_progress(&self) -> usize {
         self.open.len()
+    }
+
+    /// Force-history entries ([`ForceHistory`] runs) held now by all contacts in progress
+    /// together (at most [`TrackerConfig::max_history_runs`]).
+    pub fn history_entries(&self) -> u64 {
+        self.history_entries
+    }
+
+    /// Force histories dropped so far because [`TrackerConfig::max_history_runs`] was reached
+    /// (contacts, counted when dropped; such a contact ends [`HistoryOutcome::CapReached`], or
+    /// [`HistoryOutcome::Enduring`] if it also outlasts `max_history_steps`).
+    pub fn histories_dropped(&self) -> u64 {
+        self.histories_dropped
     }
 
     /// The pair `(i, j)` in the record's convention and `r̂` from `i` to `j`, or `None` for an
@@ -306,7 +592,7 @@ impl ContactObserver for CollisionTracker {
             epochs: (0, 0),
             recorded: true,
             steps: 0,
-            forces: Vec::new(),
+            history: if self.config.force_history { Held::Kept(ForceHistory::new()) } else { Held::Off },
         };
         // A particle already in another contact makes this collision non-binary; this begin
         // also changes the epochs of its particles, which makes their other contacts
@@ -320,11 +606,24 @@ impl ContactObserver for CollisionTracker {
 
     fn contact_force(&mut self, f: &ForceEvent) {
         let key = (f.first, f.second);
-        if let Some(o) = self.open.get_mut(&key) {
-            if o.recorded {
-                o.steps += 1;
-                o.forces.push((f.normal_force, f.sliding));
-            }
+        let Some(o) = self.open.get_mut(&key) else { return };
+        if !o.recorded {
+            return;
+        }
+        o.steps += 1;
+        let Held::Kept(h) = &mut o.history else { return };
+        if o.steps > self.config.max_history_steps {
+            self.history_entries = self.history_entries.saturating_sub(h.entries() as u64);
+            o.history = Held::Enduring;
+        } else if !h.needs_entry(f.normal_force, f.sliding) {
+            h.push(f.normal_force, f.sliding);
+        } else if self.history_entries < self.config.max_history_runs {
+            h.push(f.normal_force, f.sliding);
+            self.history_entries += 1;
+        } else {
+            self.history_entries = self.history_entries.saturating_sub(h.entries() as u64);
+            o.history = Held::CapReached;
+            self.histories_dropped += 1;
         }
     }
 
@@ -358,10 +657,14 @@ impl ContactObserver for CollisionTracker {
         );
         let approach = (open.pre.1.velocity - open.pre.0.velocity).dot(&open.normal);
         let recession = (post_j.velocity - post_i.velocity).dot(&normal_post);
-        let regime = c.force_history.then(|| {
-            let contact_time = open.forces.iter().filter(|(f, _)| *f > 0.0).count() as f64 * c.dt;
-            classify(open.forces.iter().copied(), c.dt, contact_time, c.min_phase_fraction)
-        });
+        // Enduring wins over a cap drop: an enduring contact keeps no history either way.
+        let (regime, history) = match &open.history {
+            _ if c.force_history && open.steps > c.max_history_steps => (None, HistoryOutcome::Enduring),
+            Held::Kept(h) => (Some(h.classify(c.dt, c.min_phase_fraction)), HistoryOutcome::Classified),
+            Held::Enduring => (None, HistoryOutcome::Enduring),
+            Held::CapReached => (None, HistoryOutcome::CapReached),
+            Held::Off => (None, HistoryOutcome::NotRecorded),
+        };
         self.records.push(TrackedCollision {
             record: CollisionRecord {
                 step_begin: open.step_begin,
@@ -379,6 +682,7 @@ impl ContactObserver for CollisionTracker {
             },
             contact_steps: open.steps,
             regime,
+            history,
         });
     }
 }
