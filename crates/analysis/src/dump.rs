@@ -24,11 +24,26 @@
 //! column the caller's density (mass = ρ π d³/6); every particle is a solid sphere,
 //! `I = (2/5) m R²`. Malformed input of any kind is an error naming the line and what was
 //! expected, never a panic.
+//!
+//! Resources are bounded whatever the input: a line longer than [`MAX_LINE_BYTES`] is an
+//! error (it is never read whole), a frame may announce at most [`MAX_ATOMS_PER_FRAME`] atoms,
+//! and memory is never reserved from the announced count. Every atom must lie inside the
+//! frame's box bounds, give or take one box length on each side (LAMMPS writes atoms slightly
+//! outside a periodic box between re-neighbourings); an unwrapped coordinate (`xu`, `yu`) of a
+//! periodic axis is not checked.
 
 use dem_core::{Particle, Vec3};
 use std::collections::HashSet;
 use std::io::{self, BufRead, Write};
 use thiserror::Error;
+
+/// Longest line the reader accepts, in bytes (newline included): atom lines of a dump are a
+/// few hundred bytes.
+pub const MAX_LINE_BYTES: usize = 65_536;
+
+/// Most atoms a frame may announce in `ITEM: NUMBER OF ATOMS` (the most `dem run` simulates,
+/// `dem_cli::validate::MAX_PARTICLES`).
+pub const MAX_ATOMS_PER_FRAME: usize = 20_000_000;
 
 /// Column header of the frames written by [`write_frame`].
 pub const ATOM_COLUMNS: &str = "id radius x y z vx vy vz omegax omegay omegaz";
@@ -146,6 +161,35 @@ pub enum DumpError {
         /// The start of what it held.
         found: String,
     },
+    /// A line longer than [`MAX_LINE_BYTES`] (the input is probably not a text dump).
+    #[error("line {line}: longer than {limit} bytes: not a LAMMPS text dump")]
+    LineTooLong {
+        /// The offending line.
+        line: usize,
+        /// The limit, [`MAX_LINE_BYTES`].
+        limit: usize,
+    },
+    /// An atom outside its frame's box bounds by more than one box length.
+    #[error(
+        "line {line}: atom {id} has {axis} = {}, outside the frame's box bounds [{}, {}] by more than the box length {}",
+        short(*.value), short(*.lo), short(*.hi), short(*.length)
+    )]
+    OutsideBox {
+        /// The atom's line.
+        line: usize,
+        /// The atom's id.
+        id: u64,
+        /// The coordinate: `x`, `y` or `z`.
+        axis: char,
+        /// Its value (length).
+        value: f64,
+        /// Lower bound of the box along that axis (length).
+        lo: f64,
+        /// Upper bound (length).
+        hi: f64,
+        /// `hi − lo` (length).
+        length: f64,
+    },
 }
 
 /// Column indices of the quantities the reader uses, from an `ITEM: ATOMS` header.
@@ -159,6 +203,8 @@ struct Columns {
     /// Index and whether it is a diameter (else a radius).
     size: Option<(usize, bool)>,
     mass: Option<usize>,
+    /// Whether each position column is unwrapped (`xu`, `yu`, `zu`).
+    unwrapped: [bool; 3],
 }
 
 impl Columns {
@@ -178,6 +224,7 @@ impl Columns {
             angular_velocity: [need(&["omegax"])?, need(&["omegay"])?, need(&["omegaz"])?],
             size,
             mass: find(&["mass"]),
+            unwrapped: [!names.contains(&"x"), !names.contains(&"y"), !names.contains(&"z")],
         })
     }
 }
@@ -200,8 +247,15 @@ pub struct DumpReader<R: BufRead> {
     options: ReadOptions,
     line_number: usize,
     line: String,
+    bytes: Vec<u8>,
     ids: HashSet<u64>,
     finished: bool,
+}
+
+/// `v` for a message: plain for moderate magnitudes, with an exponent (`1e300`) otherwise.
+pub fn short(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && a.is_finite() && !(1e-5..1e16).contains(&a) { format!("{v:e}") } else { format!("{v}") }
 }
 
 /// Shortens `s` for an error message.
@@ -214,17 +268,58 @@ fn excerpt(s: &str) -> String {
 impl<R: BufRead> DumpReader<R> {
     /// A reader of `reader` assuming `options` for what the dump lacks.
     pub fn new(reader: R, options: ReadOptions) -> Self {
-        Self { reader, options, line_number: 0, line: String::new(), ids: HashSet::new(), finished: false }
+        Self {
+            reader,
+            options,
+            line_number: 0,
+            line: String::new(),
+            bytes: Vec::new(),
+            ids: HashSet::new(),
+            finished: false,
+        }
     }
 
-    /// Reads the next line into `self.line`; `Ok(false)` at the end of the input.
+    /// Reads the next line into `self.line`; `Ok(false)` at the end of the input. A line is
+    /// never read beyond [`MAX_LINE_BYTES`].
     fn next_line(&mut self) -> Result<bool, DumpError> {
         self.line.clear();
+        self.bytes.clear();
         self.line_number += 1;
-        match self.reader.read_line(&mut self.line) {
-            Ok(0) => Ok(false),
-            Ok(_) => Ok(true),
-            Err(source) => Err(DumpError::Io { line: self.line_number, source }),
+        let line = self.line_number;
+        loop {
+            let available = match self.reader.fill_buf() {
+                Ok(b) => b,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(source) => return Err(DumpError::Io { line, source }),
+            };
+            if available.is_empty() {
+                break;
+            }
+            let (take, done) = match available.iter().position(|&b| b == b'\n') {
+                Some(k) => (k + 1, true),
+                None => (available.len(), false),
+            };
+            if self.bytes.len() + take > MAX_LINE_BYTES {
+                return Err(DumpError::LineTooLong { line, limit: MAX_LINE_BYTES });
+            }
+            self.bytes.extend_from_slice(&available[..take]);
+            self.reader.consume(take);
+            if done {
+                break;
+            }
+        }
+        if self.bytes.is_empty() {
+            return Ok(false);
+        }
+        match std::str::from_utf8(&self.bytes) {
+            Ok(text) => {
+                self.line.push_str(text);
+                Ok(true)
+            }
+            Err(_) => Err(DumpError::Io {
+                line,
+                source: io::Error::new(io::ErrorKind::InvalidData, "stream did not contain valid UTF-8"),
+            }),
         }
     }
 
@@ -279,6 +374,9 @@ impl<R: BufRead> DumpReader<R> {
         self.require_item("ITEM: NUMBER OF ATOMS")?;
         self.require_line("the number of atoms")?;
         let count: usize = self.parse_single("the number of atoms (non-negative integer)")?;
+        if count > MAX_ATOMS_PER_FRAME {
+            return Err(self.malformed(format!("the number of atoms, at most {MAX_ATOMS_PER_FRAME}")));
+        }
         let flags = self.require_item("ITEM: BOX BOUNDS")?;
         let flags: Vec<&str> = flags.split_whitespace().collect();
         let periodic = match flags.as_slice() {
@@ -309,15 +407,42 @@ impl<R: BufRead> DumpReader<R> {
         let mut particles = Vec::with_capacity(count.min(1 << 16));
         self.ids.clear();
         let mut values = vec![0.0_f64; columns.count];
+        let bounds = BoxBounds { lo, hi, periodic };
         for _ in 0..count {
             self.require_line("an atom line")?;
             let particle = self.parse_atom(&columns, &mut values)?;
+            self.check_inside(&particle, &columns, &bounds)?;
             if !self.ids.insert(particle.id) {
                 return Err(self.malformed(format!("a unique atom id (id {} repeats)", particle.id)));
             }
             particles.push(particle);
         }
-        Ok(Frame { timestep, time, bounds: BoxBounds { lo, hi, periodic }, particles })
+        Ok(Frame { timestep, time, bounds, particles })
+    }
+
+    /// Refuses an atom outside `bounds` by more than one box length along an axis (an
+    /// unwrapped coordinate of a periodic axis is not checked).
+    fn check_inside(&self, p: &Particle, columns: &Columns, bounds: &BoxBounds) -> Result<(), DumpError> {
+        let x = [p.position.x, p.position.y, p.position.z];
+        for axis in 0..3 {
+            if bounds.periodic[axis] && columns.unwrapped[axis] {
+                continue;
+            }
+            let (lo, hi) = (bounds.lo[axis], bounds.hi[axis]);
+            let length = hi - lo;
+            if !(x[axis] >= lo - length && x[axis] <= hi + length) {
+                return Err(DumpError::OutsideBox {
+                    line: self.line_number,
+                    id: p.id,
+                    axis: ['x', 'y', 'z'][axis],
+                    value: x[axis],
+                    lo,
+                    hi,
+                    length,
+                });
+            }
+        }
+        Ok(())
     }
 
     fn parse_finite(&self, expected: &str) -> Result<f64, DumpError> {
@@ -541,6 +666,11 @@ mod tests {
                 11,
                 "unique atom id",
             ),
+            ("ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n20000001\n".into(), 4, "at most 20000000"),
+            (format!("{good_head}{cols}1 1e300 0 0 0 0 0 0 0 0\n"), 10, "atom 1 has x = 1e300, outside"),
+            (format!("{good_head}{cols}1 0 0 -1.5 0 0 0 0 0 0\n"), 10, "has z = -1.5"),
+            (format!("{good_head}{cols}1 0 2.01 0 0 0 0 0 0 0\n"), 10, "box length 1"),
+            (format!("ITEM: TIMESTEP\n{}\n", "0".repeat(MAX_LINE_BYTES)), 2, "longer than 65536 bytes"),
         ];
         for (text, line, words) in cases {
             let e = error_of(&text);
@@ -548,6 +678,37 @@ mod tests {
             assert!(message.starts_with(&format!("line {line}:")), "{text:?} gave {message}");
             assert!(message.contains(words), "{text:?} gave {message}");
         }
+    }
+
+    /// Atoms within one box length outside the bounds are read (LAMMPS's periodic images
+    /// between re-neighbourings), and an unwrapped coordinate of a periodic axis anywhere.
+    #[test]
+    fn box_slack_and_unwrapped_coordinates() {
+        let head = "ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp ff\n0 2\n0 2\n0 2\n";
+        let text = format!("{head}ITEM: ATOMS id x y z vx vy vz omegax omegay omegaz\n1 -2 4 0 0 0 0 0 0 0\n");
+        assert_eq!(read_frames(text.as_bytes(), ReadOptions::default()).unwrap()[0].particles[0].position.x, -2.0);
+        let text = format!("{head}ITEM: ATOMS id xu y zu vx vy vz omegax omegay omegaz\n1 1e6 1 1 0 0 0 0 0 0\n");
+        assert_eq!(read_frames(text.as_bytes(), ReadOptions::default()).unwrap()[0].particles[0].position.x, 1e6);
+        // zu of a fixed axis is checked like z.
+        let text = format!("{head}ITEM: ATOMS id xu y zu vx vy vz omegax omegay omegaz\n1 1 1 1e6 0 0 0 0 0 0\n");
+        assert!(matches!(error_of(&text), DumpError::OutsideBox { axis: 'z', line: 10, .. }));
+    }
+
+    /// A line without end (`/dev/zero`, a sparse file) is refused after [`MAX_LINE_BYTES`]
+    /// without reading on (here 8 MiB of zeros stand for an endless source).
+    #[test]
+    fn endless_line_is_refused_early() {
+        use std::io::Read;
+        let zeros = io::BufReader::new(io::repeat(0).take(8 << 20));
+        let mut reader = DumpReader::new(zeros, ReadOptions::default());
+        assert!(matches!(reader.next(), Some(Err(DumpError::LineTooLong { line: 1, limit: MAX_LINE_BYTES }))));
+        assert!(reader.next().is_none());
+        // Exactly at the limit is still a line.
+        let mut line = "ITEM: TIMESTEP".to_string();
+        line.push_str(&" ".repeat(MAX_LINE_BYTES - line.len() - 1));
+        line.push('\n');
+        let e = read_frames(line.as_bytes(), ReadOptions::default()).unwrap_err();
+        assert!(matches!(e, DumpError::UnexpectedEnd { line: 2, .. }), "{e}");
     }
 
     #[test]
