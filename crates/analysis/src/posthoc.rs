@@ -28,6 +28,10 @@
 //! frames (`overlap_seen = false`), while a grazing pair that only passed through the shell
 //! also ends up recorded that way; filter on `e_n_measured` or `overlap_seen` as needed.
 //!
+//! Records come in the order the collisions end (their `step_end`, i.e. frame order); those
+//! ending at the same frame by their bodies: particle pairs by `(i, j)` ascending, then base
+//! collisions by particle id. The order is the same on every run.
+//!
 //! The quantities use the pre-collision normal for the pre and the post sample alike (that is
 //! what `CollisionQuantities::measure` takes). `e_n_post_normal` is physics.md's
 //! `e_meas = −(v_ij*·r̂*)/(v_ij·r̂)` with the post-collision normal `r̂*`.
@@ -134,7 +138,10 @@ pub struct CollisionRecord {
 
 /// Key of a followed or excluded pair: particle ids `(a, b)` with `a < b`, or the base and a
 /// particle.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+///
+/// Ordered pairs first (by `a`, then `b`), then base contacts (by particle id): the order in
+/// which the collisions that end at the same frame are recorded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 enum Key {
     Pair(u64, u64),
     Base(u64),
@@ -329,6 +336,8 @@ impl PosthocDetector {
         for key in dropped {
             self.followed.remove(&key);
         }
+        // The map's iteration order differs from run to run: record in key order.
+        finished.sort_unstable_by_key(|(key, _)| *key);
         for (key, g) in finished {
             let f = self.followed.remove(&key).expect("followed pair");
             let post = self.bodies(&key, frame);
@@ -629,6 +638,41 @@ mod tests {
                 (Body::Particle(10), Body::Particle(11), true),
             ]
         );
+    }
+
+    /// Twelve pairs far apart, all ending in the same frame, are recorded in key order
+    /// (by the ids of `i`, then `j`), whatever the hash order.
+    #[test]
+    fn simultaneous_collisions_in_key_order() {
+        let t_c = 7.125 * DT;
+        let mut bodies = Vec::new();
+        // Ids chosen so that neither insertion order nor id order of the first body alone
+        // gives the sorted order by accident.
+        for k in 0..12u64 {
+            let (x, y) = ((k % 4) as f64 * 2.5 + 0.2, (k / 4) as f64 * 3.0 + 1.0);
+            let (a, b) = (100 - 7 * k, 200 + 13 * ((k * 5) % 12));
+            let mk = |id, x0: f64, v: f64| Ballistic {
+                id,
+                x0: Vec3::new(x0, y, 5.0),
+                v: Vec3::new(v, 0.0, 0.0),
+                w: Vec3::zeros(),
+                v_post: Vec3::new(-v, 0.0, 0.0),
+                w_post: Vec3::zeros(),
+            };
+            bodies.push(mk(b, x + 1.0285, -0.5));
+            bodies.push(mk(a, x, 0.5));
+        }
+        let fs = frames(&bodies, t_c, 14, |_| (-10.0, 0.0));
+        let records = run(&fs, config());
+        assert_eq!(records.len(), 12, "{records:?}");
+        let keys: Vec<(Body, Body)> = records.iter().map(|r| (r.i, r.j)).collect();
+        let mut sorted = keys.clone();
+        sorted.sort_by_key(|(i, j)| match (i, j) {
+            (Body::Particle(a), Body::Particle(b)) => (*a, *b),
+            _ => (u64::MAX, 0),
+        });
+        assert_eq!(keys, sorted);
+        assert!(records.iter().all(|r| r.step_end == 800));
     }
 
     /// A pair already overlapping in the first frame, separating and re-approaching inside
