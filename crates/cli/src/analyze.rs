@@ -17,6 +17,20 @@
 //! Frames are read twice (streamed, one frame in memory at a time): a first pass for the
 //! time steps, the bed's height and the per-frame kinetic energy, a second for the statistics,
 //! which use only the frames at or after the steady-state step.
+//!
+//! Frames are taken in time order: the dump files by their first time step, the frames of a
+//! file in the file's order. A frame at the time step of the frame before (LAMMPS writes the
+//! last frame of a run again as the first of the next) is left out, with a note; a frame before
+//! it (a file whose frames go back in time, or files that overlap in time) is refused.
+//!
+//! Resources are bounded before anything large is allocated: dumps, `energy.csv` and the run's
+//! other files are read line by line (lines of at most [`analysis::dump::MAX_LINE_BYTES`]),
+//! only regular files are read, and the profile's bins ([`MAX_PROFILE_BINS`]) and the time it
+//! takes ([`MAX_PROFILE_WORK`]), the per-block profiles kept for the errors
+//! ([`MAX_BLOCK_BIN_VALUES`]), the collision shell ([`MAX_EPSILON`]) and the overlapping pairs
+//! of a frame ([`MAX_OVERLAPS_PER_ATOM`]) are limited; an input past a limit is refused with a
+//! message that names the option or file, the value and the allowed
+//! range. Every output is the same, byte for byte, for the same input.
 
 use crate::build::{ResolvedStage, build_hertz, build_lsd};
 use crate::output::atomic_write;
@@ -27,6 +41,7 @@ use analysis::coordination::{
 };
 use analysis::distributions::VelocityDistributions;
 use analysis::dump::{DumpReader, Frame, ReadOptions};
+use analysis::dump::{MAX_LINE_BYTES, short};
 use analysis::kinetic_energies::{height_averaged, height_where_dilute, number_weighted};
 use analysis::plot::{Figure, LegendPosition, Series, SeriesKind, write_figure};
 use analysis::posthoc::{Body, CollisionRecord, PosthocConfig, PosthocDetector, PosthocFrame};
@@ -38,7 +53,7 @@ use dem_core::Vec3;
 use serde_json::{Map, Value, json};
 use std::f64::consts::{PI, TAU};
 use std::fmt::Write as _;
-use std::io::BufReader;
+use std::io::{BufRead, BufReader, Read as _};
 use std::path::{Path, PathBuf};
 
 /// Volume fraction below which the bed counts as dilute, for the default `ke_height`.
@@ -49,6 +64,31 @@ pub const DISTRIBUTION_RANGE: f64 = 5.0;
 
 /// Histogram bins of every component in `distributions.csv`.
 pub const DISTRIBUTION_BINS: usize = 100;
+
+/// Most height bins of the profile (from the base to the highest particle centre of the
+/// production frames, in steps of `--bin-width`); about 3 kB of accumulators each.
+pub const MAX_PROFILE_BINS: usize = 50_000;
+
+/// Most bin sums the profiles may take: each evaluation of a profile of `n` bins (one at the
+/// end, three per complete block) sums the weight above every bin, `n (n − 1) / 2` sums; this
+/// bounds the time (about 2 ns a sum).
+pub const MAX_PROFILE_WORK: u128 = 4_000_000_000;
+
+/// Most per-block profile values kept for the block errors: complete blocks times bins
+/// (32 bytes each).
+pub const MAX_BLOCK_BIN_VALUES: usize = 10_000_000;
+
+/// Largest collision-detection shell `--epsilon`, as a fraction of the contact distance: the
+/// pair search reaches `(1 + epsilon)` contact distances.
+pub const MAX_EPSILON: f64 = 1.0;
+
+/// Most overlapping neighbours per atom, on average over a frame (twice the overlapping pairs
+/// over the atoms): a granular bed has about 6; many more means the positions or the sizes are
+/// wrong, and the pair lists would grow as the square of the atoms.
+pub const MAX_OVERLAPS_PER_ATOM: usize = 32;
+
+/// Largest side file read whole (`summary.json`, the scenario file), bytes.
+pub const MAX_SIDE_FILE_BYTES: u64 = 16 << 20;
 
 /// Arguments of `dem analyze`.
 #[derive(clap::Args, Debug, Clone)]
@@ -238,16 +278,97 @@ struct Setup {
     gravity: f64,
     read: ReadOptions,
     scenario: Option<String>,
+    /// The scenario's `box.lx`, `box.ly` (length), which the dumps' box must match.
+    scenario_box: Option<[f64; 2]>,
     notes: Vec<String>,
 }
 
 fn positive(name: &str, v: f64) -> Result<f64, String> {
-    if v > 0.0 && v.is_finite() { Ok(v) } else { Err(format!("{name} = {v}: must be a finite number > 0")) }
+    if v > 0.0 && v.is_finite() { Ok(v) } else { Err(format!("{name} = {}: must be a finite number > 0", short(v))) }
+}
+
+/// Opens `path` for reading if it is a regular file (a device, pipe or directory is refused
+/// before it is opened: `/dev/zero` never ends, a pipe may block).
+fn open_regular(path: &Path, what: &str) -> Result<std::fs::File, String> {
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if !meta.is_file() {
+        return Err(format!(
+            "{}: not a regular file ({what} must be a regular file, not a device, pipe or directory)",
+            path.display()
+        ));
+    }
+    std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
+}
+
+/// Lines of a text file, each at most [`MAX_LINE_BYTES`] bytes, without their line ending.
+struct CappedLines<R: BufRead> {
+    reader: R,
+    bytes: Vec<u8>,
+    /// Number of the line last read (from 1).
+    number: usize,
+}
+
+impl<R: BufRead> CappedLines<R> {
+    fn new(reader: R) -> Self {
+        Self { reader, bytes: Vec::new(), number: 0 }
+    }
+
+    /// The next line and its number, `None` at the end; an error names the line (the caller
+    /// adds the file).
+    fn next_line(&mut self) -> Result<Option<(usize, &str)>, String> {
+        self.bytes.clear();
+        self.number += 1;
+        loop {
+            let available = match self.reader.fill_buf() {
+                Ok(b) => b,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(format!("line {}: read error: {e}", self.number)),
+            };
+            if available.is_empty() {
+                break;
+            }
+            let (take, done) = match available.iter().position(|&b| b == b'\n') {
+                Some(k) => (k + 1, true),
+                None => (available.len(), false),
+            };
+            if self.bytes.len() + take > MAX_LINE_BYTES {
+                return Err(format!("line {}: longer than {MAX_LINE_BYTES} bytes", self.number));
+            }
+            self.bytes.extend_from_slice(&available[..take]);
+            self.reader.consume(take);
+            if done {
+                break;
+            }
+        }
+        if self.bytes.is_empty() {
+            return Ok(None);
+        }
+        let text = std::str::from_utf8(&self.bytes).map_err(|_| format!("line {}: not UTF-8 text", self.number))?;
+        Ok(Some((self.number, text.trim_end_matches(['\n', '\r']))))
+    }
+}
+
+/// The whole of a small side file, or `None` if it is missing, not a regular file, larger
+/// than [`MAX_SIDE_FILE_BYTES`] or unreadable.
+fn read_side_file(path: &Path) -> Option<String> {
+    let meta = std::fs::metadata(path).ok()?;
+    if !meta.is_file() || meta.len() > MAX_SIDE_FILE_BYTES {
+        return None;
+    }
+    let mut text = String::new();
+    std::fs::File::open(path).ok()?.take(MAX_SIDE_FILE_BYTES).read_to_string(&mut text).ok()?;
+    Some(text)
 }
 
 fn resolve_setup(args: &AnalyzeArgs, input_is_dir: bool) -> Result<Setup, String> {
     positive("--bin-width", args.bin_width)?;
-    positive("--epsilon", args.epsilon)?;
+    if !(args.epsilon > 0.0 && args.epsilon <= MAX_EPSILON) {
+        return Err(format!(
+            "--epsilon = {}: must be in (0, {MAX_EPSILON}] (the collision shell as a fraction of the contact distance; \
+             the seed's is 0.01)",
+            short(args.epsilon)
+        ));
+    }
     if args.block_frames == Some(0) {
         return Err("--block-frames = 0: must be at least 1".into());
     }
@@ -344,11 +465,22 @@ fn resolve_setup(args: &AnalyzeArgs, input_is_dir: bool) -> Result<Setup, String
         gravity,
         read: ReadOptions { default_diameter: diameter, density: 6.0 / PI },
         scenario: None,
+        scenario_box: None,
         notes,
     })
 }
 
 fn setup_from_scenario(path: &Path) -> Result<Setup, String> {
+    let meta = open_regular(path, "a scenario file")?
+        .metadata()
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if meta.len() > MAX_SIDE_FILE_BYTES {
+        return Err(format!(
+            "{}: {} bytes, larger than the {MAX_SIDE_FILE_BYTES} bytes a scenario file may have",
+            path.display(),
+            meta.len()
+        ));
+    }
     let (s, source) = crate::load_scenario(Some(path), None, &[]).map_err(|e| e.to_string())?;
     let (contact_time, stages) = match s.contact.model {
         ModelKind::Lsd => build_lsd(&s, &source).map(|b| (b.contact_time, b.stages)),
@@ -358,10 +490,8 @@ fn setup_from_scenario(path: &Path) -> Result<Setup, String> {
     // A stage run `until_steady` lasted as long as the run's summary.json says.
     let mut stages = stages;
     let mut notes = Vec::new();
-    let summary: Option<Value> = path
-        .parent()
-        .and_then(|d| std::fs::read_to_string(d.join("summary.json")).ok())
-        .and_then(|t| serde_json::from_str(&t).ok());
+    let summary: Option<Value> =
+        path.parent().and_then(|d| read_side_file(&d.join("summary.json"))).and_then(|t| serde_json::from_str(&t).ok());
     for (k, st) in stages.iter_mut().enumerate() {
         if st.until_steady {
             match summary.as_ref().and_then(|v| v["stages"][k]["steps_done"].as_u64()) {
@@ -414,6 +544,7 @@ fn setup_from_scenario(path: &Path) -> Result<Setup, String> {
         gravity: s.gravity.g,
         read: ReadOptions { default_diameter: s.particles.diameter, density: s.particles.density },
         scenario: Some(source),
+        scenario_box: Some([s.domain.lx, s.domain.ly]),
         notes,
     })
 }
@@ -424,6 +555,7 @@ fn setup_from_scenario(path: &Path) -> Result<Setup, String> {
 fn dump_files(input: &Path) -> Result<Vec<PathBuf>, String> {
     let meta = std::fs::metadata(input).map_err(|e| format!("cannot read {}: {e}", input.display()))?;
     if !meta.is_dir() {
+        open_regular(input, "a dump")?;
         return Ok(vec![input.to_path_buf()]);
     }
     let dir = if input.join("dumps").is_dir() { input.join("dumps") } else { input.to_path_buf() };
@@ -452,7 +584,7 @@ fn for_each_frame(
     read: ReadOptions,
     mut f: impl FnMut(usize, Frame) -> Result<(), String>,
 ) -> Result<(), String> {
-    let file = std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let file = open_regular(path, "a dump")?;
     for (k, frame) in DumpReader::new(BufReader::new(file), read).enumerate() {
         let frame = frame.map_err(|e| format!("{}: {e}", path.display()))?;
         f(k, frame)?;
@@ -486,29 +618,69 @@ impl BoxInfo {
 }
 
 /// Reads the steady-state onset from `energy.csv` (`step`, `ke_trans`): (onset step, rows).
+///
+/// Every row (blank lines aside) must have the header's columns (more only where the last
+/// column is `stage`, a name that may hold commas), a time step after the row before's and a
+/// finite `ke_trans`; a bad row is an error naming the file and the line.
 fn energy_onset(path: &Path) -> Result<(Option<u64>, usize), String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let file = open_regular(path, "energy.csv")?;
+    let mut lines = CappedLines::new(BufReader::new(file));
+    let at = |e: String| format!("{}: {e}", path.display());
+    let header: Vec<String> =
+        lines.next_line().map_err(at)?.map_or("", |(_, l)| l).split(',').map(str::to_string).collect();
     let col = |name: &str| {
-        header.iter().position(|h| *h == name).ok_or_else(|| format!("{}: line 1: no `{name}` column", path.display()))
+        header.iter().position(|h| h == name).ok_or_else(|| format!("{}: line 1: no `{name}` column", path.display()))
     };
     let (c_step, c_ke) = (col("step")?, col("ke_trans")?);
-    let mut steps = Vec::new();
+    let open_last = header.last().is_some_and(|h| h == "stage");
+    let mut steps: Vec<u64> = Vec::new();
     let mut ke = Vec::new();
-    for (k, line) in lines.enumerate() {
+    while let Some((n, line)) = lines.next_line().map_err(at)? {
         if line.trim().is_empty() {
             continue;
         }
         let fields: Vec<&str> = line.split(',').collect();
-        let bad = || format!("{}: line {}: expected a number in columns step and ke_trans", path.display(), k + 2);
-        let step: u64 = fields.get(c_step).and_then(|s| s.parse().ok()).ok_or_else(bad)?;
-        let e: f64 = fields.get(c_ke).and_then(|s| s.parse().ok()).ok_or_else(bad)?;
+        if fields.len() < header.len() || (fields.len() > header.len() && !open_last) {
+            return Err(format!(
+                "{}: line {n}: {} comma-separated fields, but the header (line 1) has {} columns",
+                path.display(),
+                fields.len(),
+                header.len()
+            ));
+        }
+        let step: u64 = fields[c_step].trim().parse().map_err(|_| {
+            format!(
+                "{}: line {n}: column `step` holds `{}`, not a time step (non-negative integer)",
+                path.display(),
+                excerpt(fields[c_step])
+            )
+        })?;
+        let e: f64 = fields[c_ke].trim().parse().ok().filter(|e: &f64| e.is_finite()).ok_or_else(|| {
+            format!(
+                "{}: line {n}: column `ke_trans` holds `{}`, not a finite number",
+                path.display(),
+                excerpt(fields[c_ke])
+            )
+        })?;
+        if let Some(&before) = steps.last()
+            && step <= before
+        {
+            return Err(format!(
+                "{}: line {n}: time step {step} is not after the step {before} of the row before: the rows must be in time order",
+                path.display()
+            ));
+        }
         steps.push(step);
         ke.push(e);
     }
     let onset = steady_state_onset(&ke, &SteadyStateCriterion::new((ke.len() / 16).max(1)));
     Ok((onset.map(|i| steps[i]), ke.len()))
+}
+
+/// The start of `s`, for a message.
+fn excerpt(s: &str) -> String {
+    const MAX: usize = 40;
+    if s.chars().count() > MAX { format!("{}...", s.chars().take(MAX).collect::<String>()) } else { s.to_string() }
 }
 
 /// Per-block values of the summary scalars.
@@ -564,10 +736,41 @@ impl Block {
     }
 }
 
-/// A completed block: its profile (for the KE, once h is known) and its other scalars.
+/// A completed block: the parts of its profile the kinetic energies use (once h is known)
+/// and its other scalars.
 struct BlockResult {
-    profile: Vec<ProfileBin>,
+    profile: Vec<KeBin>,
     scalars: [f64; 9],
+}
+
+/// What [`height_averaged`] and [`number_weighted`] read of a [`ProfileBin`].
+#[derive(Clone, Copy, Debug)]
+struct KeBin {
+    height: f64,
+    mean_count: f64,
+    temperature: f64,
+    rotational_temperature: f64,
+}
+
+impl KeBin {
+    fn of(b: &ProfileBin) -> Self {
+        Self {
+            height: b.height,
+            mean_count: b.mean_count,
+            temperature: b.temperature,
+            rotational_temperature: b.rotational_temperature,
+        }
+    }
+
+    fn bin(&self) -> ProfileBin {
+        ProfileBin {
+            height: self.height,
+            mean_count: self.mean_count,
+            temperature: self.temperature,
+            rotational_temperature: self.rotational_temperature,
+            ..ProfileBin::default()
+        }
+    }
 }
 
 fn fmt_f(v: f64) -> String {
@@ -588,6 +791,14 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
         }
     };
     let u = if setup.base.moves() { setup.base.peak_velocity() } else { 1.0 };
+    if !(u > 0.0 && u.is_finite()) {
+        return Err(format!(
+            "the base's amplitude A = {} and frequency f = {} give the velocity scale u_b = 2 pi A f = {}: it must be a finite number > 0",
+            short(setup.base.amplitude),
+            short(setup.base.frequency),
+            short(u)
+        ));
+    }
     if !setup.base.moves() {
         setup
             .notes
@@ -607,17 +818,35 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
         for_each_frame(path, setup.read, |k, frame| {
             let l = frame.bounds.lengths();
             let b = BoxInfo { lengths: [l[0], l[1]], periodic: [frame.bounds.periodic[0], frame.bounds.periodic[1]] };
-            if !(b.lengths[0] > 0.0 && b.lengths[1] > 0.0) {
+            if !(b.lengths[0] > 0.0 && b.lengths[1] > 0.0 && b.lengths[0].is_finite() && b.lengths[1].is_finite()) {
                 return Err(format!(
-                    "{}: the frame at time step {} has an empty box cross-section ({} x {})",
+                    "{}: the frame at time step {} has an empty or infinite box cross-section ({} x {})",
                     path.display(),
                     frame.timestep,
-                    b.lengths[0],
-                    b.lengths[1]
+                    short(b.lengths[0]),
+                    short(b.lengths[1])
                 ));
             }
             match box_info {
-                None => box_info = Some(b),
+                None => {
+                    if let (Some([lx, ly]), Some(source)) = (setup.scenario_box, &setup.scenario) {
+                        let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs());
+                        if !same(b.lengths[0], lx) || !same(b.lengths[1], ly) {
+                            return Err(format!(
+                                "{}: the frame at time step {} has a box of {} x {} (x, y), but the scenario {source} has \
+                                 box.lx = {}, box.ly = {}: the dumps are not of this scenario (give the right one with \
+                                 --scenario, or --no-scenario and the options)",
+                                path.display(),
+                                frame.timestep,
+                                short(b.lengths[0]),
+                                short(b.lengths[1]),
+                                short(lx),
+                                short(ly)
+                            ));
+                        }
+                    }
+                    box_info = Some(b);
+                }
                 Some(first) if first != b => {
                     return Err(format!(
                         "{}: the frame at time step {} has box {:?} but earlier frames {:?}: the box must not change",
@@ -634,7 +863,34 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
             }
             particle_count.get_or_insert(frame.particles.len());
             let time = setup.time.time(&frame, path)?;
-            let (zb, _) = setup.base.at(time);
+            if !matches!(setup.time, TimeMap::Unneeded) && !time.is_finite() {
+                let how = match &setup.time {
+                    TimeMap::Constant(dt) => format!("time step x --dt {}", short(*dt)),
+                    TimeMap::Stages(_) => "from the scenario's stages".to_string(),
+                    TimeMap::FromDump | TimeMap::Unneeded => "from ITEM: TIME".to_string(),
+                };
+                return Err(format!(
+                    "{}: the frame at time step {} has the time {} ({how}): not a finite number",
+                    path.display(),
+                    frame.timestep,
+                    short(time)
+                ));
+            }
+            let (zb, ub) = setup.base.at(time);
+            if !(zb.is_finite() && ub.is_finite()) {
+                return Err(format!(
+                    "{}: the frame at time step {} (time {}) has a base height {} and velocity {}: not finite numbers \
+                     (base amplitude {}, frequency {}, phase {})",
+                    path.display(),
+                    frame.timestep,
+                    short(time),
+                    short(zb),
+                    short(ub),
+                    short(setup.base.amplitude),
+                    short(setup.base.frequency),
+                    short(setup.base.phase)
+                ));
+            }
             let max_height = frame.particles.iter().map(|p| p.position.z - zb).fold(f64::NEG_INFINITY, f64::max);
             let ke_trans = EnergySample::measure(&frame.particles, u).ke_trans;
             infos.push(FrameInfo { file: fi, index: k, timestep: frame.timestep, time, ke_trans, max_height });
@@ -644,27 +900,62 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
     let (Some(box_info), Some(_)) = (box_info, particle_count) else {
         return Err(format!("{}: no frames (the dump files are empty)", args.input.display()));
     };
-    // Order: files by their first time step, frames in file order; a frame not after the one
-    // before is dropped.
+    // Order: files by their first time step (then by name), frames in file order; a frame at
+    // the time step of the frame before is left out, one before it refused.
     let mut first_step: Vec<Option<u64>> = vec![None; files.len()];
     for i in &infos {
         first_step[i.file].get_or_insert(i.timestep);
     }
     let mut file_order: Vec<usize> = (0..files.len()).filter(|&f| first_step[f].is_some()).collect();
     file_order.sort_by_key(|&f| first_step[f]);
-    let mut ordered: Vec<FrameInfo> = Vec::with_capacity(infos.len());
-    let mut dropped = 0usize;
+    let mut by_file: Vec<Vec<FrameInfo>> = vec![Vec::new(); files.len()];
+    for i in &infos {
+        by_file[i.file].push(*i);
+    }
+    drop(infos);
+    let mut ordered: Vec<FrameInfo> = Vec::new();
+    let mut repeats: Vec<FrameInfo> = Vec::new();
     for &f in &file_order {
-        for i in infos.iter().filter(|i| i.file == f) {
-            if ordered.last().is_some_and(|last| i.timestep <= last.timestep) {
-                dropped += 1;
-            } else {
-                ordered.push(*i);
+        for i in &by_file[f] {
+            match ordered.last() {
+                Some(last) if i.timestep == last.timestep => repeats.push(*i),
+                Some(last) if i.timestep < last.timestep => {
+                    return Err(if last.file == i.file {
+                        format!(
+                            "{}: frame {} is at time step {}, before the time step {} of the frame before it: \
+                             the frames of a dump must be in time order",
+                            files[f].display(),
+                            i.index + 1,
+                            i.timestep,
+                            last.timestep
+                        )
+                    } else {
+                        format!(
+                            "{}: frame {} is at time step {}, before the time step {} of the frame before it in {}: \
+                             the dump files overlap in time (dumps of two runs in one directory?)",
+                            files[f].display(),
+                            i.index + 1,
+                            i.timestep,
+                            last.timestep,
+                            files[last.file].display()
+                        )
+                    });
+                }
+                _ => ordered.push(*i),
             }
         }
     }
-    if dropped > 0 {
-        setup.notes.push(format!("{dropped} frame(s) at or before the time step of the frame before were left out"));
+    drop(by_file);
+    if let Some(first) = repeats.first() {
+        let note = format!(
+            "{} frame(s) at the time step of the frame before were left out (the first: frame {} of {}, time step {})",
+            repeats.len(),
+            first.index + 1,
+            files[first.file].display(),
+            first.timestep
+        );
+        say(format!("warning: {note}"));
+        setup.notes.push(note);
     }
     let frames_total = ordered.len();
 
@@ -731,8 +1022,47 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
     };
 
     // Profile bins up to the highest centre.
+    let highest = production.iter().copied().max_by(|a, b| a.max_height.total_cmp(&b.max_height));
     let max_height = production.iter().map(|i| i.max_height).fold(0.0, f64::max);
-    let bin_count = ((max_height / args.bin_width).floor() as usize + 1).min(1_000_000);
+    let bins_needed = (max_height / args.bin_width).floor() + 1.0;
+    if bins_needed.is_nan() || bins_needed > MAX_PROFILE_BINS as f64 {
+        let at =
+            highest.map_or(String::new(), |h| format!(" (time step {} of {})", h.timestep, files[h.file].display()));
+        return Err(format!(
+            "--bin-width = {}: the profile would need {} bins up to the highest particle, h = {} above the base{at}; \
+             allowed at most {MAX_PROFILE_BINS} bins, i.e. --bin-width > {}",
+            short(args.bin_width),
+            short(bins_needed),
+            short(max_height),
+            short(max_height / MAX_PROFILE_BINS as f64)
+        ));
+    }
+    let bin_count = bins_needed as usize;
+    let complete_blocks = n_prod / block_frames;
+    let default_blocks = if args.block_frames.is_some() { "" } else { " (the default)" };
+    let work = (3 * complete_blocks as u128 + 1) * (bin_count as u128 * (bin_count as u128).saturating_sub(1) / 2);
+    if work > MAX_PROFILE_WORK {
+        return Err(format!(
+            "--bin-width = {} with --block-frames = {block_frames}{default_blocks}: {bin_count} profile bins and \
+             {complete_blocks} blocks of the {n_prod} production frames need {} evaluations of the profile of \
+             {} sums each (the weight above each bin), {work} in all; allowed at most {MAX_PROFILE_WORK}: give a larger \
+             --bin-width or --block-frames",
+            short(args.bin_width),
+            3 * complete_blocks as u128 + 1,
+            bin_count as u128 * (bin_count as u128).saturating_sub(1) / 2
+        ));
+    }
+    if complete_blocks.saturating_mul(bin_count) > MAX_BLOCK_BIN_VALUES {
+        let max_blocks = MAX_BLOCK_BIN_VALUES / bin_count;
+        return Err(format!(
+            "--block-frames = {block_frames}{default_blocks}: {complete_blocks} blocks of the {n_prod} production frames x \
+             {bin_count} profile bins (--bin-width = {}) = {} per-block values for the errors; allowed at most \
+             {MAX_BLOCK_BIN_VALUES}: give --block-frames >= {} or a larger --bin-width",
+            short(args.bin_width),
+            complete_blocks as u128 * bin_count as u128,
+            n_prod / (max_blocks + 1) + 1
+        ));
+    }
     let area = box_info.lengths[0] * box_info.lengths[1];
     let config = ProfileConfig {
         bin_width: args.bin_width,
@@ -784,6 +1114,21 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
             let ps = &frame.particles;
             let (zb, ub) = setup.base.at(time);
             let base = BaseState { z: zb, velocity: ub };
+            // Coordination first: it bounds the pairs the contact and collision lists hold.
+            let c = coordination_numbers(ps, &CoordinationOptions { periodic, base: Some(zb), lid: None });
+            let overlaps: u64 = c.particle.iter().map(|&k| u64::from(k)).sum();
+            if overlaps > (MAX_OVERLAPS_PER_ATOM * ps.len()) as u64 {
+                return Err(format!(
+                    "{}: the frame at time step {} has {} overlapping pairs among its {} atoms, {} overlapping \
+                     neighbours per atom on average (allowed at most {MAX_OVERLAPS_PER_ATOM}): the positions or the \
+                     sizes (radius column, --diameter or the scenario's diameter) are not those of a granular bed",
+                    files[f].display(),
+                    frame.timestep,
+                    overlaps / 2,
+                    ps.len(),
+                    short(overlaps as f64 / ps.len() as f64)
+                ));
+            }
             contacts.clear();
             if let Some(kn) = setup.kn {
                 for_each_pair_within(ps, periodic, 0.0, |a, b, r| {
@@ -805,7 +1150,6 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
             block.profile.add_sample(ps, base, phase, &contacts);
             distributions.add_particles(ps);
             block.distributions.add_particles(ps);
-            let c = coordination_numbers(ps, &CoordinationOptions { periodic, base: Some(zb), lid: None });
             cn.add(&c);
             block.cn.add(&c);
             detector.push(&PosthocFrame { timestep: frame.timestep, particles: ps, base_z: zb, base_velocity: ub });
@@ -815,7 +1159,7 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
                 let mut scalars = [0.0; 9];
                 scalars[..8].copy_from_slice(&d);
                 scalars[8] = block.cn.mean();
-                blocks.push(BlockResult { profile: block.profile.profile(), scalars });
+                blocks.push(BlockResult { profile: block.profile.profile().iter().map(KeBin::of).collect(), scalars });
                 block = Block::new(config, u);
             }
             Ok(())
@@ -840,8 +1184,11 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
     all[4..12].copy_from_slice(&distribution_scalars(&distributions));
     all[12] = cn.mean();
     let mut errors = [RunningStats::default(); 13];
+    let mut block_bins: Vec<ProfileBin> = Vec::with_capacity(bin_count);
     for b in &blocks {
-        let ke = ke_scalars(&b.profile, ke_height);
+        block_bins.clear();
+        block_bins.extend(b.profile.iter().map(KeBin::bin));
+        let ke = ke_scalars(&block_bins, ke_height);
         for (k, v) in ke.iter().chain(b.scalars.iter()).enumerate() {
             if v.is_finite() {
                 errors[k].push(*v);
@@ -1165,13 +1512,16 @@ type RegimeFractions = std::collections::BTreeMap<String, (f64, f64)>;
 /// Regime fractions (and binomial standard errors) of the binary collisions in an in-run
 /// `collisions.csv` (`dem run`'s tracking), or `None` if there is none or none is classified.
 fn in_run_regimes(path: &Path) -> Option<(RegimeFractions, usize)> {
-    let text = std::fs::read_to_string(path).ok()?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next()?.split(',').collect();
-    let (binary, regime) = (header.iter().position(|h| *h == "binary")?, header.iter().position(|h| *h == "regime")?);
+    let meta = std::fs::metadata(path).ok()?;
+    if !meta.is_file() {
+        return None;
+    }
+    let mut lines = CappedLines::new(BufReader::new(std::fs::File::open(path).ok()?));
+    let header: Vec<String> = lines.next_line().ok()??.1.split(',').map(str::to_string).collect();
+    let (binary, regime) = (header.iter().position(|h| h == "binary")?, header.iter().position(|h| h == "regime")?);
     let mut counts: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
     let mut n = 0;
-    for line in lines {
+    while let Some((_, line)) = lines.next_line().ok()? {
         let cells: Vec<&str> = line.split(',').collect();
         if cells.get(binary) == Some(&"true") && cells.get(regime).is_some_and(|r| *r != "unclassified") {
             *counts.entry(cells[regime].to_string()).or_insert(0) += 1;

@@ -356,3 +356,217 @@ fn bad_inputs() {
     assert!(e.contains("no dump files"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `dem analyze ARGS` under a 2 GB address-space cap (an allocation blow-up fails instead of
+/// eating the machine).
+fn capped_analyze() -> Command {
+    let mut c = Command::new("sh");
+    c.arg("-c").arg("ulimit -v 2000000; exec \"$0\" \"$@\"").arg(env!("CARGO_BIN_EXE_dem")).arg("analyze");
+    c
+}
+
+/// One case of tests/bad_analyze: the expected message, the arguments, the input, and the
+/// files to create.
+struct BadCase {
+    error: String,
+    args: Vec<String>,
+    input: String,
+    /// (path, size): sparse files of zeros.
+    sparse: Vec<(String, u64)>,
+    /// (path, count, z): `count` one-atom frames, the atom at height `z`.
+    frames: Vec<(String, usize, f64)>,
+    /// (path, count, byte): bytes appended after the file's text.
+    append: Vec<(String, usize, u8)>,
+    files: Vec<(String, String)>,
+}
+
+fn parse_case(text: &str) -> BadCase {
+    let mut case = BadCase {
+        error: String::new(),
+        args: Vec::new(),
+        input: String::new(),
+        sparse: Vec::new(),
+        frames: Vec::new(),
+        append: Vec::new(),
+        files: Vec::new(),
+    };
+    for line in text.split_inclusive('\n') {
+        if let Some(path) = line.strip_prefix("--- ") {
+            case.files.push((path.trim().to_string(), String::new()));
+        } else if let Some((_, body)) = case.files.last_mut() {
+            body.push_str(line);
+        } else if let Some(v) = line.strip_prefix("# error: ") {
+            case.error = v.trim().to_string();
+        } else if let Some(v) = line.strip_prefix("# args:") {
+            case.args = v.split_whitespace().map(str::to_string).collect();
+        } else if let Some(v) = line.strip_prefix("# input: ") {
+            case.input = v.trim().to_string();
+        } else if let Some(v) = line.strip_prefix("# sparse: ") {
+            let w: Vec<&str> = v.split_whitespace().collect();
+            case.sparse.push((w[0].to_string(), w[1].parse().unwrap()));
+        } else if let Some(v) = line.strip_prefix("# frames: ") {
+            let w: Vec<&str> = v.split_whitespace().collect();
+            case.frames.push((w[0].to_string(), w[1].parse().unwrap(), w[2].parse().unwrap()));
+        } else if let Some(v) = line.strip_prefix("# append: ") {
+            let w: Vec<&str> = v.split_whitespace().collect();
+            case.append.push((w[0].to_string(), w[1].parse().unwrap(), w[2].as_bytes()[0]));
+        } else {
+            assert!(line.starts_with('#'), "unexpected line before the files: {line:?}");
+        }
+    }
+    assert!(!case.error.is_empty() && !case.input.is_empty(), "a case needs `# error:` and `# input:`");
+    case
+}
+
+/// Every case in tests/bad_analyze (one per class of bad input: devices, endless lines,
+/// option limits, atoms outside the box or not finite, frames out of order, a box unlike the
+/// scenario's, bad rows of energy.csv, piles of overlapping atoms, non-finite times) is refused
+/// with exit status 1 and the message its `# error:` line gives, under a 2 GB memory cap,
+/// without writing an output directory.
+#[test]
+fn bad_analyze_inputs_are_refused_with_their_message() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad_analyze");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    assert!(files.len() >= 12, "{} bad analyze cases", files.len());
+    let mut failures = Vec::new();
+    for file in &files {
+        let case = parse_case(&std::fs::read_to_string(file).unwrap());
+        let name = file.file_stem().unwrap().to_string_lossy().into_owned();
+        let work = scratch(&format!("bad-{name}"));
+        for (path, body) in &case.files {
+            let p = work.join(path);
+            std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+            std::fs::write(&p, body).unwrap();
+        }
+        for (path, size) in &case.sparse {
+            std::fs::File::create(work.join(path)).unwrap().set_len(*size).unwrap();
+        }
+        for (path, count, z) in &case.frames {
+            let mut text = String::new();
+            for k in 0..*count {
+                text.push_str(&lammps_frame(k as u64, &[(1, [5.0, 5.0, *z], [0.0; 3], [0.0; 3])]));
+            }
+            std::fs::write(work.join(path), text).unwrap();
+        }
+        for (path, count, byte) in &case.append {
+            use std::io::Write;
+            let mut f = std::fs::OpenOptions::new().append(true).open(work.join(path)).unwrap();
+            f.write_all(&vec![*byte; *count]).unwrap();
+        }
+        let input = if case.input.starts_with('/') { PathBuf::from(&case.input) } else { work.join(&case.input) };
+        let out = work.join("out");
+        let o = capped_analyze().arg("--quiet").args(&case.args).arg(&input).arg("--out").arg(&out).output().unwrap();
+        let msg = stderr(&o);
+        if o.status.code() != Some(1) || !msg.contains(&case.error) || msg.contains("panicked") {
+            failures.push(format!("{name}: expected '{}', got status {:?}: {msg}", case.error, o.status));
+        }
+        if out.exists() {
+            failures.push(format!("{name}: an output directory was created"));
+        }
+        std::fs::remove_dir_all(&work).unwrap();
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Every file of `dir` (names sorted) with its bytes.
+fn files_of(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let p = e.unwrap().path();
+            (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap())
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+/// Two analyses of the same run directory give the same bytes in every file (CSV, JSON, PNG,
+/// SVG). The run has hundreds of collisions, many ending at the same frame, whose order in
+/// collisions.csv (and so in the beta-X figures) used to follow a hash map's per-process order.
+#[test]
+fn analyses_are_byte_identical() {
+    let dir = scratch("identical");
+    let run = dir.join("run");
+    let o = dem()
+        .args(["run", "--quiet"])
+        .args(["--set", "particles.count=100", "--set", "box.lx=5", "--set", "box.ly=5"])
+        .args(["--set", "stages.0.cycles=2", "--set", "output.dump_every=200", "--set", "output.energy_every=100"])
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut outputs = Vec::new();
+    for k in 0..2 {
+        let out = dir.join(format!("analysis-{k}"));
+        let o = dem().args(["analyze", "--quiet"]).arg(&run).arg("--out").arg(&out).output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        outputs.push(files_of(&out));
+    }
+    let (header, rows) = parse_csv(&dir.join("analysis-0/collisions.csv"));
+    assert!(rows.len() > 100, "{} collisions", rows.len());
+    // Rows by step_end, then pairs by (i, j), then base collisions by particle.
+    let (ke, ki, kj) = (
+        header.iter().position(|h| h == "step_end").unwrap(),
+        header.iter().position(|h| h == "i").unwrap(),
+        header.iter().position(|h| h == "j").unwrap(),
+    );
+    let key = |r: &Vec<String>| {
+        let base = r[kj] == "base";
+        let i: u64 = r[ki].parse().unwrap();
+        (r[ke].parse::<u64>().unwrap(), base, i, if base { 0 } else { r[kj].parse().unwrap() })
+    };
+    assert!(rows.windows(2).all(|w| key(&w[0]) < key(&w[1])), "collisions.csv is not in (step_end, i, j) order");
+    assert_eq!(outputs[0].len(), outputs[1].len());
+    for ((name_a, a), (name_b, b)) in outputs[0].iter().zip(&outputs[1]) {
+        assert_eq!(name_a, name_b);
+        assert!(a == b, "{name_a} differs between two analyses of the same run");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// LAMMPS writes the last frame of a run again as the first of the next: a frame at the time
+/// step of the frame before is left out (noted in summary.json), and the analysis is the same,
+/// byte for byte, as without it. Frames going back in time are refused
+/// (tests/bad_analyze/17, 18).
+#[test]
+fn repeated_frames_are_left_out() {
+    let dir = scratch("repeated");
+    let atoms = |k: u64| -> Vec<Atom> {
+        let t = k as f64 * 0.01;
+        vec![
+            (1, [5.0, 5.0, 5.0 + t], [0.0, 0.0, 1.0], [0.0; 3]),
+            (2, [2.0 + t, 2.0, 0.55], [1.0, 0.0, 0.0], [0.0, 0.0, 0.5]),
+            (3, [7.0, 7.0, 3.0 - t], [0.0, 0.0, -1.0], [0.3; 3]),
+        ]
+    };
+    let frames = |range: std::ops::Range<u64>| range.map(|k| lammps_frame(100 * k, &atoms(k))).collect::<String>();
+    let with = dir.join("with");
+    let without = dir.join("without");
+    for d in [&with, &without] {
+        std::fs::create_dir_all(d.join("dumps")).unwrap();
+        std::fs::write(d.join("dumps/dump.a.lammpstrj"), frames(0..6)).unwrap();
+    }
+    std::fs::write(with.join("dumps/dump.b.lammpstrj"), frames(5..12)).unwrap();
+    std::fs::write(without.join("dumps/dump.b.lammpstrj"), frames(6..12)).unwrap();
+    let mut outputs = Vec::new();
+    for d in [&with, &without] {
+        let o = dem().args(["analyze", "--quiet", "--base-amplitude", "0"]).arg(d).output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        outputs.push(files_of(&d.join("analysis")));
+    }
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(with.join("analysis/summary.json")).unwrap()).unwrap();
+    let notes = summary["notes"].to_string();
+    assert!(notes.contains("1 frame(s) at the time step of the frame before were left out"), "{notes}");
+    assert!(notes.contains("dump.b.lammpstrj, time step 500"), "{notes}");
+    assert_eq!(summary["frames_total"], 12);
+    for ((name, a), (_, b)) in outputs[0].iter().zip(&outputs[1]) {
+        if name != "summary.json" {
+            assert!(a == b, "{name} differs");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
