@@ -611,6 +611,17 @@ struct BoxInfo {
 }
 
 impl BoxInfo {
+    /// `lx x ly (x, y; periodic in x and y)`, for messages.
+    fn describe(&self) -> String {
+        let axes: Vec<&str> = ["x", "y"].into_iter().zip(self.periodic).filter_map(|(a, p)| p.then_some(a)).collect();
+        let periodic = if axes.is_empty() {
+            "periodic in neither".to_string()
+        } else {
+            format!("periodic in {}", axes.join(" and "))
+        };
+        format!("{} x {} (x, y; {periodic})", short(self.lengths[0]), short(self.lengths[1]))
+    }
+
     fn periodic_xy(&self) -> PeriodicXY {
         let l = |k: usize| if self.periodic[k] { self.lengths[k] } else { f64::INFINITY };
         PeriodicXY { lx: l(0), ly: l(1) }
@@ -849,11 +860,11 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
                 }
                 Some(first) if first != b => {
                     return Err(format!(
-                        "{}: the frame at time step {} has box {:?} but earlier frames {:?}: the box must not change",
+                        "{}: the frame at time step {} has a box of {} but the frames before it {}: the box must not change",
                         path.display(),
                         frame.timestep,
-                        b,
-                        first
+                        b.describe(),
+                        first.describe()
                     ));
                 }
                 _ => {}
