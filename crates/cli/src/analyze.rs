@@ -29,8 +29,9 @@
 //! takes ([`MAX_PROFILE_WORK`]), the per-block profiles kept for the errors
 //! ([`MAX_BLOCK_BIN_VALUES`]), the collision shell ([`MAX_EPSILON`]) and the overlapping pairs
 //! of a frame ([`MAX_OVERLAPS_PER_ATOM`]) are limited; an input past a limit is refused with a
-//! message that names the option or file, the value and the allowed
-//! range. Every output is the same, byte for byte, for the same input.
+//! message that names the option or file, the value and the allowed range. Every output is the
+//! same, byte for byte, for the same input (`collisions.csv` in the order the collisions end,
+//! see [`analysis::posthoc`]).
 
 use crate::build::{ResolvedStage, build_hertz, build_lsd};
 use crate::output::atomic_write;
