@@ -1566,14 +1566,15 @@ fn body_name(b: &Body) -> String {
 fn collisions_csv(records: &[CollisionRecord]) -> String {
     let mut s = format!("{COLLISIONS_HEADER}\n");
     for r in records {
-        s.push_str(&collision_row(r, None));
+        s.push_str(&collision_row(r, "unclassified"));
     }
     s
 }
 
-/// One row of `collisions.csv` (ending in a newline) for `r`, with its regime (`unclassified`
-/// when there is none). The wall, if any, is named in `j`.
-pub fn collision_row(r: &CollisionRecord, regime: Option<contact_models::Regime>) -> String {
+/// One row of `collisions.csv` (ending in a newline) for `r`, with the name of its regime
+/// (`unclassified` when there is none, `enduring` for an in-run contact that outlasted the
+/// force-history bound). The wall, if any, is named in `j`.
+pub fn collision_row(r: &CollisionRecord, regime: &str) -> String {
     // The wall is named in `j` (the detectors keep it as body i).
     let (i, j) = match r.i {
         Body::Wall(_) => (body_name(&r.j), body_name(&r.i)),
@@ -1596,7 +1597,7 @@ pub fn collision_row(r: &CollisionRecord, regime: Option<contact_models::Regime>
         q.psi2,
         q.x,
         q.e_n_measured,
-        regime.map_or("unclassified", |g| g.name())
+        regime
     );
     s
 }

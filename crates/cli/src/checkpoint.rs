@@ -72,6 +72,8 @@ pub struct CollisionTally {
     pub binary_regimes: std::collections::BTreeMap<String, u64>,
     /// Particle–particle collisions among the binary ones.
     pub binary_pairs: u64,
+    /// Collisions that outlasted the force-history bound (`enduring`).
+    pub enduring: u64,
 }
 
 /// What a checkpoint says about itself, readable before the state.

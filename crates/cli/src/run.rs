@@ -37,7 +37,9 @@ use analysis::kinetic_energies;
 use analysis::posthoc::{Body, Wall};
 use analysis::profiles::{BaseState, ContactAssignment, ProfileAccumulator, ProfileConfig};
 use analysis::steady_state::{SteadyStateCriterion, steady_state_onset};
-use analysis::tracker::{CollisionTracker, TrackerConfig};
+use analysis::tracker::{
+    CollisionTracker, DEFAULT_HISTORY_CONTACT_TIMES, HistoryOutcome, TrackerConfig, max_history_steps_for,
+};
 use contact_models::ContactModel;
 use contact_models::damping::restitution_from_coefficient;
 use dem_core::{SimulationError, Vec3};
@@ -449,12 +451,15 @@ impl Tracking {
                 if matches!(c.record.i, Body::Particle(_)) {
                     self.tally.binary_pairs += 1;
                 }
-                if let Some(r) = c.regime {
-                    *self.tally.binary_regimes.entry(r.name().to_string()).or_insert(0) += 1;
+                if matches!(c.history, HistoryOutcome::Classified | HistoryOutcome::Enduring) {
+                    *self.tally.binary_regimes.entry(c.regime_name().to_string()).or_insert(0) += 1;
                 }
             }
+            if c.history == HistoryOutcome::Enduring {
+                self.tally.enduring += 1;
+            }
             if self.tally.rows < self.max_rows {
-                self.log.append(&collision_row(&c.record, c.regime))?;
+                self.log.append(&collision_row(&c.record, c.regime_name()))?;
                 self.tally.rows += 1;
             }
         }
@@ -473,6 +478,11 @@ pub struct CollisionSummary {
     pub n_binary_pairs: u64,
     /// Rows in collisions.csv.
     pub rows: u64,
+    /// Contacts that outlasted the force-history bound (`regime = "enduring"`).
+    pub n_enduring: u64,
+    /// Force histories dropped at the run's cap on held histories (those collisions are
+    /// `unclassified`).
+    pub histories_dropped: u64,
     /// Fraction of the binary collisions in each regime (force-history classification).
     pub regime_fractions: std::collections::BTreeMap<String, f64>,
     /// Stages tracked.
@@ -602,6 +612,10 @@ pub fn execute<M: ContactModel>(
             && let Some(t) = &mut tracking
         {
             t.tracker.set_dt(stage.dt);
+            // Force histories of at most `history_contact_times` contact times (issue 14: a
+            // resting contact would otherwise grow one without bound).
+            let bound = max_history_steps_for(DEFAULT_HISTORY_CONTACT_TIMES, built.contact_time, stage.dt);
+            t.tracker.set_max_history_steps(bound.unwrap_or(u64::MAX));
             t.tracker.adopt_contacts_in_progress(&built.simulation);
         }
         let sampled = insitu.as_ref().is_some_and(|s| s.stages[k]);
@@ -721,6 +735,8 @@ pub fn execute<M: ContactModel>(
         n_binary: t.tally.binary,
         n_binary_pairs: t.tally.binary_pairs,
         rows: t.tally.rows,
+        n_enduring: t.tally.enduring,
+        histories_dropped: t.tracker.histories_dropped(),
         regime_fractions: t
             .tally
             .binary_regimes

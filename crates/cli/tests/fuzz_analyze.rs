@@ -19,11 +19,6 @@ const MEMORY_KIB: u64 = 2_000_000;
 /// Wall-clock limit of each child.
 const CHILD_LIMIT: Duration = Duration::from_secs(60);
 
-/// Argument-parser errors (an option value clap cannot parse) exit with 2, not the 1 the
-/// README promises (issue 14, item 6; `main.rs`). Until that is fixed they are accepted when
-/// stderr carries clap's "For more information" line; set this to `false` after the fix.
-const KNOWN_PARSER_EXIT_2: bool = true;
-
 fn cases() -> u32 {
     std::env::var("DEM_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(200)
 }
@@ -57,13 +52,12 @@ fn run_capped(args: &[String], dir: &Path) -> (std::process::ExitStatus, String)
     (status, std::fs::read_to_string(&err_path).map(|s| s.to_string()).unwrap_or_default())
 }
 
-/// Exit 0, or 1 with a message (or a parser error while [`KNOWN_PARSER_EXIT_2`]).
+/// Exit 0, or 1 with a message.
 fn check_outcome(args: &[String], status: std::process::ExitStatus, stderr: &str) -> Result<(), String> {
     let what = || format!("dem {}: status {status:?}, stderr: {stderr}", args.join(" "));
     match status.code() {
         Some(0) => Ok(()),
         Some(1) if !stderr.trim().is_empty() && !stderr.contains("panicked") => Ok(()),
-        Some(2) if KNOWN_PARSER_EXIT_2 && stderr.contains("For more information, try '--help'") => Ok(()),
         _ => Err(what()),
     }
 }

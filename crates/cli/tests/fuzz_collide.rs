@@ -23,11 +23,6 @@ const MEMORY_KIB: u64 = 2_000_000;
 /// Wall-clock limit of each child.
 const CHILD_LIMIT: Duration = Duration::from_secs(30);
 
-/// Argument-parser errors (a value clap cannot parse, a flag given twice) exit with 2, not the
-/// 1 the README promises (issue 14, item 6; `main.rs`). Until that is fixed they are accepted
-/// when stderr carries clap's "For more information" line; set this to `false` after the fix.
-const KNOWN_PARSER_EXIT_2: bool = true;
-
 /// A class of inputs that breaks the memory cap or the time limit today.
 #[derive(Clone, Copy, Debug)]
 enum Known {
@@ -145,7 +140,6 @@ fn check(args: &[String]) -> Result<(), String> {
     match status.code() {
         Some(0) => Ok(()),
         Some(1) if !stderr.trim().is_empty() && !stderr.contains("panicked") => Ok(()),
-        Some(2) if KNOWN_PARSER_EXIT_2 && stderr.contains("For more information, try '--help'") => Ok(()),
         _ => Err(format!("dem {line}: status {status:?}, stderr: {}", stderr.chars().take(600).collect::<String>())),
     }
 }
