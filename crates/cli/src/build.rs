@@ -6,7 +6,7 @@ use contact_models::{
     ContactModel, ElasticMaterial, FrictionBound, HertzMindlin, HertzMindlinParameters, LinearSpringDashpot,
     LsdParameters, NormalDamping, TangentialOrdering, tangential::FirstIncrement as ModelFirstIncrement,
 };
-use dem_core::{LatticeBed, PeriodicBox, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
+use dem_core::{LatticeBed, PeriodicBox, PlacementError, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
 use integrators::VelocityVerlet;
 use std::f64::consts::PI;
 
@@ -108,12 +108,91 @@ fn model_error(source: &str, e: contact_models::ParameterError) -> ScenarioError
     ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() }
 }
 
-/// Builds the LSD engine for a validated, resolved scenario.
-pub fn build_lsd(s: &Scenario, source: &str) -> Result<Built<LinearSpringDashpot>, ScenarioError> {
+/// The LSD contact laws of the particle pairs, the base and the lid.
+type LsdModels = (LinearSpringDashpot, LinearSpringDashpot, LinearSpringDashpot);
+
+fn lsd_models(s: &Scenario, source: &str) -> Result<LsdModels, ScenarioError> {
     let model = particle_lsd(s).build().map_err(|e| model_error(source, e))?;
     let base_model = base_lsd(s).build().map_err(|e| model_error(source, e))?;
     let lid_model = lid_lsd(s).build().map_err(|e| model_error(source, e))?;
-    assemble(s, source, "lsd", (model, base_model, lid_model), 0.0)
+    Ok((model, base_model, lid_model))
+}
+
+/// Builds the LSD engine for a validated, resolved scenario.
+pub fn build_lsd(s: &Scenario, source: &str) -> Result<Built<LinearSpringDashpot>, ScenarioError> {
+    assemble(s, source, "lsd", lsd_models(s, source)?, 0.0)
+}
+
+/// The contact time t_c that the stages' time steps are fractions of (τ), as the built engine
+/// has it ([`Built::contact_time`]), without building it: the shortest of the pair, base and lid
+/// contact times at the smallest particle mass. An error for a contact law that cannot be built
+/// or has no finite contact time (overdamped).
+pub fn contact_time(s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
+    match s.contact.model {
+        crate::scenario::ModelKind::Lsd => checked_contact_time(s, source, &lsd_models(s, source)?, 0.0),
+        crate::scenario::ModelKind::HertzMindlin => {
+            let (models, impact_speed) = hertz_models(s, source)?;
+            checked_contact_time(s, source, &models, impact_speed)
+        }
+    }
+}
+
+/// The base's vibration period (τ), infinite if it does not vibrate.
+pub fn base_period(s: &Scenario) -> f64 {
+    let frequency = s.base_frequency().unwrap_or(0.0);
+    if s.base.amplitude > 0.0 { 1.0 / frequency } else { f64::INFINITY }
+}
+
+/// The length of a stage of `cycles` base cycles (steps, before rounding up): `cycles ×
+/// period / dt`, as a float so that an absurd length (a period of 1e300 τ) stays a number to
+/// report instead of saturating an integer.
+pub fn cycles_to_steps(cycles: f64, period: f64, dt: f64) -> f64 {
+    (cycles * period / dt).ceil()
+}
+
+/// Steps a stage plans at most: its `steps`, or its `cycles` in steps, or for a stage run
+/// `until_steady` its `max_steps` (default ten times the minimum). A float: see
+/// [`cycles_to_steps`].
+pub fn planned_stage_steps(stage: &crate::scenario::Stage, period: f64, dt: f64) -> f64 {
+    let minimum = match (stage.steps, stage.cycles) {
+        (Some(n), _) => n as f64,
+        (None, Some(c)) => cycles_to_steps(c, period, dt),
+        (None, None) => 0.0,
+    };
+    match (stage.until_steady, stage.max_steps) {
+        (true, Some(max)) => (max as f64).max(minimum),
+        (true, None) => 10.0 * minimum,
+        (false, _) => minimum,
+    }
+}
+
+fn contact_time_of<M: ContactModel>(s: &Scenario, models: &(M, M, M), impact_speed: f64) -> f64 {
+    let (model, base_model, lid_model) = models;
+    let d_min = min_diameter(s);
+    let m_min = s.particles.density * PI * d_min.powi(3) / 6.0;
+    let r_min = 0.5 * d_min;
+    model
+        .contact_time(0.5 * m_min, 0.5 * r_min, impact_speed)
+        .min(base_model.contact_time(m_min, r_min, impact_speed))
+        .min(lid_model.contact_time(m_min, r_min, impact_speed))
+}
+
+fn checked_contact_time<M: ContactModel>(
+    s: &Scenario,
+    source: &str,
+    models: &(M, M, M),
+    impact_speed: f64,
+) -> Result<f64, ScenarioError> {
+    let contact_time = contact_time_of(s, models, impact_speed);
+    if !(contact_time.is_finite() && contact_time > 0.0) {
+        return Err(ScenarioError::Inconsistent {
+            source_name: source.into(),
+            message: format!(
+                "the contact is overdamped (no finite contact time, t_c = {contact_time}): lower contact.damping or gamma_n"
+            ),
+        });
+    }
+    Ok(contact_time)
 }
 
 fn material(young: Option<f64>, poisson: Option<f64>) -> ElasticMaterial {
@@ -134,6 +213,16 @@ fn hertz_parameters(s: &Scenario, wall: ElasticMaterial, restitution: f64, mu: f
 /// contact time at twice the base's peak velocity (the largest relative speed a base impact
 /// gives; t_c falls only as v^(-1/5)), or at 1 √(g d) if the base does not move.
 pub fn build_hertz(s: &Scenario, source: &str) -> Result<Built<HertzMindlin>, ScenarioError> {
+    let (models, impact_speed) = hertz_models(s, source)?;
+    assemble(s, source, "hertz-mindlin", models, impact_speed)
+}
+
+/// The Hertz–Mindlin laws of the pairs, the base and the lid, and the impact speed of their
+/// contact times.
+fn hertz_models(
+    s: &Scenario,
+    source: &str,
+) -> Result<((HertzMindlin, HertzMindlin, HertzMindlin), f64), ScenarioError> {
     let c = &s.contact;
     let b = &s.base;
     let e = c.restitution.unwrap_or(0.95);
@@ -146,7 +235,44 @@ pub fn build_hertz(s: &Scenario, source: &str) -> Result<Built<HertzMindlin>, Sc
     let lid_model = hertz_parameters(s, particle, 1.0, 0.0).build().map_err(|err| model_error(source, err))?;
     let u_b = 2.0 * std::f64::consts::PI * s.base_frequency().unwrap_or(0.0) * b.amplitude;
     let impact_speed = if u_b > 0.0 { 2.0 * u_b } else { 1.0 };
-    assemble(s, source, "hertz-mindlin", (model, base_model, lid_model), impact_speed)
+    Ok(((model, base_model, lid_model), impact_speed))
+}
+
+/// A bed that does not fit below the lid, blamed on the key at fault: a `layer_spacing` raised
+/// from its default when the bed fits at the default spacing, a `bottom` raised from its default
+/// above the highest allowed centre, else the count (with the box and the lid).
+fn placement_error(s: &Scenario, source: &str, bed: &LatticeBed, e: PlacementError) -> ScenarioError {
+    let defaults = crate::scenario::Particles::default();
+    let p = &s.particles;
+    let d_max = crate::validate::max_diameter(s);
+    if let PlacementError::DoesNotFit { layers, per_layer, top, .. } = e {
+        let room = top - bed.bottom;
+        if p.bottom != defaults.bottom && room < 0.0 {
+            return ScenarioError::OutOfRange {
+                source_name: source.into(),
+                key: "particles.bottom".into(),
+                value: crate::validate::number(p.bottom),
+                allowed: format!(
+                    "below lid.height - base.height - largest diameter = {} (the first layer's centres must lie below the lid)",
+                    top - s.base.height
+                ),
+            };
+        }
+        let span = layers.saturating_sub(1) as f64 * d_max;
+        if p.layer_spacing > defaults.layer_spacing && room >= 0.0 && span * defaults.layer_spacing <= room {
+            return ScenarioError::OutOfRange {
+                source_name: source.into(),
+                key: "particles.layer_spacing".into(),
+                value: crate::validate::number(p.layer_spacing),
+                allowed: format!(
+                    "1 to {} here (largest diameters: the {layers} layers of {per_layer} particles must fit between z = {} and the highest allowed centre z = {top})",
+                    room / span,
+                    bed.bottom
+                ),
+            };
+        }
+    }
+    ScenarioError::Inconsistent { source_name: source.into(), message: format!("particles.count = {}: {e}", p.count) }
 }
 
 /// Assembles walls, particles and stages for any contact law.
@@ -158,6 +284,7 @@ fn assemble<M: ContactModel>(
     models: (M, M, M),
     impact_speed: f64,
 ) -> Result<Built<M>, ScenarioError> {
+    let contact_time = checked_contact_time(s, source, &models, impact_speed)?;
     let (model, base_model, lid_model) = models;
     let frequency = s.base_frequency().unwrap_or(0.0);
     let motion = if s.base.amplitude > 0.0 {
@@ -176,22 +303,6 @@ fn assemble<M: ContactModel>(
         },
     ];
 
-    let d_min = min_diameter(s);
-    let m_min = s.particles.density * PI * d_min.powi(3) / 6.0;
-    let r_min = 0.5 * d_min;
-    let contact_time = model
-        .contact_time(0.5 * m_min, 0.5 * r_min, impact_speed)
-        .min(walls[0].model.contact_time(m_min, r_min, impact_speed))
-        .min(walls[1].model.contact_time(m_min, r_min, impact_speed));
-    if !(contact_time.is_finite() && contact_time > 0.0) {
-        return Err(ScenarioError::Inconsistent {
-            source_name: source.into(),
-            message: format!(
-                "the contact is overdamped (no finite contact time, t_c = {contact_time}): lower contact.damping or gamma_n"
-            ),
-        });
-    }
-
     let domain = PeriodicBox::new(s.domain.lx, s.domain.ly);
     let d_max = crate::validate::max_diameter(s);
     let bed = LatticeBed {
@@ -205,10 +316,7 @@ fn assemble<M: ContactModel>(
         velocity_spread: s.particles.velocity_spread,
     };
     let mut rng = Rng::seed_from(s.seed);
-    let particles = bed.place(&domain, &mut rng).map_err(|e| ScenarioError::Inconsistent {
-        source_name: source.into(),
-        message: format!("particles.count = {}: {e}", s.particles.count),
-    })?;
+    let particles = bed.place(&domain, &mut rng).map_err(|e| placement_error(s, source, &bed, e))?;
 
     let period = motion.period().unwrap_or(f64::INFINITY);
     let stages: Vec<ResolvedStage> = s
@@ -219,7 +327,7 @@ fn assemble<M: ContactModel>(
             let dt = contact_time / st.dt_over_tc;
             let steps = match (st.steps, st.cycles) {
                 (Some(n), _) => n,
-                (None, Some(c)) => (c * period / dt).ceil() as u64,
+                (None, Some(c)) => cycles_to_steps(c, period, dt) as u64,
                 (None, None) => 0,
             };
             let energy_every = st.energy_every.unwrap_or(s.output.energy_every);

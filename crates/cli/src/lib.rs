@@ -16,6 +16,7 @@ pub mod bench;
 pub mod build;
 pub mod checkpoint;
 pub mod collide;
+pub mod limits;
 pub mod output;
 pub mod run;
 pub mod rundir;

@@ -81,6 +81,9 @@ pub struct Scenario {
     /// In-run analysis.
     #[serde(default)]
     pub analysis: AnalysisSettings,
+    /// Resources the run may plan to use ([`crate::limits`]); printed only when not the defaults.
+    #[serde(default, skip_serializing_if = "Limits::is_default")]
+    pub limits: Limits,
 }
 
 fn default_name() -> String {
@@ -468,6 +471,33 @@ impl Default for AnalysisSettings {
     }
 }
 
+/// `[limits]`: the resources a run may plan to use, checked before it starts against the
+/// estimate of [`crate::limits::estimate`]. Raise them for a larger machine or a longer run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Limits {
+    /// Memory the run may plan to use at its peak, in GB (1e9 bytes); default
+    /// [`crate::limits::DEFAULT_MEMORY_GB`].
+    pub memory_gb: f64,
+    /// Steps all stages together may plan (a stage run `until_steady` counts its `max_steps`);
+    /// default [`crate::limits::DEFAULT_TOTAL_STEPS`].
+    pub total_steps: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self { memory_gb: crate::limits::DEFAULT_MEMORY_GB, total_steps: crate::limits::DEFAULT_TOTAL_STEPS }
+    }
+}
+
+impl Limits {
+    /// Whether these are the defaults (then `[limits]` is left out of the printed scenario, so
+    /// that scenarios written before it existed print as they did).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
 /// A scenario error: always names where the problem is and what is allowed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
@@ -510,23 +540,153 @@ pub enum ScenarioError {
     /// Unknown preset.
     #[error("unknown preset '{0}': available presets are {presets}", presets = PRESETS.join(", "))]
     UnknownPreset(String),
+    /// The run would need more memory or steps than `[limits]` allows.
+    #[error("{source_name}: {message}")]
+    OverLimit {
+        /// File name or preset.
+        source_name: String,
+        /// The estimate, its largest part, the limit and the keys that change them.
+        message: String,
+    },
 }
 
 /// Reads a scenario from TOML text, applying `overrides` (`section.key=value`) first.
 /// `source_name` names the file or preset in errors.
 pub fn parse_scenario(text: &str, source_name: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
-    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| ScenarioError::Parse {
-        source_name: source_name.into(),
-        message: e.to_string(),
-    })?;
+    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| toml_error(text, source_name, &e))?;
     for assignment in overrides {
         apply_override(&mut table, assignment)?;
     }
+    check_tables(&table, source_name)?;
     let scenario: Scenario = Scenario::deserialize(toml::Value::Table(table)).map_err(|e| ScenarioError::Parse {
         source_name: source_name.into(),
         message: with_suggestion(e.to_string().trim_end()),
     })?;
     Ok(scenario)
+}
+
+/// The range of a TOML integer, for messages.
+const TOML_INTEGER_RANGE: &str =
+    "an integer from -9223372036854775808 to 9223372036854775807 (TOML integers are 64-bit)";
+
+/// Whether `s` is written as a decimal integer (sign, digits, underscores), whatever its size.
+fn is_integer_literal(s: &str) -> bool {
+    let digits = s.strip_prefix(['+', '-']).unwrap_or(s);
+    digits.starts_with(|c: char| c.is_ascii_digit()) && digits.chars().all(|c| c.is_ascii_digit() || c == '_')
+}
+
+/// A TOML syntax error as a scenario error: an integer too large for TOML (such as 2^64) is
+/// reported as out of range under its dotted key, not as the parser's "invalid type".
+fn toml_error(text: &str, source_name: &str, e: &toml::de::Error) -> ScenarioError {
+    let literal = e.span().and_then(|span| Some((span.start, text.get(span)?.trim())));
+    if let Some((at, literal)) = literal
+        && is_integer_literal(literal)
+        && literal.replace('_', "").parse::<i64>().is_err()
+        && let Some(key) = key_at(text, at)
+    {
+        return ScenarioError::OutOfRange {
+            source_name: source_name.into(),
+            key,
+            value: literal.to_string(),
+            allowed: TOML_INTEGER_RANGE.into(),
+        };
+    }
+    ScenarioError::Parse { source_name: source_name.into(), message: e.to_string() }
+}
+
+/// The dotted key of the `key = value` line holding byte `offset` of `text`: the key before `=`
+/// under the last `[section]` or `[[array]]` header above it (`stages.2.steps` for the third
+/// `[[stages]]`). `None` if the line has no `=`.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let before = text.get(..offset)?;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let key = before[line_start..].split_once('=')?.0.trim().trim_matches(|c| c == '"' || c == '\'');
+    if key.is_empty() {
+        return None;
+    }
+    let mut section: Option<String> = None;
+    let mut arrays: Vec<(String, usize)> = Vec::new();
+    for line in text[..line_start].lines() {
+        let t = line.trim();
+        if let Some(name) = t.strip_prefix("[[").and_then(|r| r.split_once("]]")).map(|(n, _)| n.trim().to_string()) {
+            let index = match arrays.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, count)) => {
+                    *count += 1;
+                    *count - 1
+                }
+                None => {
+                    arrays.push((name.clone(), 1));
+                    0
+                }
+            };
+            section = Some(format!("{name}.{index}"));
+        } else if let Some(name) = t.strip_prefix('[').and_then(|r| r.split_once(']')).map(|(n, _)| n.trim()) {
+            section = Some(name.to_string());
+        }
+    }
+    Some(match section {
+        Some(section) => format!("{section}.{key}"),
+        None => key.to_string(),
+    })
+}
+
+/// The sections that are tables, and must not be given as another value: serde would read an
+/// array into a table by position (`box = [5.0]` as `lx = 5`).
+const TABLE_SECTIONS: &[&str] = &[
+    "units",
+    "particles",
+    "box",
+    "contact",
+    "base",
+    "lid",
+    "gravity",
+    "neighbour",
+    "output",
+    "checkpoint",
+    "analysis",
+    "limits",
+];
+
+/// A TOML value for messages: its kind and, if short, the value.
+fn describe(value: &toml::Value) -> String {
+    let kind = match value {
+        toml::Value::String(_) => "a string",
+        toml::Value::Integer(_) => "an integer",
+        toml::Value::Float(_) => "a float",
+        toml::Value::Boolean(_) => "a boolean",
+        toml::Value::Datetime(_) => "a date-time",
+        toml::Value::Array(_) => "an array",
+        toml::Value::Table(_) => "a table",
+    };
+    let text = value.to_string();
+    if text.chars().count() <= 40 { format!("{text} is {kind}") } else { format!("... is {kind}") }
+}
+
+/// Refuses a section given as anything but a table (`box = [5.0]`), and a stage that is not a
+/// table (`stages = [1]`), naming the key.
+fn check_tables(table: &toml::Table, source_name: &str) -> Result<(), ScenarioError> {
+    let refuse = |message: String| Err(ScenarioError::Parse { source_name: source_name.into(), message });
+    for &name in TABLE_SECTIONS {
+        if let Some(value) = table.get(name)
+            && !value.is_table()
+        {
+            return refuse(format!(
+                "{name} = {} where a table is expected: give [{name}] with its keys, or {name} = {{ key = value, ... }}",
+                describe(value)
+            ));
+        }
+    }
+    if let Some(toml::Value::Array(stages)) = table.get("stages") {
+        for (k, stage) in stages.iter().enumerate() {
+            if !stage.is_table() {
+                return refuse(format!(
+                    "stages.{k} = {} where a table is expected: give each stage as [[stages]] with its keys",
+                    describe(stage)
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Adds "did you mean `x`?" to serde's "unknown field `y`, expected one of `a`, `b`, ..." (or
@@ -578,6 +738,11 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), S
     }
     let value: toml::Value = match format!("v = {raw}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("v").ok_or_else(|| err("no value".into()))?,
+        Err(_) if is_integer_literal(raw) => {
+            return Err(err(format!(
+                "{raw} is an integer out of range: allowed {TOML_INTEGER_RANGE} (quote it for a string)"
+            )));
+        }
         Err(_) => toml::Value::String(raw.to_string()),
     };
     let parts: Vec<&str> = path.split('.').collect();

@@ -13,6 +13,20 @@ pub const MAX_PARTICLES: usize = 20_000_000;
 /// Smallest allowed `t_c / dt`: a coarser step cannot resolve a contact.
 pub const MIN_DT_OVER_TC: f64 = 5.0;
 
+/// Largest Verlet skin, in largest particle diameters.
+pub const MAX_SKIN_DIAMETERS: f64 = 10.0;
+
+/// A value for messages: as written for ordinary magnitudes (`0.5`, `-5`, `1000000`), in
+/// e-notation beyond 1e15 or below 1e-6 (`1e300`, not three hundred digits).
+pub fn number(value: f64) -> String {
+    let magnitude = value.abs();
+    if value.is_finite() && value != 0.0 && !(1e-6..1e15).contains(&magnitude) {
+        format!("{value:e}")
+    } else {
+        format!("{value}")
+    }
+}
+
 struct Checker<'a> {
     source: &'a str,
 }
@@ -25,7 +39,7 @@ impl Checker<'_> {
             Err(ScenarioError::OutOfRange {
                 source_name: self.source.into(),
                 key: key.into(),
-                value: format!("{value}"),
+                value: number(value),
                 allowed: allowed.into(),
             })
         }
@@ -84,12 +98,14 @@ pub fn min_diameter(s: &Scenario) -> f64 {
 pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
     let ck = Checker { source };
     let p = &s.particles;
-    ck.range(
-        "particles.count",
-        p.count as f64,
-        (1..=MAX_PARTICLES).contains(&p.count),
-        &format!("1 to {MAX_PARTICLES} (about 400 bytes each must fit in memory)"),
-    )?;
+    if !(1..=MAX_PARTICLES).contains(&p.count) {
+        return Err(ScenarioError::OutOfRange {
+            source_name: source.into(),
+            key: "particles.count".into(),
+            value: p.count.to_string(),
+            allowed: format!("1 to {MAX_PARTICLES}"),
+        });
+    }
     ck.positive("particles.diameter", p.diameter)?;
     ck.range("particles.polydispersity", p.polydispersity, (0.0..0.9).contains(&p.polydispersity), "0 <= p < 0.9")?;
     ck.positive("particles.density", p.density)?;
@@ -105,7 +121,33 @@ pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
     let d_max = max_diameter(s);
     ck.range("particles.diameter", s.particles.diameter, s.particles.diameter <= 1e6, "> 0 and <= 1e6")?;
     let skin = s.neighbour.skin;
-    ck.range("neighbour.skin", skin, skin > 0.0 && skin <= 10.0 * d_max, "0 < skin <= 10 largest diameters")?;
+    ck.positive("neighbour.skin", skin)?;
+    if skin > MAX_SKIN_DIAMETERS * d_max {
+        // The skin is at most ten largest diameters: with the default skin, the particles are
+        // what is too small (a diameter of 1e-3 d); a skin the user set is itself too large.
+        if skin == crate::scenario::Neighbour::default().skin {
+            let smallest = skin / MAX_SKIN_DIAMETERS / (1.0 + p.polydispersity);
+            ck.range(
+                "particles.diameter",
+                p.diameter,
+                false,
+                &format!(
+                    ">= {smallest} with neighbour.skin = {skin} (the skin is at most {MAX_SKIN_DIAMETERS} largest diameters: give a smaller neighbour.skin for smaller particles) and <= 1e6"
+                ),
+            )?;
+        }
+        ck.range(
+            "neighbour.skin",
+            skin,
+            false,
+            &format!(
+                "0 < skin <= {MAX_SKIN_DIAMETERS} largest diameters = {} (particles.diameter = {}, polydispersity {})",
+                MAX_SKIN_DIAMETERS * d_max,
+                p.diameter,
+                p.polydispersity
+            ),
+        )?;
+    }
     let sort_every = s.neighbour.sort_every as f64;
     ck.range("neighbour.sort_every", sort_every, s.neighbour.sort_every <= 1_000_000, "0 (never) to 1000000 builds")?;
     let min_side = 2.0 * (d_max + skin);
@@ -247,7 +289,22 @@ pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
                     )));
                 }
             }
-            (Some(_), None) => {}
+            (Some(steps), None) => {
+                if steps == 0 {
+                    return Err(ScenarioError::OutOfRange {
+                        source_name: source.into(),
+                        key: key("steps"),
+                        value: "0".into(),
+                        allowed: ">= 1".into(),
+                    });
+                }
+            }
+        }
+        if let Some(first) = s.stages[..k].iter().position(|other| other.name == st.name) {
+            return Err(ck.inconsistent(format!(
+                "stages.{k}.name = \"{}\" repeats the name of stage {first}: stage names must differ (analysis.stages, energy.csv and summary.json name the stages)",
+                st.name
+            )));
         }
     }
     let every = s.output.progress_every_s;
@@ -279,5 +336,18 @@ pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
     }
     let minutes = s.checkpoint.every_minutes;
     ck.range("checkpoint.every_minutes", minutes, (0.0..=1e6).contains(&minutes), "0 (off) to 1e6 minutes")?;
-    Ok(())
+    let limits = &s.limits;
+    ck.range(
+        "limits.memory_gb",
+        limits.memory_gb,
+        limits.memory_gb > 0.0 && limits.memory_gb <= crate::limits::MAX_MEMORY_GB,
+        &format!("0 < GB <= {:e}", crate::limits::MAX_MEMORY_GB),
+    )?;
+    ck.range(
+        "limits.total_steps",
+        limits.total_steps,
+        limits.total_steps >= 1.0 && limits.total_steps <= crate::limits::MAX_TOTAL_STEPS,
+        &format!("1 to {:e} steps", crate::limits::MAX_TOTAL_STEPS),
+    )?;
+    crate::limits::check(s, &crate::limits::estimate(s), source)
 }
