@@ -137,6 +137,25 @@ pub struct BenchReport {
     pub allocator: String,
 }
 
+/// Largest `--n`.
+pub const MAX_BENCH_PARTICLES: usize = 10_000_000;
+
+/// Side of the bench's square box for `n` particles (d): `40 √(n/6400)`.
+pub fn bench_side(n: usize) -> f64 {
+    40.0 * (n as f64 / 6400.0).sqrt()
+}
+
+/// The smallest `--n` whose box admits the neighbour cutoff (unit diameter + `skin`) with a
+/// unique nearest image: side > 2 × (1 + skin).
+pub fn smallest_bed(skin: f64) -> usize {
+    let min_side = 2.0 * (1.0 + skin);
+    let mut n = (6400.0 * (min_side / 40.0).powi(2)).floor() as usize;
+    while bench_side(n) <= min_side {
+        n += 1;
+    }
+    n.max(1)
+}
+
 /// Steps between samples of the contact counts.
 const SAMPLE_EVERY: u64 = 100;
 
@@ -145,17 +164,37 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
     if !(1..=2).contains(&options.threads) {
         return Err(format!("--threads = {} is out of range: allowed 1 or 2", options.threads));
     }
-    if options.n == 0 || options.n > 10_000_000 {
-        return Err(format!("--n = {} is out of range: allowed 1 to 10000000", options.n));
+    // The bed's particles have unit diameter; the scenario's validation would blame its own keys
+    // (box.lx for a small --n), so the options are checked here first.
+    let max_skin = crate::validate::MAX_SKIN_DIAMETERS;
+    if !(options.skin > 0.0 && options.skin <= max_skin) {
+        return Err(format!("--skin = {} is out of range: allowed 0 < skin <= {max_skin} (d)", options.skin));
+    }
+    if options.sort_every > 1_000_000 {
+        return Err(format!(
+            "--sort-every = {} is out of range: allowed 0 (never) to 1000000 builds",
+            options.sort_every
+        ));
+    }
+    let n_min = smallest_bed(options.skin);
+    if options.n < n_min || options.n > MAX_BENCH_PARTICLES {
+        return Err(format!(
+            "--n = {} is out of range: allowed {n_min} to {MAX_BENCH_PARTICLES} (the box side 40 sqrt(N/6400) d = {} must exceed 2 x (diameter + skin) = {} d)",
+            options.n,
+            bench_side(options.n),
+            2.0 * (1.0 + options.skin)
+        ));
     }
     let min = crate::validate::MIN_DT_OVER_TC;
-    if !(options.dt_over_tc.is_finite() && options.dt_over_tc >= min) {
-        return Err(format!("--dt-over-tc = {} is out of range: allowed >= {min}", options.dt_over_tc));
+    for (option, value) in [("dt-over-tc", options.dt_over_tc), ("spinup-dt-over-tc", options.spinup_dt_over_tc)] {
+        if !(value.is_finite() && value >= min) {
+            return Err(format!("--{option} = {value} is out of range: allowed >= {min}"));
+        }
     }
     if options.steps == 0 {
         return Err("--steps = 0 is out of range: allowed >= 1".into());
     }
-    let side = 40.0 * (options.n as f64 / 6400.0).sqrt();
+    let side = bench_side(options.n);
     let overrides: Vec<String> = [
         format!("particles.count={}", options.n),
         format!("box.lx={side}"),
@@ -168,6 +207,11 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
         format!("stages.0.dt_over_tc={}", options.spinup_dt_over_tc),
         format!("neighbour.skin={}", options.skin),
         format!("neighbour.sort_every={}", options.sort_every),
+        // The bench steps the bed itself: none of the run's in-run analysis, dumps or
+        // checkpoints that [limits] budgets for, and its bed is bounded by --n.
+        "analysis.collisions=false".into(),
+        "analysis.sample_every=0".into(),
+        format!("limits.memory_gb={:e}", crate::limits::MAX_MEMORY_GB),
     ]
     .into();
     let (scenario, source) = load_scenario(None, Some("paper"), &overrides).map_err(|e| e.to_string())?;
