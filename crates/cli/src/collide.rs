@@ -139,6 +139,36 @@ pub enum Impact {
     Velocity(Vec3, Vec3),
 }
 
+/// Largest `--dt-over-tc` (and entry of `--resolutions`): a collision takes about this many
+/// steps and keeps a force sample (48 bytes) of each, so 1e6 is about 50 MB and a second.
+pub const MAX_DT_OVER_TC: f64 = 1e6;
+
+/// Largest `--gap-fraction`: the approach takes about this many steps.
+pub const MAX_GAP_FRACTION: f64 = 1e6;
+
+/// Most collision steps a sweep, a comparison of models or a convergence study may plan in all
+/// (a collision plans `dt-over-tc + gap-fraction + 1` steps): about three minutes at the
+/// 150 ns a step takes with its force sample and regime.
+pub const MAX_PLANNED_COLLISION_STEPS: f64 = 1e9;
+
+/// Most entries of `--resolutions`.
+pub const MAX_RESOLUTIONS: usize = 100;
+
+/// Most collisions of one sweep (`--points`).
+pub const MAX_POINTS: usize = 1_000_000;
+
+/// Refuses a batch of collisions (`what`, for the message) that plans more than
+/// [`MAX_PLANNED_COLLISION_STEPS`] steps in all (`planned`).
+fn planned_steps_check(what: String, planned: f64) -> Result<(), CollideError> {
+    if planned <= MAX_PLANNED_COLLISION_STEPS {
+        Ok(())
+    } else {
+        Err(CollideError::Usage(format!(
+            "{what} plan about {planned:.3e} collision steps, above the limit of {MAX_PLANNED_COLLISION_STEPS:e}: lower --points, --dt-over-tc or the resolutions"
+        )))
+    }
+}
+
 /// Errors of `dem collide`.
 #[derive(Debug, thiserror::Error)]
 pub enum CollideError {
@@ -214,8 +244,18 @@ impl ModelArgs {
         if let Some(c) = self.damping {
             range("damping", c, c >= 0.0, ">= 0")?;
         }
-        range("dt-over-tc", self.dt_over_tc, self.dt_over_tc >= 5.0, ">= 5")?;
-        range("gap-fraction", self.gap_fraction, self.gap_fraction >= 0.0, ">= 0")?;
+        range(
+            "dt-over-tc",
+            self.dt_over_tc,
+            (5.0..=MAX_DT_OVER_TC).contains(&self.dt_over_tc),
+            "5 to 1e6 (a collision records about dt-over-tc force samples of 48 bytes)",
+        )?;
+        range(
+            "gap-fraction",
+            self.gap_fraction,
+            (0.0..=MAX_GAP_FRACTION).contains(&self.gap_fraction),
+            "0 to 1e6 (steps of approach before the contact)",
+        )?;
         range(
             "min-phase-fraction",
             self.min_phase_fraction,
@@ -224,6 +264,12 @@ impl ModelArgs {
         )?;
         range("speed", self.speed, self.speed > 0.0, "> 0")?;
         Ok(())
+    }
+
+    /// Steps one collision plans: about `dt_over_tc` in contact, `gap_fraction` approaching,
+    /// and one to separate.
+    pub fn steps_per_collision(&self) -> f64 {
+        self.dt_over_tc + self.gap_fraction + 1.0
     }
 
     /// The stiffness ratio used in ψ₁: `--kappa` (0.75 by default), or 2(1−ν)/(2−ν) for
@@ -499,9 +545,11 @@ pub fn sweep(args: &ModelArgs, x_min: f64, x_max: f64, points: usize) -> Result<
     args.validate()?;
     range("x-min", x_min, x_min > 0.0, "> 0")?;
     range("x-max", x_max, x_max >= x_min, ">= x-min")?;
-    if points == 0 || points > 1_000_000 {
-        return Err(CollideError::OutOfRange { option: "points", value: points.to_string(), allowed: "1 to 1000000" });
-    }
+    check_points(points)?;
+    planned_steps_check(
+        format!("--points = {points} collisions at --dt-over-tc = {}", args.dt_over_tc),
+        points as f64 * args.steps_per_collision(),
+    )?;
     let model = args.build()?;
     (0..points)
         .map(|k| {
@@ -513,6 +561,13 @@ pub fn sweep(args: &ModelArgs, x_min: f64, x_max: f64, points: usize) -> Result<
         .collect()
 }
 
+fn check_points(points: usize) -> Result<(), CollideError> {
+    if points == 0 || points > MAX_POINTS {
+        return Err(CollideError::OutOfRange { option: "points", value: points.to_string(), allowed: "1 to 1000000" });
+    }
+    Ok(())
+}
+
 /// A sweep for each model of `models` (the other options shared; Hertz–Mindlin takes its
 /// stiffness ratio from `--poisson`, so a `--kappa` given for the others is not passed to it).
 pub fn sweep_compare(
@@ -522,6 +577,11 @@ pub fn sweep_compare(
     x_max: f64,
     points: usize,
 ) -> Result<Vec<CollideReport>, CollideError> {
+    check_points(points)?;
+    planned_steps_check(
+        format!("{} models x --points = {points} collisions at --dt-over-tc = {}", models.len(), args.dt_over_tc),
+        models.len() as f64 * points as f64 * args.steps_per_collision(),
+    )?;
     let mut rows = Vec::new();
     for &model in models {
         let mut a = args.clone();
@@ -739,11 +799,31 @@ pub fn convergence(
     }
     if resolutions.is_empty() {
         return Err(CollideError::OutOfRange {
-            option: "dt-over-tc",
+            option: "resolutions",
             value: "(empty)".into(),
             allowed: "a comma-separated list of N >= 5",
         });
     }
+    if resolutions.len() > MAX_RESOLUTIONS {
+        return Err(CollideError::OutOfRange {
+            option: "resolutions",
+            value: format!("({} entries)", resolutions.len()),
+            allowed: "at most 100 entries",
+        });
+    }
+    for &n in resolutions {
+        range("resolutions", n, (5.0..=MAX_DT_OVER_TC).contains(&n), "entries N from 5 to 1e6 (dt = t_c/N)")?;
+    }
+    check_points(points)?;
+    // The other options, as each sweep will check them (its --dt-over-tc is a resolution's).
+    let mut first = args.clone();
+    first.dt_over_tc = resolutions[0];
+    first.validate()?;
+    let steps: f64 = resolutions.iter().map(|&n| n + args.gap_fraction + 1.0).sum();
+    planned_steps_check(
+        format!("2 first increments x --points = {points} collisions x {} resolutions", resolutions.len()),
+        2.0 * points as f64 * steps,
+    )?;
     let mut rows = Vec::new();
     for first_increment in [FirstIncrementChoice::Full, FirstIncrementChoice::OverlapWeighted] {
         for &n in resolutions {
