@@ -97,35 +97,168 @@ fn shortened_default_run_outputs_parse() {
     std::fs::remove_dir_all(&out).unwrap();
 }
 
+/// Virtual memory a child `dem` may map in the bad-input tests (KiB): an allocation blow-up
+/// fails the test instead of the machine.
+const MEMORY_CAP_KIB: u64 = 2_000_000;
+
+/// What a capped child did: its exit code (`None`: killed by a signal or at the time limit),
+/// its stderr and its wall-clock seconds.
+struct Capped {
+    code: Option<i32>,
+    stderr: String,
+    seconds: f64,
+}
+
+/// Runs `dem args` under `ulimit -v` [`MEMORY_CAP_KIB`] and a wall-clock `limit`, after which
+/// it is killed.
+fn dem_capped(args: &[&std::ffi::OsStr], limit: std::time::Duration) -> Capped {
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = scratch(&format!("capped-{call}"));
+    let err_path = dir.join("stderr");
+    let err_file = std::fs::File::create(&err_path).unwrap();
+    let start = std::time::Instant::now();
+    let mut child = Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v {MEMORY_CAP_KIB} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_dem"))
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(err_file)
+        .spawn()
+        .unwrap();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if start.elapsed() > limit {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let seconds = start.elapsed().as_secs_f64();
+    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
+    std::fs::remove_dir_all(&dir).unwrap();
+    Capped { code: status.and_then(|s| s.code()), stderr, seconds }
+}
+
 /// Every file in tests/bad is refused before the run with the message its first line names,
-/// and nothing is written.
+/// and nothing is written. Each runs under a memory cap and a time limit: a scenario that once
+/// allocated terabytes or planned 2^64 steps must now be refused at once.
 #[test]
 fn bad_scenarios_are_refused_with_their_message() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
     files.sort();
-    assert!(files.len() >= 40, "{} bad scenarios", files.len());
+    assert!(files.len() >= 100, "{} bad scenarios", files.len());
     let mut failures = Vec::new();
+    let mut slowest = (0.0, String::new());
     for file in &files {
         let text = std::fs::read_to_string(file).unwrap();
         let expected = text.lines().next().unwrap().strip_prefix("# error: ").expect("first line: # error: ...").trim();
         let out = scratch("bad");
-        let o = dem().arg("run").arg(file).arg("--quiet").arg("--out").arg(out.join("x")).output().unwrap();
-        let msg = stderr(&o);
-        if o.status.success()
+        let target = out.join("x");
+        let args = ["run".as_ref(), file.as_os_str(), "--quiet".as_ref(), "--out".as_ref(), target.as_os_str()];
+        let o = dem_capped(&args, std::time::Duration::from_secs(20));
+        let msg = &o.stderr;
+        if o.code != Some(1)
             || !msg.contains(expected)
             || !msg.contains(&file.display().to_string())
             || msg.contains("panicked")
+            || o.seconds > 5.0
         {
             failures.push(format!(
-                "{}: expected '{expected}', got status {:?}: {msg}",
+                "{}: expected '{expected}', got status {:?} after {:.2} s: {msg}",
                 file.display(),
-                o.status.code()
+                o.code,
+                o.seconds
             ));
         }
-        assert!(!out.join("x").exists(), "{}: an output directory was created", file.display());
+        if o.seconds > slowest.0 {
+            slowest = (o.seconds, file.display().to_string());
+        }
+        assert!(!target.exists(), "{}: an output directory was created", file.display());
+        std::fs::remove_dir_all(&out).unwrap();
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+    eprintln!("slowest refusal: {:.3} s ({})", slowest.0, slowest.1);
+}
+
+/// The commands of issue 14 that once exhausted memory or never ended are refused at once
+/// under a memory cap, each naming the estimate and the key that raises the limit; the resting
+/// bed of its defect 1, the presets and the study's points are still accepted.
+#[test]
+fn resource_limits_refuse_at_once_and_accept_the_presets() {
+    let refused: &[(&[&str], &str)] = &[
+        (
+            &["--set", "box.lx=1e6", "--set", "box.ly=1e6"],
+            "the run needs about 3.31 TB of memory, above limits.memory_gb = 8 (GB); the largest part, 3.31 TB, is the cell grid",
+        ),
+        (&["--set", "box.lx=1e5", "--set", "box.ly=1e5"], "the run needs about 33.2 GB of memory"),
+        (
+            &["--set", "base.frequency_hz=1e-300"],
+            "the stages plan 9.9684e307 steps in all, above limits.total_steps = 1e10",
+        ),
+        (&["--set", "stages.0={name=\"x\",dt_over_tc=1e300,cycles=1}"], "stage 0 ('x') plans 1.9937e303"),
+        (&["--set", "limits.memory_gb=0.01"], "above limits.memory_gb = 0.01 (GB)"),
+        (&["--set", "limits.total_steps=1e5"], "above limits.total_steps = 1e5"),
+    ];
+    for (sets, expected) in refused {
+        let out = scratch("limits");
+        let target = out.join("x");
+        let mut args: Vec<&std::ffi::OsStr> =
+            vec!["run".as_ref(), "--quiet".as_ref(), "--out".as_ref(), target.as_os_str()];
+        args.extend(sets.iter().map(|s| std::ffi::OsStr::new(*s)));
+        let o = dem_capped(&args, std::time::Duration::from_secs(20));
+        assert_eq!(o.code, Some(1), "{sets:?}: {} after {:.2} s", o.stderr, o.seconds);
+        assert!(o.stderr.contains(expected) && o.stderr.contains("raise limits."), "{sets:?}: {}", o.stderr);
+        assert!(o.seconds < 5.0, "{sets:?} took {:.2} s", o.seconds);
+        assert!(!target.exists(), "{sets:?}: an output directory was created");
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+    let resting = [
+        "run",
+        "--preset",
+        "default",
+        "--set",
+        "particles.count=100",
+        "--set",
+        "box.lx=5",
+        "--set",
+        "box.ly=5",
+        "--set",
+        "base.amplitude=0",
+        "--set",
+        "stages.0={name=\"settle\",dt_over_tc=10,steps=20000000}",
+        "--set",
+        "checkpoint.every_steps=100000",
+        "--print-config",
+    ];
+    let accepted: &[&[&str]] = &[
+        &resting,
+        &["run", "--preset", "default", "--print-config"],
+        &["run", "--preset", "paper", "--print-config"],
+        &["run", "--preset", "paper", "--threads", "2", "--print-config"],
+        &["study", "--preset", "paper", "--print-config"],
+        &["study", "--preset", "quick", "--print-config"],
+    ];
+    for args in accepted {
+        let o = dem().args(*args).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        // The default limits are not printed: the resolved scenarios are as before.
+        assert!(!String::from_utf8_lossy(&o.stdout).contains("[limits]"), "{args:?}");
+    }
+    // Raised limits are printed, and the printed scenario reads back the same.
+    let o = dem().args(["run", "--set", "limits.memory_gb=64", "--print-config"]).output().unwrap();
+    let printed = String::from_utf8(o.stdout).unwrap();
+    assert!(printed.contains("[limits]\nmemory_gb = 64.0\ntotal_steps = 10000000000.0"), "{printed}");
+    let dir = scratch("limits-print");
+    std::fs::write(dir.join("s.toml"), &printed).unwrap();
+    let again = dem().arg("run").arg(dir.join("s.toml")).arg("--print-config").output().unwrap();
+    assert_eq!(String::from_utf8(again.stdout).unwrap(), printed);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -138,6 +271,31 @@ fn bad_overrides_and_flags() {
         (&["run", "--preset", "nope"], "unknown preset 'nope': available presets are default, paper"),
         (&["run", "--threads", "3"], "--threads = 3 is out of range: allowed 1 or 2"),
         (&["run", "/nonexistent/scenario.toml"], "cannot read scenario file /nonexistent/scenario.toml"),
+        (
+            &["run", "--set", "particles.count=18446744073709551616"],
+            "--set particles.count=18446744073709551616: 18446744073709551616 is an integer out of range: allowed an integer from -9223372036854775808 to 9223372036854775807",
+        ),
+        (&["run", "--set", "seed=-9223372036854775809"], "-9223372036854775809 is an integer out of range"),
+        (&["run", "--set", "box=[5.0]"], "box = [5.0] is an array where a table is expected"),
+        (&["run", "--set", "stages=[5]"], "stages.0 = 5 is an integer where a table is expected"),
+        (&["run", "--set", "particles.diameter=1e-3"], "particles.diameter = 0.001 is out of range: allowed >= 0.01"),
+        (
+            &["run", "--set", "neighbour.skin=11"],
+            "neighbour.skin = 11 is out of range: allowed 0 < skin <= 10 largest diameters = 10",
+        ),
+        (
+            &["run", "--set", "stages.0={name=\"a\",dt_over_tc=10,steps=0}"],
+            "stages.0.steps = 0 is out of range: allowed >= 1",
+        ),
+        (
+            &["run", "--preset", "paper", "--set", "stages.1.name=equilibrate"],
+            "stages.1.name = \"equilibrate\" repeats the name of stage 0",
+        ),
+        (&["run", "--set", "limits.memory_gb=-1"], "limits.memory_gb = -1 is out of range: allowed 0 < GB <= 1e9"),
+        (
+            &["run", "--set", "limits.total_steps=1e16"],
+            "limits.total_steps = 1e16 is out of range: allowed 1 to 1e15 steps",
+        ),
     ];
     for (args, expected) in cases {
         let o = dem().args(*args).arg("--print-config").output().unwrap();
@@ -186,6 +344,31 @@ fn bench_json_has_its_keys() {
     assert!(rate > 0.0 && (rate * wall / (1600.0 * 300.0) - 1.0).abs() < 1e-9, "{v}");
     let o = dem().args(["bench", "--threads", "3"]).output().unwrap();
     assert!(!o.status.success() && stderr(&o).contains("--threads = 3"), "{}", stderr(&o));
+}
+
+/// `dem bench` blames its own options, not the scenario keys it sets from them: a bed too small
+/// for its box names `--n` with the smallest allowed.
+#[test]
+fn bench_blames_its_options() {
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["--n", "1"],
+            "--n = 1 is out of range: allowed 20 to 10000000 (the box side 40 sqrt(N/6400) d = 0.5 must exceed 2 x (diameter + skin) = 2.2 d)",
+        ),
+        (&["--n", "19"], "--n = 19 is out of range: allowed 20 to"),
+        (&["--n", "27", "--skin", "0.3"], "--n = 27 is out of range: allowed 28 to"),
+        (&["--skin", "0"], "--skin = 0 is out of range: allowed 0 < skin <= 10 (d)"),
+        (&["--spinup-dt-over-tc", "1"], "--spinup-dt-over-tc = 1 is out of range: allowed >= 5"),
+        (&["--sort-every", "2000000"], "--sort-every = 2000000 is out of range"),
+    ];
+    for (args, expected) in cases {
+        let o = dem().arg("bench").args(*args).args(["--spinup", "10", "--steps", "10"]).output().unwrap();
+        assert!(!o.status.success(), "{args:?} succeeded");
+        let msg = stderr(&o);
+        assert!(msg.contains(expected) && !msg.contains("box.lx"), "{args:?}: {msg}");
+    }
+    let o = dem().args(["bench", "--n", "20", "--spinup", "10", "--steps", "10", "--json"]).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 /// `dem bench --compare-threads R` reports R interleaved rounds, their ratios, the median and
