@@ -177,3 +177,102 @@ fn bad_options_are_refused() {
         assert!(!msg.contains("panicked"), "{args:?}: {msg}");
     }
 }
+
+/// Runs `dem collide args` under `ulimit -v` (2 GB) and kills it after `limit_s` seconds;
+/// returns the exit code (`None`: killed), stderr and the seconds taken.
+fn collide_capped(args: &[&str], limit_s: f64) -> (Option<i32>, String, f64) {
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("dem-collide-capped-{}-{call}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let err_path = dir.join("stderr");
+    let start = std::time::Instant::now();
+    let mut child = Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 2000000 && exec \"$0\" collide \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_dem"))
+        .args(args)
+        .current_dir(&dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&err_path).unwrap())
+        .spawn()
+        .unwrap();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if start.elapsed().as_secs_f64() > limit_s {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let seconds = start.elapsed().as_secs_f64();
+    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
+    std::fs::remove_dir_all(&dir).unwrap();
+    (status.and_then(|s| s.code()), stderr, seconds)
+}
+
+/// Time steps, approach gaps, sweeps and convergence studies that would allocate gigabytes of
+/// force history or run for hours are refused at once, under a memory cap.
+#[test]
+fn resource_hungry_options_are_refused_at_once() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["--dt-over-tc", "1e9", "--psi1", "1"], "--dt-over-tc = 1000000000 is out of range: allowed 5 to 1e6"),
+        (
+            &["--gap-fraction", "1e12", "--psi1", "1"],
+            "--gap-fraction = 1000000000000 is out of range: allowed 0 to 1e6",
+        ),
+        (
+            &["sweep", "--points", "1000000", "--dt-over-tc", "10000", "--out", "s.csv"],
+            "--points = 1000000 collisions at --dt-over-tc = 10000 plan about 1.000e10 collision steps, above the limit of 1e9",
+        ),
+        (
+            &["sweep", "--points", "2000000", "--out", "s.csv"],
+            "--points = 2000000 is out of range: allowed 1 to 1000000",
+        ),
+        (
+            &[
+                "sweep",
+                "--points",
+                "100000",
+                "--dt-over-tc",
+                "5000",
+                "--compare",
+                "lsd,walton",
+                "--beta0",
+                "0.5",
+                "--out",
+                "s.csv",
+            ],
+            "2 models x --points = 100000 collisions at --dt-over-tc = 5000 plan about 1.000e9",
+        ),
+        (
+            &["convergence", "--resolutions", "20,1e9", "--out", "c"],
+            "--resolutions = 1000000000 is out of range: allowed entries N from 5 to 1e6",
+        ),
+        (
+            &["convergence", "--points", "1000000", "--out", "c"],
+            "2 first increments x --points = 1000000 collisions x 4 resolutions plan about 2.352e9",
+        ),
+        (&["convergence", "--points", "0", "--out", "c"], "--points = 0 is out of range"),
+        (&["convergence", "--gap-fraction", "-1", "--out", "c"], "--gap-fraction = -1 is out of range"),
+    ];
+    for (args, expected) in cases {
+        let (code, msg, seconds) = collide_capped(args, 20.0);
+        assert_eq!(code, Some(1), "{args:?}: {msg} after {seconds:.2} s");
+        assert!(msg.contains(expected), "{args:?}: {msg}");
+        assert!(seconds < 5.0, "{args:?} took {seconds:.2} s");
+    }
+    let many: Vec<String> = (0..101).map(|k| (20 + k).to_string()).collect();
+    let resolutions = many.join(",");
+    let (code, msg, _) = collide_capped(&["convergence", "--resolutions", &resolutions, "--out", "c"], 20.0);
+    assert!(
+        code == Some(1) && msg.contains("--resolutions = (101 entries) is out of range: allowed at most 100 entries"),
+        "{msg}"
+    );
+    // The largest time step allowed still collides, within the cap.
+    let (code, msg, _) = collide_capped(&["--dt-over-tc", "1e6", "--psi1", "1"], 60.0);
+    assert_eq!(code, Some(0), "{msg}");
+}
