@@ -1,14 +1,30 @@
-//! Fuzzing of the scenario parser, the `--set` overrides, the validator and the engine
-//! builder: mutated scenario files never panic; each is accepted (and then builds or is
-//! refused with an error) or refused with an error that names its source.
+//! Fuzzing of the scenario parser, the `--set` overrides, the validator, the resource limits
+//! and the engine builder: mutated scenario files never panic; each is accepted (and then
+//! builds or is refused with an error) or refused with an error that names its source.
+//!
+//! Memory stays bounded: in this process a scenario is built only when its resource estimate
+//! ([`dem_cli::limits::estimate`], which validation checks against `[limits]`) is small, and the
+//! built engine's planned steps are checked against the estimate's; a share of the cases also
+//! run `dem run --stop-after 0` (build, outputs, checkpoints) as a child under `ulimit -v`, so
+//! that an allocation the estimate misses fails the test instead of the machine. The `[limits]`
+//! keys are fuzzed like the others.
 //!
 //! The case count is 2000 by default (a few seconds); set `DEM_FUZZ_CASES` for longer runs, e.g.
 //! `DEM_FUZZ_CASES=200000 cargo test --release -p dem-cli --test fuzz_scenario`.
 
 use dem_cli::build::{build_hertz, build_lsd};
+use dem_cli::limits::estimate;
 use dem_cli::scenario::{DEFAULT_PRESET, ModelKind, PAPER_PRESET, parse_scenario};
 use dem_cli::validate::validate;
 use proptest::prelude::*;
+
+/// Largest estimate (bytes) of a scenario built in this process.
+const IN_PROCESS_BYTES: f64 = 256e6;
+
+/// `limits.memory_gb` of the child runs, and their virtual-memory cap (KiB): three times the
+/// limit, room for the estimate's error, thread stacks and the allocator's reservations.
+const CHILD_MEMORY_GB: f64 = 0.5;
+const CHILD_CAP_KIB: u64 = 1_500_000;
 
 const SOURCE: &str = "fuzz.toml";
 
@@ -48,6 +64,11 @@ const TOKENS: &[&str] = &[
     "6400",
     "40.0",
     "1e30",
+    "1e10",
+    "1e15",
+    "1e16",
+    "0.001",
+    "64",
 ];
 
 /// One edit of a scenario text.
@@ -144,24 +165,89 @@ fn exercise(text: &str, overrides: &[String]) {
         assert!(e.to_string().contains(SOURCE), "error without its source: {e}");
         return;
     }
-    if scenario.particles.count > 3000 {
+    // An accepted scenario is within its limits.
+    let e = estimate(&scenario);
+    let limits = &scenario.limits;
+    assert!(e.total_bytes() <= limits.memory_gb * 1e9, "accepted above its memory limit: {e}");
+    assert!(e.planned_steps().is_none_or(|n| n <= limits.total_steps), "accepted above its step limit: {e}");
+    if scenario.particles.count > 3000 || e.total_bytes() > IN_PROCESS_BYTES {
         return;
     }
     // Building places the particles and may still refuse (for example a bed that does not fit
-    // under the lid); it must not panic.
-    let _ = match scenario.contact.model {
-        ModelKind::Lsd => build_lsd(&scenario, SOURCE).map(|_| ()),
-        ModelKind::HertzMindlin => build_hertz(&scenario, SOURCE).map(|_| ()),
+    // under the lid); it must not panic. What it builds plans the steps the estimate counted.
+    let planned = match scenario.contact.model {
+        ModelKind::Lsd => {
+            build_lsd(&scenario, SOURCE).map(|b| b.stages.iter().map(|s| s.max_steps as f64).sum::<f64>())
+        }
+        ModelKind::HertzMindlin => {
+            build_hertz(&scenario, SOURCE).map(|b| b.stages.iter().map(|s| s.max_steps as f64).sum::<f64>())
+        }
     };
+    if let Ok(planned) = planned {
+        assert_eq!(Some(planned), e.planned_steps(), "the built stages plan other steps than the estimate: {e}");
+    }
+}
+
+/// Runs `dem run` on `text` as a child with `--set limits.memory_gb=`[`CHILD_MEMORY_GB`], then
+/// `sets`, under `ulimit -v` [`CHILD_CAP_KIB`], stopping at step 0 (it builds the engine and
+/// writes the outputs and checkpoints): it exits 0 or 1 with an error message, never by a
+/// signal, an allocation failure or a panic, within 60 s.
+fn run_capped(text: &str, sets: &[String], case: u64) {
+    let dir = std::env::temp_dir().join(format!("dem-fuzz-{}-{case}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("fuzz.toml");
+    std::fs::write(&file, text).unwrap();
+    let err_path = dir.join("stderr");
+    let start = std::time::Instant::now();
+    let mut child = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v {CHILD_CAP_KIB} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_dem"))
+        .arg("run")
+        .arg(&file)
+        .args(["--quiet", "--stop-after", "0", "--set", &format!("limits.memory_gb={CHILD_MEMORY_GB}"), "--out"])
+        .arg(dir.join("out"))
+        .args(sets.iter().flat_map(|set| ["--set", set.as_str()]))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::fs::File::create(&err_path).unwrap())
+        .spawn()
+        .unwrap();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if start.elapsed().as_secs() > 60 {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    };
+    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
+    let _ = std::fs::remove_dir_all(&dir);
+    let code = status.and_then(|s| s.code());
+    assert!(
+        matches!(code, Some(0 | 1)) && !stderr.contains("panicked") && !stderr.contains("memory allocation"),
+        "exit {code:?} after {:.1} s under ulimit -v {CHILD_CAP_KIB}: {stderr}\n--- sets {sets:?}, scenario:\n{text}",
+        start.elapsed().as_secs_f64()
+    );
 }
 
 fn cases() -> u32 {
     std::env::var("DEM_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(2000)
 }
 
-/// The presets at a size the builder places quickly, so that mutations reach the builder.
+/// The presets at a size the builder places quickly, so that mutations reach the builder, with
+/// a `[limits]` section for the mutations to reach.
 fn small(preset: &str) -> String {
-    preset.replace("count = 6400", "count = 400").replace("count = 1600", "count = 400")
+    let text = preset.replace("count = 6400", "count = 400").replace("count = 1600", "count = 400");
+    format!("{text}\n[limits]\nmemory_gb = 8.0\ntotal_steps = 1e10\n")
+}
+
+/// Child runs: a share of the cases, at least 16.
+fn child_cases() -> u32 {
+    (cases() / 40).max(16)
 }
 
 proptest! {
@@ -188,6 +274,11 @@ proptest! {
             Just("base".to_string()),
             Just("particles.count".to_string()),
             Just("lid.height.x".to_string()),
+            Just("limits.memory_gb".to_string()),
+            Just("limits.total_steps".to_string()),
+            Just("limits".to_string()),
+            Just("box.lx".to_string()),
+            Just("analysis.phase_bins".to_string()),
             Just("".to_string()),
             "[a-z_.0-9]{0,20}",
         ],
@@ -198,5 +289,48 @@ proptest! {
         let value = if use_raw { raw } else { TOKENS[token].to_string() };
         exercise(&small(DEFAULT_PRESET), &[format!("{key}={value}")]);
         exercise(&small(DEFAULT_PRESET), std::slice::from_ref(&key));
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: child_cases(), failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Mutated scenarios run as children under a memory cap: building and starting a run stays
+    /// within it (the estimate refused what would not).
+    #[test]
+    fn mutated_scenarios_run_within_a_memory_cap(
+        paper in any::<bool>(),
+        mutations in proptest::collection::vec(mutation(), 1..4),
+        case in any::<u64>(),
+    ) {
+        let mut text = small(if paper { PAPER_PRESET } else { DEFAULT_PRESET });
+        for m in &mutations {
+            text = apply(&text, m);
+        }
+        run_capped(&text, &[], case);
+    }
+
+    /// The `[limits]` keys and the sizes they bound, set to edge values (with `--set`), in this
+    /// process and as children under the memory cap.
+    #[test]
+    fn limits_and_sizes_run_within_a_memory_cap(
+        key in prop_oneof![
+            Just("limits.memory_gb"),
+            Just("limits.total_steps"),
+            Just("box.lx"),
+            Just("particles.count"),
+            Just("analysis.phase_bins"),
+            Just("analysis.profile_height"),
+            Just("stages.0.dt_over_tc"),
+            Just("stages.0.cycles"),
+            Just("base.amplitude"),
+        ],
+        token in 0..TOKENS.len(),
+        case in any::<u64>(),
+    ) {
+        let text = small(DEFAULT_PRESET);
+        let sets = [format!("{key}={}", TOKENS[token])];
+        run_capped(&text, &sets, case);
+        exercise(&text, &sets);
     }
 }
