@@ -8,7 +8,12 @@
 //! in-situ profile accumulators, the energy series of a stage run until steady, the text of a
 //! snapshot, the copies a checkpoint makes, and the program itself. Each term is an upper
 //! estimate (see its constant), meant to refuse a run that cannot fit before it starts rather
-//! than to predict the resident memory: measured peaks lie between a third of it and all of it.
+//! than to predict the resident memory. Measured peaks (`/usr/bin/time -v`): 17 MB of 23 MB
+//! estimated for the resting bed of 100 spheres, 56 MB of 130 MB for two cycles of the default
+//! preset, 652 MB of 3.96 GB for 102 400 spheres with collision tracking, 27 MB of 1.20 GB for a
+//! shortened paper preset (whose estimate is mostly the tracker's cap of
+//! [`analysis::tracker::DEFAULT_MAX_HISTORY_RUNS`] history entries, which a fluidised bed
+//! never nears).
 //! [`check`] refuses a scenario whose estimate exceeds `limits.memory_gb` or whose stages plan
 //! more than `limits.total_steps` steps, naming the estimate, its largest term and the keys that
 //! change them. [`crate::validate::validate`] calls both, so every command that validates a
@@ -18,6 +23,10 @@
 use crate::build::{base_period, contact_time, planned_stage_steps};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::validate::{max_diameter, number};
+use analysis::posthoc::Wall;
+use analysis::tracker::{
+    DEFAULT_HISTORY_CONTACT_TIMES, DEFAULT_MAX_HISTORY_RUNS, TrackerConfig, max_history_steps_for,
+};
 use std::fmt;
 use std::mem::size_of;
 
@@ -43,19 +52,14 @@ pub const BOOKKEEPING_BYTES_PER_PARTICLE: f64 = 104.0;
 /// Bytes per column of the neighbour grid: one `u32` start index.
 pub const BYTES_PER_COLUMN: f64 = 4.0;
 
-/// Force-history bound of the collision tracker: a contact keeps at most this many contact
-/// times of per-step force samples (longer ones are recorded as enduring, without them).
-pub const FORCE_HISTORY_CONTACT_TIMES: f64 = 10.0;
+/// Steps of a run's chunk between two drains of the tracker's completed records (at most 1000,
+/// as `dem run` steps).
+const CHUNK_STEPS: f64 = 1000.0;
 
-/// Bytes of one per-step force sample of the tracker (`(f64, bool)`).
-pub const BYTES_PER_FORCE_SAMPLE: f64 = 16.0;
-
-/// Tracker bookkeeping per contact in progress (bytes): its record of the bodies before the
-/// contact and its map entry.
-pub const BYTES_PER_OPEN_CONTACT: f64 = 256.0;
-
-/// Tracker bookkeeping per particle (bytes): its contact counts and map entry.
-pub const TRACKER_BYTES_PER_PARTICLE: f64 = 48.0;
+/// Contact times per collision a particle completes, at the most: the collision tracker holds
+/// one record per particle and this many contact times of a chunk (the default preset's
+/// strongly fluidised bed completes 0.8 per particle and 100 contact times, 2.4 times fewer).
+pub const RECORD_CONTACT_TIMES: f64 = 50.0;
 
 /// Bytes of one profile bin of one phase in the in-situ accumulator: the sums of the block in
 /// progress and of the last complete one (2 × 304) and the block statistics (264).
@@ -75,6 +79,11 @@ pub const DUMP_BYTES_PER_PARTICLE: f64 = 256.0;
 /// Copies a checkpoint makes of the state it saves: the state taken from the engine (with the
 /// tracker and the sampler), its encoding, and the file's image.
 pub const CHECKPOINT_COPIES: f64 = 3.0;
+
+/// Copies of the tracker's bound a checkpoint makes: its clone (up to the bound) and two
+/// encodings (each at most half the bound, which counts its maps' nodes a fifth full and a
+/// quarter for the allocator's rounding).
+pub const TRACKER_CHECKPOINT_COPIES: f64 = 2.0;
 
 /// The program itself: code, thread stacks, allocator arenas (bytes).
 pub const PROGRAM_BYTES: f64 = 16e6;
@@ -106,12 +115,18 @@ pub struct ResourceEstimate {
     /// Contacts in progress at once, a bound: those a dense packing has per particle, plus one
     /// wall contact each (0 without collision tracking).
     pub tracked_contacts: f64,
-    /// Force samples kept per contact in progress: [`FORCE_HISTORY_CONTACT_TIMES`] contact
-    /// times of steps at the finest time step of the tracked stages, at most the stage's length
-    /// (0 without force histories).
-    pub force_samples_per_contact: f64,
-    /// The collision tracker: contacts in progress with their force histories (bytes).
+    /// Steps of force history a contact in progress keeps at most
+    /// ([`analysis::tracker::DEFAULT_HISTORY_CONTACT_TIMES`] contact times at the finest time
+    /// step of the tracked stages, at most that stage's length; 0 without force histories).
+    /// All contacts together hold at most [`analysis::tracker::DEFAULT_MAX_HISTORY_RUNS`]
+    /// entries.
+    pub history_steps_per_contact: f64,
+    /// The collision tracker: contacts in progress with their force histories, and the
+    /// completed records of a chunk ([`analysis::tracker::TrackerConfig::memory_bound_bytes`];
+    /// bytes).
     pub tracker_bytes: f64,
+    /// The part of `tracker_bytes` a checkpoint saves: the contacts in progress (bytes).
+    pub tracker_state_bytes: f64,
     /// Profile bins of the in-situ sampler (`analysis.profile_height / analysis.bin_width`;
     /// 0 without sampling).
     pub profile_bins: f64,
@@ -248,26 +263,33 @@ pub fn estimate(s: &Scenario) -> ResourceEstimate {
     let last = s.stages.len().saturating_sub(1);
     let tracked =
         |k: usize, name: &str| if a.stages.is_empty() { k == last } else { a.stages.iter().any(|t| t == name) };
-    let (tracked_contacts, force_samples_per_contact, tracker_bytes) = if a.collisions {
-        let contacts = n * (0.5 * dense_neighbours(d_max, d) + 1.0);
-        let samples = if a.force_history {
-            s.stages
-                .iter()
-                .enumerate()
-                .filter(|(k, st)| tracked(*k, &st.name))
-                .map(|(k, st)| {
-                    let bound = (FORCE_HISTORY_CONTACT_TIMES * st.dt_over_tc).ceil();
-                    stage_steps.as_ref().map_or(bound, |steps| bound.min(steps[k]))
-                })
-                .fold(0.0, f64::max)
-        } else {
-            0.0
+    let (tracked_contacts, history_steps_per_contact, tracker_bytes, tracker_state_bytes) = if a.collisions {
+        let contacts = (n * (0.5 * dense_neighbours(d_max, d) + 1.0)).ceil();
+        let tracked_stages: Vec<usize> = (0..s.stages.len()).filter(|&k| tracked(k, &s.stages[k].name)).collect();
+        // As the run bounds each contact's history: ten contact times at the stage's step.
+        let history_steps = |k: usize| {
+            let st = &s.stages[k];
+            let bound = match contact_time {
+                Some(t_c) => max_history_steps_for(DEFAULT_HISTORY_CONTACT_TIMES, t_c, t_c / st.dt_over_tc)
+                    .map_or(f64::INFINITY, |n| n as f64),
+                None => (DEFAULT_HISTORY_CONTACT_TIMES * st.dt_over_tc).ceil(),
+            };
+            stage_steps.as_ref().map_or(bound, |steps| bound.min(steps[k]))
         };
-        let bytes =
-            contacts * (samples * BYTES_PER_FORCE_SAMPLE + BYTES_PER_OPEN_CONTACT) + n * TRACKER_BYTES_PER_PARTICLE;
-        (contacts, samples, bytes)
+        let steps =
+            if a.force_history { tracked_stages.iter().map(|&k| history_steps(k)).fold(0.0, f64::max) } else { 0.0 };
+        // Records completed in a chunk, before it drains them: one per particle and
+        // RECORD_CONTACT_TIMES contact times.
+        let finest = tracked_stages.iter().map(|&k| s.stages[k].dt_over_tc).fold(f64::INFINITY, f64::min);
+        let records = n * (CHUNK_STEPS / (RECORD_CONTACT_TIMES * finest)).ceil().max(1.0);
+        let mut config = TrackerConfig::new(0.5, 0.5, 1.0, vec![Wall::Base, Wall::Lid], 1.0);
+        config.force_history = a.force_history;
+        config.max_history_steps = steps as u64;
+        let bytes = config.memory_bound_bytes(contacts as u64, records as u64) as f64;
+        let state = config.memory_bound_bytes(contacts as u64, 0) as f64;
+        (contacts, steps, bytes, state)
     } else {
-        (0.0, 0.0, 0.0)
+        (0.0, 0.0, 0.0, 0.0)
     };
 
     let (profile_bins, profile_state) = if a.sample_every > 0 {
@@ -300,7 +322,10 @@ pub fn estimate(s: &Scenario) -> ResourceEstimate {
     let dump_bytes = if dumps { n * DUMP_BYTES_PER_PARTICLE } else { 0.0 };
 
     let snapshot = n * (record + 24.0 + walls * history) + n * pairs_per_particle * (pair + history);
-    let checkpoint_bytes = CHECKPOINT_COPIES * (snapshot + tracker_bytes + profile_state);
+    // A checkpoint is written after the chunk's records were drained: the tracker without them,
+    // whose bound holds its maps' slack, which the clone keeps and the encoding does not.
+    let checkpoint_bytes =
+        CHECKPOINT_COPIES * (snapshot + profile_state) + TRACKER_CHECKPOINT_COPIES * tracker_state_bytes;
 
     ResourceEstimate {
         particles: s.particles.count,
@@ -310,8 +335,9 @@ pub fn estimate(s: &Scenario) -> ResourceEstimate {
         pairs_per_particle,
         pair_list_bytes,
         tracked_contacts,
-        force_samples_per_contact,
+        history_steps_per_contact,
         tracker_bytes,
+        tracker_state_bytes,
         profile_bins,
         profile_bytes,
         profile_state_bytes: profile_state,
@@ -345,11 +371,9 @@ fn explain(s: &Scenario, e: &ResourceEstimate, term: &str) -> String {
             e.pairs_per_particle, s.neighbour.skin
         ),
         "force histories" => format!(
-            "up to {} contacts in progress x {} force samples each ({} contact times at the finest tracked time step) x {} bytes; set analysis.force_history = false, track fewer stages (analysis.stages) or lower their dt_over_tc or particles.count",
+            "up to {} contacts in progress, each keeping up to {} steps of force history ({DEFAULT_HISTORY_CONTACT_TIMES} contact times at the finest tracked time step), at most {DEFAULT_MAX_HISTORY_RUNS} entries in all; set analysis.force_history = false, track fewer stages (analysis.stages) or lower particles.count",
             count(e.tracked_contacts),
-            count(e.force_samples_per_contact),
-            FORCE_HISTORY_CONTACT_TIMES,
-            BYTES_PER_FORCE_SAMPLE
+            count(e.history_steps_per_contact),
         ),
         "profiles" => format!(
             "{} profile bins (analysis.profile_height / analysis.bin_width) x {} phase bins; raise analysis.bin_width or lower analysis.profile_height or analysis.phase_bins",
@@ -363,10 +387,11 @@ fn explain(s: &Scenario, e: &ResourceEstimate, term: &str) -> String {
         ),
         "snapshot text" => format!("a snapshot of {n} particles; lower particles.count"),
         "checkpoint copies" => {
-            let state = e.checkpoint_bytes / CHECKPOINT_COPIES - e.tracker_bytes - e.profile_state_bytes;
+            let state = (e.checkpoint_bytes - TRACKER_CHECKPOINT_COPIES * e.tracker_state_bytes) / CHECKPOINT_COPIES
+                - e.profile_state_bytes;
             let parts = [
                 ("particles and pairs", state),
-                ("force histories", e.tracker_bytes),
+                ("force histories", e.tracker_state_bytes),
                 ("profiles", e.profile_state_bytes),
             ];
             let (name, largest) = parts.into_iter().fold(parts[0], |a, b| if b.1 > a.1 { b } else { a });
@@ -375,7 +400,7 @@ fn explain(s: &Scenario, e: &ResourceEstimate, term: &str) -> String {
                 .map(|(a, b)| (a.to_string(), b.to_string()))
                 .unwrap_or_default();
             format!(
-                "{CHECKPOINT_COPIES} copies of the state a checkpoint saves, mostly its {name} ({} a copy); {advice}",
+                "the copies of the state a checkpoint saves, mostly its {name} ({} a copy); {advice}",
                 bytes(largest)
             )
         }
@@ -481,15 +506,21 @@ mod tests {
         }
     }
 
-    /// A force-history bound per contact: ten contact times of steps, at most the stage.
+    /// A force-history bound per contact: ten contact times of steps, at most the stage; the
+    /// tracker's cap on the entries of all contacts bounds the term.
     #[test]
-    fn force_samples_are_bounded_by_contact_times_and_the_stage() {
+    fn force_histories_are_bounded_by_contact_times_the_stage_and_the_cap() {
         let s = scenario(DEFAULT_PRESET, &[]);
-        assert_eq!(estimate(&s).force_samples_per_contact, 100.0);
+        assert_eq!(estimate(&s).history_steps_per_contact, 100.0);
         let s = scenario(DEFAULT_PRESET, &["stages.0={name=\"a\",dt_over_tc=1e6,steps=50}"]);
-        assert_eq!(estimate(&s).force_samples_per_contact, 50.0);
+        assert_eq!(estimate(&s).history_steps_per_contact, 50.0);
         let s = scenario(DEFAULT_PRESET, &["analysis.force_history=false"]);
-        assert_eq!(estimate(&s).force_samples_per_contact, 0.0);
+        assert_eq!(estimate(&s).history_steps_per_contact, 0.0);
+        let capped = scenario(DEFAULT_PRESET, &["stages.0={name=\"a\",dt_over_tc=1e5,steps=1000000}"]);
+        let e = estimate(&capped);
+        let entries = DEFAULT_MAX_HISTORY_RUNS as f64 * 8.0;
+        assert!(e.tracked_contacts * e.history_steps_per_contact * 8.0 > 10.0 * entries, "{e:?}");
+        assert!(e.tracker_bytes < 4.0 * entries, "{e:?}");
     }
 
     #[test]

@@ -196,7 +196,10 @@ fn resource_limits_refuse_at_once_and_accept_the_presets() {
             &["--set", "box.lx=1e6", "--set", "box.ly=1e6"],
             "the run needs about 3.31 TB of memory, above limits.memory_gb = 8 (GB); the largest part, 3.31 TB, is the cell grid",
         ),
-        (&["--set", "box.lx=1e5", "--set", "box.ly=1e5"], "the run needs about 33.2 GB of memory"),
+        (
+            &["--set", "box.lx=1e5", "--set", "box.ly=1e5"],
+            "above limits.memory_gb = 8 (GB); the largest part, 33.1 GB, is the cell grid",
+        ),
         (
             &["--set", "base.frequency_hz=1e-300"],
             "the stages plan 9.9684e307 steps in all, above limits.total_steps = 1e10",
