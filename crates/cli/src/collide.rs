@@ -143,13 +143,17 @@ pub enum Impact {
 /// steps and keeps a force sample (48 bytes) of each, so 1e6 is about 50 MB and a second.
 pub const MAX_DT_OVER_TC: f64 = 1e6;
 
+/// Smallest approach per step `v_n Δt` of a collision (d), about 45 units in the last place of
+/// positions near 1 d: below it the sphere does not move and the contact never starts.
+pub const MIN_STEP_MOTION: f64 = 1e-14;
+
 /// Largest `--gap-fraction`: the approach takes about this many steps.
 pub const MAX_GAP_FRACTION: f64 = 1e6;
 
 /// Most collision steps a sweep, a comparison of models or a convergence study may plan in all
-/// (a collision plans `dt-over-tc + gap-fraction + 1` steps): about three minutes at the
-/// 150 ns a step takes with its force sample and regime.
-pub const MAX_PLANNED_COLLISION_STEPS: f64 = 1e9;
+/// (a collision plans `dt-over-tc + gap-fraction + 1` steps): about 15 s at the 150 ns a step
+/// takes with its force sample and regime.
+pub const MAX_PLANNED_COLLISION_STEPS: f64 = 1e8;
 
 /// Most entries of `--resolutions`.
 pub const MAX_RESOLUTIONS: usize = 100;
@@ -473,6 +477,15 @@ fn soft<M: ContactModel>(
     let t_c = model.contact_time(m_eff, r_eff, v_n);
     if !(t_c.is_finite() && t_c > 0.0) {
         return Err(CollideError::Usage(format!("the contact has no finite duration (t_c = {t_c}): it is overdamped")));
+    }
+    // An approach too slow for double precision at unit positions never closes the gap (the
+    // sphere does not move within a step) and would run to max_steps.
+    let motion = v_n * t_c / args.dt_over_tc;
+    if motion.is_nan() || motion < MIN_STEP_MOTION {
+        return Err(CollideError::Usage(format!(
+            "the approach speed {v_n:e} sqrt(g d) moves the sphere {motion:e} d a step at t_c/{} (t_c = {t_c:e}), below the {MIN_STEP_MOTION:e} d that positions near 1 d resolve: the contact would never start; raise --speed (or the z component of --velocity) or lower --dt-over-tc",
+            args.dt_over_tc
+        )));
     }
     let mut options = CollisionOptions::new(t_c / args.dt_over_tc);
     options.gap_fraction = args.gap_fraction;

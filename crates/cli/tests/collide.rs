@@ -226,8 +226,17 @@ fn resource_hungry_options_are_refused_at_once() {
         ),
         (
             &["sweep", "--points", "1000000", "--dt-over-tc", "10000", "--out", "s.csv"],
-            "--points = 1000000 collisions at --dt-over-tc = 10000 plan about 1.000e10 collision steps, above the limit of 1e9",
+            "--points = 1000000 collisions at --dt-over-tc = 10000 plan about 1.000e10 collision steps, above the limit of 1e8",
         ),
+        (
+            &["sweep", "--points", "1000000", "--out", "s.csv"],
+            "--points = 1000000 collisions at --dt-over-tc = 200 plan about 2.015e8 collision steps",
+        ),
+        (
+            &["--speed", "1e-300", "--psi1", "1", "--dt-over-tc", "1e6"],
+            "the approach speed 1e-300 sqrt(g d) moves the sphere 2.2",
+        ),
+        (&["--speed", "1e-300", "--psi1", "1"], "the contact would never start"),
         (
             &["sweep", "--points", "2000000", "--out", "s.csv"],
             "--points = 2000000 is out of range: allowed 1 to 1000000",
@@ -236,7 +245,7 @@ fn resource_hungry_options_are_refused_at_once() {
             &[
                 "sweep",
                 "--points",
-                "100000",
+                "10000",
                 "--dt-over-tc",
                 "5000",
                 "--compare",
@@ -246,7 +255,7 @@ fn resource_hungry_options_are_refused_at_once() {
                 "--out",
                 "s.csv",
             ],
-            "2 models x --points = 100000 collisions at --dt-over-tc = 5000 plan about 1.000e9",
+            "2 models x --points = 10000 collisions at --dt-over-tc = 5000 plan about 1.000e8",
         ),
         (
             &["convergence", "--resolutions", "20,1e9", "--out", "c"],
@@ -254,7 +263,7 @@ fn resource_hungry_options_are_refused_at_once() {
         ),
         (
             &["convergence", "--points", "1000000", "--out", "c"],
-            "2 first increments x --points = 1000000 collisions x 4 resolutions plan about 2.352e9",
+            "2 first increments x --points = 1000000 collisions x 4 resolutions plan about 2.352e9 collision steps, above the limit of 1e8",
         ),
         (&["convergence", "--points", "0", "--out", "c"], "--points = 0 is out of range"),
         (&["convergence", "--gap-fraction", "-1", "--out", "c"], "--gap-fraction = -1 is out of range"),
@@ -272,7 +281,10 @@ fn resource_hungry_options_are_refused_at_once() {
         code == Some(1) && msg.contains("--resolutions = (101 entries) is out of range: allowed at most 100 entries"),
         "{msg}"
     );
-    // The largest time step allowed still collides, within the cap.
-    let (code, msg, _) = collide_capped(&["--dt-over-tc", "1e6", "--psi1", "1"], 60.0);
-    assert_eq!(code, Some(0), "{msg}");
+    // The finest time step allowed still collides, within the cap, and so does a slow
+    // approach that moves the sphere within a step.
+    for args in [&["--dt-over-tc", "1e6", "--psi1", "1"][..], &["--speed", "1e-7", "--psi1", "1"][..]] {
+        let (code, msg, _) = collide_capped(args, 60.0);
+        assert_eq!(code, Some(0), "{args:?}: {msg}");
+    }
 }
