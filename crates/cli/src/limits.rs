@@ -33,8 +33,8 @@ use std::mem::size_of;
 /// Default `limits.memory_gb`: what a laptop can give a run (GB, 1e9 bytes).
 pub const DEFAULT_MEMORY_GB: f64 = 8.0;
 
-/// Default `limits.total_steps`: 1e10 steps, about a day for a bed of a few hundred particles
-/// on one core (and 100 times the paper's longest run).
+/// Default `limits.total_steps`: 1e10 steps, about 16 hours for a bed of 400 particles on one
+/// core, and over 800 times what the paper preset plans (1.2e7).
 pub const DEFAULT_TOTAL_STEPS: f64 = 1e10;
 
 /// Largest `limits.memory_gb` that can be asked for (GB).
@@ -56,9 +56,10 @@ pub const BYTES_PER_COLUMN: f64 = 4.0;
 /// as `dem run` steps).
 const CHUNK_STEPS: f64 = 1000.0;
 
-/// Contact times per collision a particle completes, at the most: the collision tracker holds
-/// one record per particle and this many contact times of a chunk (the default preset's
-/// strongly fluidised bed completes 0.8 per particle and 100 contact times, 2.4 times fewer).
+/// Contact times between two collisions a particle completes, at the least, for the records the
+/// collision tracker holds until a chunk drains them: one per particle and this many contact
+/// times (the default preset's strongly fluidised bed completes 0.8 per particle and 100
+/// contact times, 2.4 times fewer).
 pub const RECORD_CONTACT_TIMES: f64 = 50.0;
 
 /// Bytes of one profile bin of one phase in the in-situ accumulator: the sums of the block in
