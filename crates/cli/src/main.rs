@@ -613,13 +613,14 @@ fn start_run<M: contact_models::ContactModel>(
     atomic_write(&out.join("scenario.toml"), scenario.to_string().as_bytes()).map_err(|e| e.to_string())?;
     if mode != ProgressMode::Quiet {
         eprintln!(
-            "{}: {} particles, t_c = {:.6e}, {} stage(s), {} steps; writing to {}",
+            "{}: {} particles, t_c = {:.6e}, {} stage(s), {} steps; writing to {}\n  estimated peak {}",
             scenario.name,
             built.simulation.particles().len(),
             built.contact_time,
             built.stages.len(),
             built.stages.iter().map(|s| s.steps).sum::<u64>(),
-            out.display()
+            out.display(),
+            dem_cli::limits::estimate(scenario)
         );
     }
     Ok(execute(&mut built, scenario, out, mode, control))

@@ -506,8 +506,6 @@ pub fn execute<M: ContactModel>(
     control: &RunControl,
 ) -> Result<RunSummary, RunError> {
     built.simulation.set_threads(control.threads.max(1)).map_err(|e| RunError::Setup(e.to_string()))?;
-    // Everything below writes into `out_dir`: notice if it is deleted or replaced meanwhile.
-    let watch = DirWatch::new(out_dir)?;
     let u = built.velocity_scale;
     let energy_unit = if built.simulation.walls()[built.base].motion.peak_velocity() > 0.0 {
         format!("m u_b^2 per particle, u_b = 2 pi A f = {u} sqrt(g d)")
@@ -540,6 +538,8 @@ pub fn execute<M: ContactModel>(
             identity
         }
     };
+    // Everything below writes into `out_dir`: notice if it is deleted or replaced meanwhile.
+    let watch = DirWatch::new(out_dir)?;
     let record =
         RunRecord { scenario_text: &scenario_text, identity: &identity, threads: control.threads.max(1), out_dir };
     let (mut energy, first_stage, mut first_done, wall_before) = match &control.resume {

@@ -265,7 +265,9 @@ pub fn prepare_fresh(dir: &Path, overwrite: bool) -> Result<DirLock, String> {
     Ok(lock)
 }
 
-/// The identity of a directory at the start of a run, checked again as the run goes.
+/// The identity of a run directory at the start of a run, checked again as the run goes: the
+/// same device and inode (Unix), holding the run's `checkpoint.identity.json`. The file catches
+/// a directory deleted and created again under the same name, which may get the same inode.
 #[derive(Clone, Debug)]
 pub struct DirWatch {
     path: PathBuf,
@@ -274,7 +276,7 @@ pub struct DirWatch {
 }
 
 impl DirWatch {
-    /// Watches `dir`, which must exist.
+    /// Watches `dir`, which must exist and hold [`IDENTITY_FILE`].
     pub fn new(dir: &Path) -> Result<Self, OutputError> {
         let meta = std::fs::metadata(dir).map_err(|source| OutputError::Io { path: dir.to_path_buf(), source })?;
         #[cfg(unix)]
@@ -289,10 +291,13 @@ impl DirWatch {
         }
     }
 
-    /// `Ok` while the directory is the one watched (same device and inode on Unix).
+    /// `Ok` while the directory is the one watched.
     pub fn check(&self) -> Result<(), OutputError> {
         let gone = || OutputError::DirectoryGone(self.path.clone());
         let meta = std::fs::metadata(&self.path).map_err(|_| gone())?;
+        if !self.path.join(IDENTITY_FILE).is_file() {
+            return Err(gone());
+        }
         #[cfg(unix)]
         {
             use std::os::unix::fs::MetadataExt;
@@ -405,12 +410,14 @@ mod tests {
     #[test]
     fn a_replaced_directory_is_noticed() {
         let d = scratch("watch");
+        RunIdentity::new("x").write(&d).unwrap();
         let w = DirWatch::new(&d).unwrap();
         w.check().unwrap();
         std::fs::remove_dir_all(&d).unwrap();
         assert!(w.check().is_err(), "deleted");
+        // Created again, perhaps with the same inode: no identity file.
         std::fs::create_dir_all(&d).unwrap();
-        assert!(w.check().is_err(), "recreated: another inode");
+        assert!(w.check().is_err(), "recreated");
         std::fs::remove_dir_all(&d).unwrap();
     }
 }

@@ -5,10 +5,6 @@
 //! must exit with status 0, or 1 with a message on stderr; never a signal (an allocation
 //! abort), a panic (101) or a hang.
 //!
-//! Cases that fail today are listed in [`KNOWN_FAILURES`] and skipped (and printed);
-//! `known_failures_still_fail` (ignored by default) runs one example of each. Remove an entry
-//! once `dem collide` is fixed, so that the fuzzing covers it again.
-//!
 //! The case count is 150 by default (a few seconds); set `DEM_FUZZ_CASES` for longer runs, e.g.
 //! `DEM_FUZZ_CASES=3000 cargo test --release -p dem-cli --test fuzz_collide`.
 
@@ -23,79 +19,8 @@ const MEMORY_KIB: u64 = 2_000_000;
 /// Wall-clock limit of each child.
 const CHILD_LIMIT: Duration = Duration::from_secs(30);
 
-/// A class of inputs that breaks the memory cap or the time limit today.
-#[derive(Clone, Copy, Debug)]
-enum Known {
-    /// A numeric flag (each comma-separated value of it) above `limit`, in `subcommand`
-    /// (`None`: any).
-    Above { subcommand: Option<&'static str>, flag: &'static str, limit: f64, why: &'static str },
-    /// More integration steps than `limit`: `--points` x (`--dt-over-tc`, or the sum of
-    /// `--resolutions` x 2) x the compared models, in `sweep` or `convergence`.
-    StepsAbove { limit: f64, why: &'static str },
-}
-
-impl Known {
-    /// Why it fails, as measured.
-    fn why(&self) -> &'static str {
-        match self {
-            Known::Above { why, .. } | Known::StepsAbove { why, .. } => why,
-        }
-    }
-}
-
-/// What fails today, with the measurement (2 GB cap, 2 cores). Edit after the fix in
-/// `collide.rs`.
-const KNOWN_FAILURES: &[Known] = &[
-    Known::Above {
-        subcommand: None,
-        flag: "--dt-over-tc",
-        limit: 1e5,
-        why: "the force history is kept for every step (about 80 bytes each): --psi1 1 --dt-over-tc 1e9 aborts in a 1.6 GB allocation, 1e7 takes 830 MB and 5 s; and a contact that never starts (--gap-fraction 1e300, --speed 1e-300) runs 1000 N + 1000 steps before its error, minutes at N = 1e7",
-    },
-    Known::Above {
-        subcommand: Some("convergence"),
-        flag: "--resolutions",
-        limit: 1e7,
-        why: "convergence --resolutions 1e9 aborts in a 1.6 GB allocation",
-    },
-    Known::StepsAbove {
-        limit: 3e7,
-        why: "about 0.15 us a step, so over 5 s: sweep --points 1000000 (the documented maximum) at the default t_c/200 takes over 30 s",
-    },
-];
-
 fn cases() -> u32 {
     std::env::var("DEM_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(150)
-}
-
-/// The largest value of `flag` in `args` (each comma-separated part parsed; `inf` counts).
-fn value_of(args: &[String], flag: &str) -> Option<Vec<f64>> {
-    let k = args.iter().position(|a| a == flag)?;
-    let v = args.get(k + 1)?;
-    Some(v.split(',').filter_map(|x| x.trim().parse::<f64>().ok()).collect())
-}
-
-/// The entry of [`KNOWN_FAILURES`] that `args` (`collide [sub] flags...`) falls under.
-fn known_failure(sub: Option<&str>, args: &[String]) -> Option<&'static Known> {
-    KNOWN_FAILURES.iter().find(|k| match k {
-        Known::Above { subcommand, flag, limit, .. } => {
-            (subcommand.is_none() || *subcommand == sub)
-                && value_of(args, flag).is_some_and(|v| v.iter().any(|x| *x > *limit))
-        }
-        Known::StepsAbove { limit, .. } => {
-            let points = value_of(args, "--points").and_then(|v| v.first().copied()).unwrap_or(60.0);
-            let models = value_of(args, "--compare").map_or(1.0, |_| 3.0);
-            let steps = match sub {
-                Some("sweep") => value_of(args, "--dt-over-tc").and_then(|v| v.first().copied()).unwrap_or(200.0),
-                Some("convergence") => {
-                    2.0 * value_of(args, "--resolutions").map_or(1170.0, |v| v.iter().map(|x| x.abs()).sum())
-                }
-                _ => return false,
-            };
-            // More than the allowed 1e6 points is refused at once.
-            points.abs() <= 1e6 && points.abs() * models * steps.abs() > *limit
-        }
-    })
 }
 
 /// Runs `dem ARGS` under the memory cap and the time limit: (exit status, stderr), or `None`
@@ -268,11 +193,7 @@ proptest! {
         choices in proptest::collection::vec(flag_choice(), 0..6),
         impact in proptest::option::weighted(0.9, any::<usize>()),
     ) {
-        let (sub_name, args) = render(sub, &choices, impact);
-        if let Some(k) = known_failure(sub_name, &args) {
-            println!("skipped, a known failure ({}): dem {}", k.why(), args.join(" "));
-            return Ok(());
-        }
+        let (_, args) = render(sub, &choices, impact);
         let outcome = check(&args);
         prop_assert!(outcome.is_ok(), "{}", outcome.unwrap_err());
     }
@@ -298,37 +219,18 @@ fn named_edges_never_crash() {
         &["collide", "sweep", "--x-min", "10", "--x-max", "1", "--out", "s.csv"],
         &["collide", "convergence", "--resolutions", "4.9", "--out", "conv"],
         &["collide", "convergence", "--resolutions", "1e5", "--points", "2", "--out", "conv"],
+        // Each of these allocated gigabytes or ran for minutes before collide.rs bounded them.
+        &["collide", "--psi1", "1", "--dt-over-tc", "1e9"],
+        &["collide", "convergence", "--resolutions", "1e9", "--out", "conv"],
+        &["collide", "convergence", "--points", "1000000", "--out", "conv"],
+        &["collide", "sweep", "--points", "1000000", "--out", "s.csv"],
     ];
     let mut failures = Vec::new();
     for c in cases {
         let args: Vec<String> = c.iter().map(|s| s.to_string()).collect();
-        let sub = ["sweep", "convergence"].into_iter().find(|s| args.get(1).is_some_and(|a| a == s));
-        assert!(known_failure(sub, &args).is_none(), "{args:?} is listed as a known failure");
         if let Err(e) = check(&args) {
             failures.push(e);
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
-}
-
-/// One example of each known failure: run with `--ignored` after the fix in collide.rs; when
-/// it passes, remove the entry from [`KNOWN_FAILURES`].
-#[test]
-#[ignore = "known failures of dem collide, to be fixed in collide.rs (issue 14)"]
-fn known_failures_still_fail() {
-    let examples: &[&[&str]] = &[
-        &["collide", "--psi1", "1", "--dt-over-tc", "1e9"],
-        &["collide", "convergence", "--resolutions", "1e9", "--out", "conv"],
-        &["collide", "convergence", "--points", "1000000", "--out", "conv"],
-    ];
-    let mut failures = Vec::new();
-    for e in examples {
-        let args: Vec<String> = e.iter().map(|s| s.to_string()).collect();
-        let sub = ["sweep", "convergence"].into_iter().find(|s| args.get(1).is_some_and(|a| a == s));
-        assert!(known_failure(sub, &args).is_some(), "{args:?} is no longer listed");
-        if let Err(e) = check(&args) {
-            failures.push(e);
-        }
-    }
-    assert!(failures.is_empty(), "still failing:\n{}", failures.join("\n"));
 }
