@@ -243,13 +243,95 @@ impl Columns {
 /// assert_eq!(frames[0].particles[0].radius, 0.5); // the default diameter 1
 /// ```
 pub struct DumpReader<R: BufRead> {
-    reader: R,
+    lines: CappedLines<R>,
     options: ReadOptions,
     line_number: usize,
     line: String,
-    bytes: Vec<u8>,
     ids: HashSet<u64>,
     finished: bool,
+}
+
+/// Why line `line` (from 1) could not be read by [`CappedLines`].
+#[derive(Debug, thiserror::Error)]
+pub enum LineError {
+    /// The reader failed.
+    #[error("line {line}: read error: {source}")]
+    Io {
+        /// The line.
+        line: usize,
+        /// The I/O error.
+        source: io::Error,
+    },
+    /// The line is longer than [`MAX_LINE_BYTES`].
+    #[error("line {line}: longer than {MAX_LINE_BYTES} bytes")]
+    TooLong {
+        /// The line.
+        line: usize,
+    },
+    /// The line is not UTF-8 text.
+    #[error("line {line}: not UTF-8 text")]
+    NotUtf8 {
+        /// The line.
+        line: usize,
+    },
+}
+
+/// The lines of a text input, each read up to [`MAX_LINE_BYTES`] and never beyond: memory stays
+/// bounded on any input (`/dev/zero`, a binary file, a sparse file without newlines).
+///
+/// ```
+/// use analysis::dump::CappedLines;
+///
+/// let mut lines = CappedLines::new("a,b\r\n1,2\n".as_bytes());
+/// assert_eq!(lines.next_line().unwrap(), Some((1, "a,b")));
+/// assert_eq!(lines.next_line().unwrap(), Some((2, "1,2")));
+/// assert_eq!(lines.next_line().unwrap(), None);
+/// ```
+pub struct CappedLines<R: BufRead> {
+    reader: R,
+    bytes: Vec<u8>,
+    /// Number of the line last read (from 1).
+    number: usize,
+}
+
+impl<R: BufRead> CappedLines<R> {
+    /// The lines of `reader`.
+    pub fn new(reader: R) -> Self {
+        Self { reader, bytes: Vec::new(), number: 0 }
+    }
+
+    /// The next line (without its `\n` or `\r\n`) and its number (from 1), `None` at the end.
+    pub fn next_line(&mut self) -> Result<Option<(usize, &str)>, LineError> {
+        self.bytes.clear();
+        self.number += 1;
+        loop {
+            let available = match self.reader.fill_buf() {
+                Ok(b) => b,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(source) => return Err(LineError::Io { line: self.number, source }),
+            };
+            if available.is_empty() {
+                break;
+            }
+            let (take, done) = match available.iter().position(|&b| b == b'\n') {
+                Some(k) => (k + 1, true),
+                None => (available.len(), false),
+            };
+            if self.bytes.len() + take > MAX_LINE_BYTES {
+                return Err(LineError::TooLong { line: self.number });
+            }
+            self.bytes.extend_from_slice(&available[..take]);
+            self.reader.consume(take);
+            if done {
+                break;
+            }
+        }
+        if self.bytes.is_empty() {
+            return Ok(None);
+        }
+        let text = std::str::from_utf8(&self.bytes).map_err(|_| LineError::NotUtf8 { line: self.number })?;
+        Ok(Some((self.number, text.trim_end_matches(['\n', '\r']))))
+    }
 }
 
 /// `v` for a message: plain for moderate magnitudes, with an exponent (`1e300`) otherwise.
@@ -269,11 +351,10 @@ impl<R: BufRead> DumpReader<R> {
     /// A reader of `reader` assuming `options` for what the dump lacks.
     pub fn new(reader: R, options: ReadOptions) -> Self {
         Self {
-            reader,
+            lines: CappedLines::new(reader),
             options,
             line_number: 0,
             line: String::new(),
-            bytes: Vec::new(),
             ids: HashSet::new(),
             finished: false,
         }
@@ -283,40 +364,17 @@ impl<R: BufRead> DumpReader<R> {
     /// never read beyond [`MAX_LINE_BYTES`].
     fn next_line(&mut self) -> Result<bool, DumpError> {
         self.line.clear();
-        self.bytes.clear();
         self.line_number += 1;
         let line = self.line_number;
-        loop {
-            let available = match self.reader.fill_buf() {
-                Ok(b) => b,
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
-                Err(source) => return Err(DumpError::Io { line, source }),
-            };
-            if available.is_empty() {
-                break;
-            }
-            let (take, done) = match available.iter().position(|&b| b == b'\n') {
-                Some(k) => (k + 1, true),
-                None => (available.len(), false),
-            };
-            if self.bytes.len() + take > MAX_LINE_BYTES {
-                return Err(DumpError::LineTooLong { line, limit: MAX_LINE_BYTES });
-            }
-            self.bytes.extend_from_slice(&available[..take]);
-            self.reader.consume(take);
-            if done {
-                break;
-            }
-        }
-        if self.bytes.is_empty() {
-            return Ok(false);
-        }
-        match std::str::from_utf8(&self.bytes) {
-            Ok(text) => {
+        match self.lines.next_line() {
+            Ok(Some((_, text))) => {
                 self.line.push_str(text);
                 Ok(true)
             }
-            Err(_) => Err(DumpError::Io {
+            Ok(None) => Ok(false),
+            Err(LineError::TooLong { .. }) => Err(DumpError::LineTooLong { line, limit: MAX_LINE_BYTES }),
+            Err(LineError::Io { source, .. }) => Err(DumpError::Io { line, source }),
+            Err(LineError::NotUtf8 { .. }) => Err(DumpError::Io {
                 line,
                 source: io::Error::new(io::ErrorKind::InvalidData, "stream did not contain valid UTF-8"),
             }),

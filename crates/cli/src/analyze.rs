@@ -41,8 +41,8 @@ use analysis::coordination::{
     CoordinationOptions, CoordinationStatistics, PeriodicXY, coordination_numbers, for_each_pair_within,
 };
 use analysis::distributions::VelocityDistributions;
+use analysis::dump::{CappedLines, short};
 use analysis::dump::{DumpReader, Frame, ReadOptions};
-use analysis::dump::{MAX_LINE_BYTES, short};
 use analysis::kinetic_energies::{height_averaged, height_where_dilute, number_weighted};
 use analysis::plot::{Figure, LegendPosition, Series, SeriesKind, write_figure};
 use analysis::posthoc::{Body, CollisionRecord, PosthocConfig, PosthocDetector, PosthocFrame};
@@ -54,7 +54,7 @@ use dem_core::Vec3;
 use serde_json::{Map, Value, json};
 use std::f64::consts::{PI, TAU};
 use std::fmt::Write as _;
-use std::io::{BufRead, BufReader, Read as _};
+use std::io::{BufReader, Read as _};
 use std::path::{Path, PathBuf};
 
 /// Volume fraction below which the bed counts as dilute, for the default `ke_height`.
@@ -299,54 +299,6 @@ fn open_regular(path: &Path, what: &str) -> Result<std::fs::File, String> {
         ));
     }
     std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
-}
-
-/// Lines of a text file, each at most [`MAX_LINE_BYTES`] bytes, without their line ending.
-struct CappedLines<R: BufRead> {
-    reader: R,
-    bytes: Vec<u8>,
-    /// Number of the line last read (from 1).
-    number: usize,
-}
-
-impl<R: BufRead> CappedLines<R> {
-    fn new(reader: R) -> Self {
-        Self { reader, bytes: Vec::new(), number: 0 }
-    }
-
-    /// The next line and its number, `None` at the end; an error names the line (the caller
-    /// adds the file).
-    fn next_line(&mut self) -> Result<Option<(usize, &str)>, String> {
-        self.bytes.clear();
-        self.number += 1;
-        loop {
-            let available = match self.reader.fill_buf() {
-                Ok(b) => b,
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                Err(e) => return Err(format!("line {}: read error: {e}", self.number)),
-            };
-            if available.is_empty() {
-                break;
-            }
-            let (take, done) = match available.iter().position(|&b| b == b'\n') {
-                Some(k) => (k + 1, true),
-                None => (available.len(), false),
-            };
-            if self.bytes.len() + take > MAX_LINE_BYTES {
-                return Err(format!("line {}: longer than {MAX_LINE_BYTES} bytes", self.number));
-            }
-            self.bytes.extend_from_slice(&available[..take]);
-            self.reader.consume(take);
-            if done {
-                break;
-            }
-        }
-        if self.bytes.is_empty() {
-            return Ok(None);
-        }
-        let text = std::str::from_utf8(&self.bytes).map_err(|_| format!("line {}: not UTF-8 text", self.number))?;
-        Ok(Some((self.number, text.trim_end_matches(['\n', '\r']))))
-    }
 }
 
 /// The whole of a small side file, or `None` if it is missing, not a regular file, larger
@@ -637,7 +589,7 @@ impl BoxInfo {
 fn energy_onset(path: &Path) -> Result<(Option<u64>, usize), String> {
     let file = open_regular(path, "energy.csv")?;
     let mut lines = CappedLines::new(BufReader::new(file));
-    let at = |e: String| format!("{}: {e}", path.display());
+    let at = |e: analysis::dump::LineError| format!("{}: {e}", path.display());
     let header: Vec<String> =
         lines.next_line().map_err(at)?.map_or("", |(_, l)| l).split(',').map(str::to_string).collect();
     let col = |name: &str| {
