@@ -1,6 +1,8 @@
 //! End-to-end tests of `dem analyze`: a short real run, a hand-written LAMMPS-style dump of one
 //! known collision, and bad inputs.
 
+mod support;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -357,14 +359,6 @@ fn bad_inputs() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `dem analyze ARGS` under a 2 GB address-space cap (an allocation blow-up fails instead of
-/// eating the machine).
-fn capped_analyze() -> Command {
-    let mut c = Command::new("sh");
-    c.arg("-c").arg("ulimit -v 2000000; exec \"$0\" \"$@\"").arg(env!("CARGO_BIN_EXE_dem")).arg("analyze");
-    c
-}
-
 /// One case of tests/bad_analyze: the expected message, the arguments, the input, and the
 /// files to create.
 struct BadCase {
@@ -456,10 +450,15 @@ fn bad_analyze_inputs_are_refused_with_their_message() {
         }
         let input = if case.input.starts_with('/') { PathBuf::from(&case.input) } else { work.join(&case.input) };
         let out = work.join("out");
-        let o = capped_analyze().arg("--quiet").args(&case.args).arg(&input).arg("--out").arg(&out).output().unwrap();
-        let msg = stderr(&o);
-        if o.status.code() != Some(1) || !msg.contains(&case.error) || msg.contains("panicked") {
-            failures.push(format!("{name}: expected '{}', got status {:?}: {msg}", case.error, o.status));
+        let mut args: Vec<&std::ffi::OsStr> = vec!["analyze".as_ref(), "--quiet".as_ref()];
+        args.extend(case.args.iter().map(std::ffi::OsStr::new));
+        args.extend([input.as_os_str(), "--out".as_ref(), out.as_os_str()]);
+        // Under a 2 GB address-space cap (an allocation blow-up fails instead of eating the
+        // machine) and a time limit (a hang fails instead of never ending).
+        let o = support::dem_capped(args, &work, 2_000_000, std::time::Duration::from_secs(60));
+        let msg = &o.stderr;
+        if o.code != Some(1) || !msg.contains(&case.error) || msg.contains("panicked") {
+            failures.push(format!("{name}: expected '{}', got {o}: {msg}", case.error));
         }
         if out.exists() {
             failures.push(format!("{name}: an output directory was created"));

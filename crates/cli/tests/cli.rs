@@ -1,7 +1,11 @@
 //! End-to-end tests of the `dem` binary: a shortened default run, bad inputs, a blow-up.
 
+mod support;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::time::Duration;
+use support::dem_capped;
 
 fn dem() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dem"))
@@ -101,49 +105,6 @@ fn shortened_default_run_outputs_parse() {
 /// fails the test instead of the machine.
 const MEMORY_CAP_KIB: u64 = 2_000_000;
 
-/// What a capped child did: its exit code (`None`: killed by a signal or at the time limit),
-/// its stderr and its wall-clock seconds.
-struct Capped {
-    code: Option<i32>,
-    stderr: String,
-    seconds: f64,
-}
-
-/// Runs `dem args` under `ulimit -v` [`MEMORY_CAP_KIB`] and a wall-clock `limit`, after which
-/// it is killed.
-fn dem_capped(args: &[&std::ffi::OsStr], limit: std::time::Duration) -> Capped {
-    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let dir = scratch(&format!("capped-{call}"));
-    let err_path = dir.join("stderr");
-    let err_file = std::fs::File::create(&err_path).unwrap();
-    let start = std::time::Instant::now();
-    let mut child = Command::new("sh")
-        .arg("-c")
-        .arg(format!("ulimit -v {MEMORY_CAP_KIB} && exec \"$0\" \"$@\""))
-        .arg(env!("CARGO_BIN_EXE_dem"))
-        .args(args)
-        .stdout(std::process::Stdio::null())
-        .stderr(err_file)
-        .spawn()
-        .unwrap();
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break Some(status);
-        }
-        if start.elapsed() > limit {
-            child.kill().unwrap();
-            child.wait().unwrap();
-            break None;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    };
-    let seconds = start.elapsed().as_secs_f64();
-    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
-    std::fs::remove_dir_all(&dir).unwrap();
-    Capped { code: status.and_then(|s| s.code()), stderr, seconds }
-}
-
 /// Every file in tests/bad is refused before the run with the message its first line names,
 /// and nothing is written. Each runs under a memory cap and a time limit: a scenario that once
 /// allocated terabytes or planned 2^64 steps must now be refused at once.
@@ -161,7 +122,7 @@ fn bad_scenarios_are_refused_with_their_message() {
         let out = scratch("bad");
         let target = out.join("x");
         let args = ["run".as_ref(), file.as_os_str(), "--quiet".as_ref(), "--out".as_ref(), target.as_os_str()];
-        let o = dem_capped(&args, std::time::Duration::from_secs(20));
+        let o = dem_capped(args, &out, MEMORY_CAP_KIB, Duration::from_secs(20));
         let msg = &o.stderr;
         if o.code != Some(1)
             || !msg.contains(expected)
@@ -169,12 +130,7 @@ fn bad_scenarios_are_refused_with_their_message() {
             || msg.contains("panicked")
             || o.seconds > 5.0
         {
-            failures.push(format!(
-                "{}: expected '{expected}', got status {:?} after {:.2} s: {msg}",
-                file.display(),
-                o.code,
-                o.seconds
-            ));
+            failures.push(format!("{}: expected '{expected}', got {o}: {msg}", file.display()));
         }
         if o.seconds > slowest.0 {
             slowest = (o.seconds, file.display().to_string());
@@ -214,8 +170,8 @@ fn resource_limits_refuse_at_once_and_accept_the_presets() {
         let mut args: Vec<&std::ffi::OsStr> =
             vec!["run".as_ref(), "--quiet".as_ref(), "--out".as_ref(), target.as_os_str()];
         args.extend(sets.iter().map(|s| std::ffi::OsStr::new(*s)));
-        let o = dem_capped(&args, std::time::Duration::from_secs(20));
-        assert_eq!(o.code, Some(1), "{sets:?}: {} after {:.2} s", o.stderr, o.seconds);
+        let o = dem_capped(&args, &out, MEMORY_CAP_KIB, Duration::from_secs(20));
+        assert_eq!(o.code, Some(1), "{sets:?}: {} ({o})", o.stderr);
         assert!(o.stderr.contains(expected) && o.stderr.contains("raise limits."), "{sets:?}: {}", o.stderr);
         assert!(o.seconds < 5.0, "{sets:?} took {:.2} s", o.seconds);
         assert!(!target.exists(), "{sets:?}: an output directory was created");

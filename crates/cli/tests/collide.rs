@@ -1,5 +1,7 @@
 //! `dem collide`: the JSON contract, the history and sweep CSVs, every model, bad options.
 
+mod support;
+
 use std::process::Command;
 
 fn dem() -> Command {
@@ -178,40 +180,21 @@ fn bad_options_are_refused() {
     }
 }
 
-/// Runs `dem collide args` under `ulimit -v` (2 GB) and kills it after `limit_s` seconds;
-/// returns the exit code (`None`: killed), stderr and the seconds taken.
-fn collide_capped(args: &[&str], limit_s: f64) -> (Option<i32>, String, f64) {
+/// Runs `dem collide args` in a scratch directory under a 2 GB address-space cap
+/// (`ulimit -v`), killed after `limit_s` seconds.
+fn collide_capped(args: &[&str], limit_s: f64) -> support::Capped {
     static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!("dem-collide-capped-{}-{call}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let err_path = dir.join("stderr");
-    let start = std::time::Instant::now();
-    let mut child = Command::new("sh")
-        .arg("-c")
-        .arg("ulimit -v 2000000 && exec \"$0\" collide \"$@\"")
-        .arg(env!("CARGO_BIN_EXE_dem"))
-        .args(args)
-        .current_dir(&dir)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::fs::File::create(&err_path).unwrap())
-        .spawn()
-        .unwrap();
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break Some(status);
-        }
-        if start.elapsed().as_secs_f64() > limit_s {
-            child.kill().unwrap();
-            child.wait().unwrap();
-            break None;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    };
-    let seconds = start.elapsed().as_secs_f64();
-    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
+    let o = support::dem_capped(
+        std::iter::once("collide").chain(args.iter().copied()),
+        &dir,
+        2_000_000,
+        std::time::Duration::from_secs_f64(limit_s),
+    );
     std::fs::remove_dir_all(&dir).unwrap();
-    (status.and_then(|s| s.code()), stderr, seconds)
+    o
 }
 
 /// Time steps, approach gaps, sweeps and convergence studies that would allocate gigabytes of
@@ -269,22 +252,25 @@ fn resource_hungry_options_are_refused_at_once() {
         (&["convergence", "--gap-fraction", "-1", "--out", "c"], "--gap-fraction = -1 is out of range"),
     ];
     for (args, expected) in cases {
-        let (code, msg, seconds) = collide_capped(args, 20.0);
-        assert_eq!(code, Some(1), "{args:?}: {msg} after {seconds:.2} s");
+        let o = collide_capped(args, 20.0);
+        let msg = &o.stderr;
+        assert_eq!(o.code, Some(1), "{args:?}: {msg} ({o})");
         assert!(msg.contains(expected), "{args:?}: {msg}");
-        assert!(seconds < 5.0, "{args:?} took {seconds:.2} s");
+        assert!(o.seconds < 5.0, "{args:?} took {:.2} s", o.seconds);
     }
     let many: Vec<String> = (0..101).map(|k| (20 + k).to_string()).collect();
     let resolutions = many.join(",");
-    let (code, msg, _) = collide_capped(&["convergence", "--resolutions", &resolutions, "--out", "c"], 20.0);
+    let o = collide_capped(&["convergence", "--resolutions", &resolutions, "--out", "c"], 20.0);
     assert!(
-        code == Some(1) && msg.contains("--resolutions = (101 entries) is out of range: allowed at most 100 entries"),
-        "{msg}"
+        o.code == Some(1)
+            && o.stderr.contains("--resolutions = (101 entries) is out of range: allowed at most 100 entries"),
+        "{} ({o})",
+        o.stderr
     );
     // The finest time step allowed still collides, within the cap, and so does a slow
     // approach that moves the sphere within a step.
     for args in [&["--dt-over-tc", "1e6", "--psi1", "1"][..], &["--speed", "1e-7", "--psi1", "1"][..]] {
-        let (code, msg, _) = collide_capped(args, 60.0);
-        assert_eq!(code, Some(0), "{args:?}: {msg}");
+        let o = collide_capped(args, 60.0);
+        assert_eq!(o.code, Some(0), "{args:?}: {} ({o})", o.stderr);
     }
 }

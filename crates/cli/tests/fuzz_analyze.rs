@@ -8,10 +8,11 @@
 //! The case count is 200 by default (a few seconds); set `DEM_FUZZ_CASES` for longer runs, e.g.
 //! `DEM_FUZZ_CASES=2000 cargo test --release -p dem-cli --test fuzz_analyze`.
 
+mod support;
+
 use proptest::prelude::*;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::path::PathBuf;
+use std::time::Duration;
 
 /// Address-space cap of each child (KiB).
 const MEMORY_KIB: u64 = 2_000_000;
@@ -23,42 +24,13 @@ fn cases() -> u32 {
     std::env::var("DEM_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(200)
 }
 
-/// Runs `dem ARGS` under the memory cap and the time limit: (exit status, stderr).
-fn run_capped(args: &[String], dir: &Path) -> (std::process::ExitStatus, String) {
-    let err_path = dir.join("stderr.txt");
-    let err = std::fs::File::create(&err_path).unwrap();
-    let mut child = Command::new("sh")
-        .arg("-c")
-        .arg(format!("ulimit -v {MEMORY_KIB}; exec \"$0\" \"$@\""))
-        .arg(env!("CARGO_BIN_EXE_dem"))
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::from(err))
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if start.elapsed() > CHILD_LIMIT {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("dem {} ran past {} s", args.join(" "), CHILD_LIMIT.as_secs());
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    };
-    (status, std::fs::read_to_string(&err_path).map(|s| s.to_string()).unwrap_or_default())
-}
-
 /// Exit 0, or 1 with a message.
-fn check_outcome(args: &[String], status: std::process::ExitStatus, stderr: &str) -> Result<(), String> {
-    let what = || format!("dem {}: status {status:?}, stderr: {stderr}", args.join(" "));
-    match status.code() {
+fn check_outcome(args: &[String], outcome: &support::Capped) -> Result<(), String> {
+    let stderr = &outcome.stderr;
+    match outcome.code {
         Some(0) => Ok(()),
         Some(1) if !stderr.trim().is_empty() && !stderr.contains("panicked") => Ok(()),
-        _ => Err(what()),
+        _ => Err(format!("dem {}: {outcome}, stderr: {stderr}", args.join(" "))),
     }
 }
 
@@ -325,10 +297,10 @@ fn analyze(input: &Input, options: &[String], single_file: bool) -> Result<(), S
     args.extend(options.iter().cloned());
     args.push("--out".into());
     args.push(dir.join("out").display().to_string());
-    let (status, stderr) = run_capped(&args, &dir);
-    let result = check_outcome(&args, status, &stderr);
+    let outcome = support::dem_capped(&args, &dir, MEMORY_KIB, CHILD_LIMIT);
     std::fs::remove_dir_all(&dir).unwrap();
-    result
+    assert!(!outcome.timed_out, "dem {} ran past {} s", args.join(" "), CHILD_LIMIT.as_secs());
+    check_outcome(&args, &outcome)
 }
 
 fn pick(list: &[&str], k: Option<usize>, flag: &str, out: &mut Vec<String>) {

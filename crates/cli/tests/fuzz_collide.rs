@@ -8,10 +8,11 @@
 //! The case count is 150 by default (a few seconds); set `DEM_FUZZ_CASES` for longer runs, e.g.
 //! `DEM_FUZZ_CASES=3000 cargo test --release -p dem-cli --test fuzz_collide`.
 
+mod support;
+
 use proptest::prelude::*;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::path::PathBuf;
+use std::time::Duration;
 
 /// Address-space cap of each child (KiB).
 const MEMORY_KIB: u64 = 2_000_000;
@@ -23,49 +24,20 @@ fn cases() -> u32 {
     std::env::var("DEM_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(150)
 }
 
-/// Runs `dem ARGS` under the memory cap and the time limit: (exit status, stderr), or `None`
-/// if it ran past the limit (then killed).
-fn run_capped(args: &[String], dir: &Path) -> Option<(std::process::ExitStatus, String)> {
-    let err_path = dir.join("stderr.txt");
-    let err = std::fs::File::create(&err_path).unwrap();
-    let mut child = Command::new("sh")
-        .arg("-c")
-        .arg(format!("ulimit -v {MEMORY_KIB}; exec \"$0\" \"$@\""))
-        .arg(env!("CARGO_BIN_EXE_dem"))
-        .args(args)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::from(err))
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return Some((s, std::fs::read_to_string(&err_path).unwrap_or_default()));
-        }
-        if start.elapsed() > CHILD_LIMIT {
-            let _ = child.kill();
-            let _ = child.wait();
-            return None;
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-}
-
 /// Runs `dem ARGS` and checks the outcome: exit 0, or 1 with a message.
 fn check(args: &[String]) -> Result<(), String> {
     let dir = scratch();
-    let outcome = run_capped(args, &dir);
+    let outcome = support::dem_capped(args, &dir, MEMORY_KIB, CHILD_LIMIT);
     std::fs::remove_dir_all(&dir).unwrap();
     let line = args.join(" ");
-    let Some((status, stderr)) = outcome else {
+    if outcome.timed_out {
         return Err(format!("dem {line}: ran past {} s", CHILD_LIMIT.as_secs()));
-    };
-    match status.code() {
+    }
+    let stderr = &outcome.stderr;
+    match outcome.code {
         Some(0) => Ok(()),
         Some(1) if !stderr.trim().is_empty() && !stderr.contains("panicked") => Ok(()),
-        _ => Err(format!("dem {line}: status {status:?}, stderr: {}", stderr.chars().take(600).collect::<String>())),
+        _ => Err(format!("dem {line}: {outcome}, stderr: {}", stderr.chars().take(600).collect::<String>())),
     }
 }
 

@@ -18,6 +18,8 @@ use dem_cli::scenario::{DEFAULT_PRESET, ModelKind, PAPER_PRESET, parse_scenario}
 use dem_cli::validate::validate;
 use proptest::prelude::*;
 
+mod support;
+
 /// Largest estimate (bytes) of a scenario built in this process.
 const IN_PROCESS_BYTES: f64 = 256e6;
 
@@ -198,39 +200,18 @@ fn run_capped(text: &str, sets: &[String], case: u64) {
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("fuzz.toml");
     std::fs::write(&file, text).unwrap();
-    let err_path = dir.join("stderr");
-    let start = std::time::Instant::now();
-    let mut child = std::process::Command::new("sh")
-        .arg("-c")
-        .arg(format!("ulimit -v {CHILD_CAP_KIB} && exec \"$0\" \"$@\""))
-        .arg(env!("CARGO_BIN_EXE_dem"))
-        .arg("run")
-        .arg(&file)
-        .args(["--quiet", "--stop-after", "0", "--set", &format!("limits.memory_gb={CHILD_MEMORY_GB}"), "--out"])
-        .arg(dir.join("out"))
-        .args(sets.iter().flat_map(|set| ["--set", set.as_str()]))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::fs::File::create(&err_path).unwrap())
-        .spawn()
-        .unwrap();
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break Some(status);
-        }
-        if start.elapsed().as_secs() > 60 {
-            child.kill().unwrap();
-            child.wait().unwrap();
-            break None;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    };
-    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
+    let memory = format!("limits.memory_gb={CHILD_MEMORY_GB}");
+    let mut args: Vec<&std::ffi::OsStr> = vec!["run".as_ref(), file.as_ref()];
+    args.extend(["--quiet", "--stop-after", "0", "--set", &memory, "--out"].map(std::ffi::OsStr::new));
+    let out = dir.join("out");
+    args.push(out.as_ref());
+    args.extend(sets.iter().flat_map(|set| ["--set", set.as_str()]).map(std::ffi::OsStr::new));
+    let o = support::dem_capped(args, &dir, CHILD_CAP_KIB, std::time::Duration::from_secs(60));
     let _ = std::fs::remove_dir_all(&dir);
-    let code = status.and_then(|s| s.code());
+    let (code, stderr) = (o.code, &o.stderr);
     assert!(
         matches!(code, Some(0 | 1)) && !stderr.contains("panicked") && !stderr.contains("memory allocation"),
-        "exit {code:?} after {:.1} s under ulimit -v {CHILD_CAP_KIB}: {stderr}\n--- sets {sets:?}, scenario:\n{text}",
-        start.elapsed().as_secs_f64()
+        "{o} under ulimit -v {CHILD_CAP_KIB}: {stderr}\n--- sets {sets:?}, scenario:\n{text}"
     );
 }
 
