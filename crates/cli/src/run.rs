@@ -612,8 +612,8 @@ pub fn execute<M: ContactModel>(
             && let Some(t) = &mut tracking
         {
             t.tracker.set_dt(stage.dt);
-            // Force histories of at most `history_contact_times` contact times (issue 14: a
-            // resting contact would otherwise grow one without bound).
+            // Force histories of contacts of at most 10 contact times (a resting contact would
+            // otherwise grow one without bound); longer contacts end `enduring`.
             let bound = max_history_steps_for(DEFAULT_HISTORY_CONTACT_TIMES, built.contact_time, stage.dt);
             t.tracker.set_max_history_steps(bound.unwrap_or(u64::MAX));
             t.tracker.adopt_contacts_in_progress(&built.simulation);
@@ -703,8 +703,6 @@ pub fn execute<M: ContactModel>(
             if let Some(signal) = control.stop.as_ref().and_then(StopRequest::requested) {
                 stop_signal = Some(signal);
                 stopped = true;
-                // The stage's bookkeeping below (ended_by) is for a stage that ran out.
-                current = (k, done);
                 break 'stages;
             }
         }
