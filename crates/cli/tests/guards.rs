@@ -307,3 +307,39 @@ fn resume_keeps_threads_and_usage_errors_exit_one() {
     assert!(stderr(&o).contains("no such directory"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Contacts longer than the force-history bound (10 contact times: 100 steps at t_c/10) keep
+/// their row in collisions.csv, same columns, with regime `enduring`; shorter ones are
+/// classified as before; summary.json counts them. The default preset's initial lattice
+/// settles in contacts of about 102 steps.
+#[test]
+fn long_contacts_are_recorded_as_enduring() {
+    let dir = scratch("enduring");
+    let out = dir.join("run");
+    let o = dem().args(["run", "--stop-after", "2000", "-q", "--out"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.last(), Some(&"regime"));
+    let (mut enduring, mut rows) = (0u64, 0u64);
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), header.len(), "{line}");
+        let steps: u64 = cells[1].parse::<u64>().unwrap() - cells[0].parse::<u64>().unwrap();
+        let regime = *cells.last().unwrap();
+        rows += 1;
+        if regime == "enduring" {
+            enduring += 1;
+            // Begin and end are the steps before touching and after separating: more than the
+            // bound's 100 steps of contact lie between them.
+            assert!(steps > 100, "{line}");
+        } else if steps < 100 {
+            assert_ne!(regime, "unclassified", "a short contact keeps its regime: {line}");
+        }
+    }
+    assert!(enduring > 0 && enduring < rows, "{enduring} enduring of {rows}");
+    let summary = json(&out.join("summary.json"));
+    assert_eq!(summary["collisions"]["n_enduring"], enduring, "{summary}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
