@@ -75,7 +75,7 @@ fn a_motion_of_ones_own_drives_the_base_exactly() {
         let expected = 0.25 * t.min(1.0) * t.min(1.0);
         let state = sim.wall_state(0);
         assert_eq!(state.height, expected, "base_z at t = {t}");
-        assert_eq!(state.velocity, if t < 1.0 { 0.5 * t } else { 0.0 });
+        assert_eq!(state.velocity.z, if t < 1.0 { 0.5 * t } else { 0.0 });
     }
 }
 

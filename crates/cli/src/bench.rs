@@ -280,7 +280,7 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
                     sampler.arm();
                     sim.run_observed(1, &mut (&mut *tracker, &mut *sampler)).map_err(|e| e.to_string())?;
                     let base = sim.wall_state(built.base);
-                    sampler.sample(sim.particles(), BaseState { z: base.height, velocity: base.velocity }, 0.0);
+                    sampler.sample(sim.particles(), BaseState { z: base.height, velocity: base.velocity.z }, 0.0);
                     left -= to_sample;
                 }
                 collisions_tracked += tracker.take_records().len() as u64;

@@ -941,7 +941,7 @@ fn step_chunk<M: ContactModel, I: CheckpointIntegrator>(
         if result.is_ok() {
             let base = sim.wall_state(built.base);
             let phase = (s.frequency * sim.time() + s.phase / std::f64::consts::TAU).rem_euclid(1.0);
-            s.sampler.sample(sim.particles(), BaseState { z: base.height, velocity: base.velocity }, phase);
+            s.sampler.sample(sim.particles(), BaseState { z: base.height, velocity: base.velocity.z }, phase);
         }
     }
     result.map_err(|e| (e, built.simulation.step_count() - start))

@@ -66,6 +66,7 @@ pub mod normal;
 pub mod regime;
 pub mod rolling;
 pub mod tangential;
+pub mod wall_law;
 pub mod walton;
 
 pub use collision::{CollisionBody, CollisionOperator, CollisionOutcome, CollisionQuantities};
@@ -79,6 +80,7 @@ pub use rolling::{ConstantDirectionalTorque, NoRolling, RollingLaw};
 pub use tangential::{
     FirstIncrement, FrictionBound, LinearTangential, TangentialLaw, TangentialOrdering, TangentialSpring,
 };
+pub use wall_law::{SmoothLinear, WallLaw, WallLawHistory};
 pub use walton::{WaltonImpulse, WaltonOperator};
 
 use std::fmt::Debug;

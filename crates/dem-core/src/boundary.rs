@@ -8,6 +8,7 @@
 
 use crate::Vec3;
 use crate::motion::Motion;
+use contact_models::ContactModel;
 use parry3d_f64::shape::HalfSpace;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -145,8 +146,127 @@ impl WallMotion {
     }
 }
 
+/// Instantaneous placement and velocity of a boundary, evaluated once per step: boundaries
+/// translate rigidly (they do not turn), so one displacement and one velocity say it all.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WallState {
+    /// Height (length): for a horizontal plane, the plane's height; for another boundary, the
+    /// height of its reference point (its `point`, `center` or the mesh origin) plus the
+    /// vertical displacement.
+    pub height: f64,
+    /// Displacement of the boundary from its reference placement (length).
+    pub displacement: Vec3,
+    /// Velocity of the boundary (length/time); for a plane, components within the plane slide
+    /// it within itself (the contact's slip velocity sees them; its position does not change).
+    pub velocity: Vec3,
+}
+
+impl WallState {
+    /// A boundary at its reference placement, at rest, whose reference point is at `height`
+    /// (length).
+    pub fn at_rest(height: f64) -> Self {
+        Self { height, displacement: Vec3::zeros(), velocity: Vec3::zeros() }
+    }
+
+    /// The boundary's whole velocity (length/time).
+    #[inline(always)]
+    pub fn velocity_vector(&self) -> Vec3 {
+        self.velocity
+    }
+}
+
+/// Where a sphere touches a boundary: the contact normal and the overlap.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Touch {
+    /// Unit normal from the sphere's centre towards the boundary (body i → body j).
+    pub normal: Vec3,
+    /// Overlap `δ = R − s` (length), with `s` the signed distance from the surface to the
+    /// centre, positive on the particles' side. `δ > R` means the centre is behind the
+    /// surface: the particle has escaped.
+    pub overlap: f64,
+}
+
+/// A boundary the particles touch: its geometry, its motion and its own contact law. The
+/// engine ([`crate::Simulation`]) is generic over the boundary type, so the geometry and the law
+/// are inlined into the force loop; a set of mixed boundaries is one enum ([`AnyWall`]) or a
+/// type of one's own.
+///
+/// A boundary translates rigidly with its [`WallMotion`]: [`Boundary::state`] gives its
+/// displacement and velocity at a time, and [`Boundary::touch`] finds the contact of a sphere
+/// with the boundary so displaced. The wall is an infinite-mass body that does not spin: the
+/// contact law sees `m* = m`, `R* = R` and the slip of the particle against the wall's velocity.
+///
+/// ```
+/// use contact_models::{ContactModel, SmoothLinear};
+/// use dem_core::{Boundary, Touch, Vec3, WallMotion, WallState};
+///
+/// /// A sphere the particles stay outside of, fixed at the origin (radius in lengths).
+/// #[derive(Clone, Debug)]
+/// struct Boulder { radius: f64, law: SmoothLinear, motion: WallMotion }
+///
+/// impl Boundary for Boulder {
+///     type Law = SmoothLinear;
+///     fn name(&self) -> &str { "boulder" }
+///     fn law(&self) -> &SmoothLinear { &self.law }
+///     fn motion(&self) -> &WallMotion { &self.motion }
+///     fn state(&self, t: f64) -> WallState { self.motion.state(0.0, t) }
+///     fn touch(&self, state: &WallState, centre: &Vec3, radius: f64) -> Option<Touch> {
+///         let offset = centre - state.displacement;
+///         let distance = offset.norm();
+///         let overlap = radius - (distance - self.radius);
+///         (overlap > 0.0).then(|| Touch { normal: -offset / distance, overlap })
+///     }
+///     fn clearance(&self, point: &Vec3) -> f64 { point.norm() - self.radius }
+/// }
+///
+/// let law = SmoothLinear::elastic(1e5).unwrap();
+/// let boulder = Boulder { radius: 2.0, law, motion: WallMotion::Fixed };
+/// let touch = boulder.touch(&boulder.state(0.0), &Vec3::new(0.0, 0.0, 2.4), 0.5).unwrap();
+/// assert!((touch.overlap - 0.1).abs() < 1e-12 && touch.normal == Vec3::new(0.0, 0.0, -1.0));
+/// ```
+pub trait Boundary: Clone + std::fmt::Debug + Send + Sync {
+    /// The contact law between a particle (body i) and this boundary (body j).
+    type Law: ContactModel;
+
+    /// Name used in outputs and errors (`base`, `lid`, ...).
+    fn name(&self) -> &str;
+
+    /// The contact law.
+    fn law(&self) -> &Self::Law;
+
+    /// The motion about the reference placement.
+    fn motion(&self) -> &WallMotion;
+
+    /// Placement and velocity at time `t` (time).
+    fn state(&self, t: f64) -> WallState;
+
+    /// The contact of a sphere of radius `radius` (length) centred at `centre` with the
+    /// boundary in `state`, or `None` if they do not overlap. At most one contact per
+    /// particle and boundary: where a sphere touches several faces of one boundary at once
+    /// (an edge or vertex of a mesh), the boundary returns the one nearest contact.
+    fn touch(&self, state: &WallState, centre: &Vec3, radius: f64) -> Option<Touch>;
+
+    /// A lower bound on the signed distance (length) from the surface at its reference
+    /// placement to `point`, positive on the particles' side. The engine skips a particle's
+    /// contact test with this boundary until the next neighbour-list build when
+    /// `clearance − reach − R` exceeds a skin, `reach` being the motion's largest displacement
+    /// ([`WallMotion::peak_displacement`]); so it must never exceed the true distance.
+    fn clearance(&self, point: &Vec3) -> f64;
+
+    /// Whether a sphere of radius `radius` centred at `point` lies wholly on the particles'
+    /// side at the reference placement (for placement checks; default from
+    /// [`Boundary::clearance`], exact when the clearance is the distance).
+    fn contains(&self, point: &Vec3, radius: f64) -> bool {
+        self.clearance(point) >= radius
+    }
+}
+
+/// The contact history a particle keeps with a boundary of type `B`: its law's.
+pub type WallHistory<B> = <<B as Boundary>::Law as ContactModel>::History;
+
 /// A horizontal plane wall with its own contact law `M` (for the lid, typically frictionless
-/// and undamped; for the base, the particle law or its own parameters).
+/// and undamped; for the base, the particle law or its own parameters). The paper bed's base
+/// and lid; [`Plane`] is a plane of any orientation.
 #[derive(Clone, Debug)]
 pub struct PlaneWall<M> {
     /// Name used in outputs and errors (`base`, `lid`, ...).
@@ -161,38 +281,26 @@ pub struct PlaneWall<M> {
     pub model: M,
 }
 
-/// Instantaneous position and velocity of a wall, evaluated once per step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct WallState {
-    /// Height of the plane (length).
-    pub height: f64,
-    /// Vertical velocity of the plane (length/time).
-    pub velocity: f64,
-    /// `+1` if particles are above, `−1` if below.
-    pub sign: f64,
-    /// Velocity of the plane within itself (x and y; length/time): zero unless its motion
-    /// slides it ([`WallMotion::sliding_velocity`]).
-    pub sliding: Vec3,
-}
-
-impl WallState {
-    /// A wall at `height` (length), at rest, particles on the side `sign`.
-    pub fn at_rest(height: f64, sign: f64) -> Self {
-        Self { height, velocity: 0.0, sign, sliding: Vec3::zeros() }
-    }
-
-    /// The wall's whole velocity (length/time).
-    #[inline(always)]
-    pub fn velocity_vector(&self) -> Vec3 {
-        Vec3::new(self.sliding.x, self.sliding.y, self.velocity)
-    }
-}
-
-impl WallState {
-    /// Signed distance from the plane to the point `z` on the particles' side (length).
-    #[inline(always)]
-    pub fn distance(&self, z: f64) -> f64 {
-        self.sign * (z - self.height)
+impl WallMotion {
+    /// The state of a boundary moved by this motion whose reference point is at height
+    /// `height` (length), at time `t`: `height + z(t)`, the displacement and the velocity.
+    #[inline]
+    pub fn state(&self, height: f64, t: f64) -> WallState {
+        match self {
+            WallMotion::Fixed => WallState::at_rest(height),
+            &WallMotion::Sinusoidal { .. } => {
+                let dz = self.displacement(t);
+                WallState {
+                    height: height + dz,
+                    displacement: Vec3::new(0.0, 0.0, dz),
+                    velocity: Vec3::new(0.0, 0.0, self.velocity(t)),
+                }
+            }
+            WallMotion::Custom(m) => {
+                let displacement = m.displacement(t);
+                WallState { height: height + displacement.z, displacement, velocity: m.velocity(t) }
+            }
+        }
     }
 }
 
@@ -200,12 +308,7 @@ impl<M> PlaneWall<M> {
     /// Position and velocity at time `t`.
     #[inline]
     pub fn state(&self, t: f64) -> WallState {
-        WallState {
-            height: self.height + self.motion.displacement(t),
-            velocity: self.motion.velocity(t),
-            sign: self.facing.sign(),
-            sliding: self.motion.sliding_velocity(t),
-        }
+        self.motion.state(self.height, t)
     }
 
     /// The wall's solid region as a parry half-space in the wall's frame: the returned shape
@@ -220,6 +323,41 @@ impl<M> PlaneWall<M> {
     #[inline]
     pub fn contact_normal(&self) -> Vec3 {
         Vec3::new(0.0, 0.0, -self.facing.sign())
+    }
+}
+
+impl<M: ContactModel> Boundary for PlaneWall<M> {
+    type Law = M;
+
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    #[inline(always)]
+    fn law(&self) -> &M {
+        &self.model
+    }
+
+    fn motion(&self) -> &WallMotion {
+        &self.motion
+    }
+
+    #[inline]
+    fn state(&self, t: f64) -> WallState {
+        PlaneWall::state(self, t)
+    }
+
+    /// Overlap `R − s(z − h)` with `s = ±1` the facing: one subtraction for the bed's walls.
+    #[inline(always)]
+    fn touch(&self, state: &WallState, centre: &Vec3, radius: f64) -> Option<Touch> {
+        let sign = self.facing.sign();
+        let overlap = radius - sign * (centre.z - state.height);
+        (overlap > 0.0).then(|| Touch { normal: Vec3::new(0.0, 0.0, -sign), overlap })
+    }
+
+    #[inline]
+    fn clearance(&self, point: &Vec3) -> f64 {
+        self.facing.sign() * (point.z - self.height)
     }
 }
 
@@ -245,11 +383,13 @@ mod tests {
     fn distance_matches_parry() {
         use parry3d_f64::query::PointQuery;
         for facing in [WallFacing::Up, WallFacing::Down] {
-            let wall = PlaneWall { name: "w".into(), height: 2.0, facing, motion: WallMotion::Fixed, model: () };
+            let model = contact_models::SmoothLinear::elastic(1e5).unwrap();
+            let wall = PlaneWall { name: "w".into(), height: 2.0, facing, motion: WallMotion::Fixed, model };
             let state = wall.state(0.0);
             let shape = wall.half_space();
             for z in [2.5, 3.0, 1.0, 0.5, 1.7] {
-                let d = state.distance(z);
+                let d = wall.clearance(&Vec3::new(0.3, -0.2, z));
+                assert_eq!(d, wall.facing.sign() * (z - state.height));
                 if d > 0.0 {
                     let pose = parry3d_f64::math::Pose::from_translation(parry3d_f64::math::Vector::new(0.0, 0.0, 2.0));
                     let p = parry3d_f64::math::Vector::new(0.3, -0.2, z);

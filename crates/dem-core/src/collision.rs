@@ -29,7 +29,7 @@
 //! ```
 
 use crate::Vec3;
-use crate::boundary::WallState;
+use crate::boundary::Touch;
 use crate::contact::{pair_contact, pair_loads, wall_contact, wall_loads};
 use crate::particle::Particle;
 use contact_models::regime::{self, Regime};
@@ -242,7 +242,8 @@ pub fn collide<M: ContactModel, I: Integrator>(
         }
         Target::Wall => None,
     };
-    let wall = WallState::at_rest(0.0, 1.0);
+    // The wall: the plane z = 0 with the particles above, at rest.
+    let wall_velocity = Vec3::zeros();
     let before = (body_of(&moving), partner.as_ref().map_or(CollisionBody::wall(Vec3::zeros()), body_of));
     let slip_before = {
         let g = contact_models::collision::contact_velocity(&before.0, &before.1, &normal);
@@ -290,8 +291,10 @@ pub fn collide<M: ContactModel, I: Integrator>(
                     None => moving.radius + p.radius - separation.norm(),
                 }
             }
-            None => match wall_contact(model, &moving, 0, &wall, dt) {
-                Some(contact) => {
+            None => match (moving.radius - moving.position.z > 0.0).then_some(moving.radius - moving.position.z) {
+                Some(overlap) => {
+                    let touch = Touch { normal: Vec3::new(0.0, 0.0, -1.0), overlap };
+                    let contact = wall_contact(model, &moving, 0, &touch, &wall_velocity, dt);
                     let f = model.force(&contact.state, &mut history);
                     let (force, torque) = wall_loads(&contact, &f);
                     moving.force += force;
@@ -299,7 +302,7 @@ pub fn collide<M: ContactModel, I: Integrator>(
                     record(&mut samples, options, time, &contact.state, &f, &slip_direction);
                     contact.state.normal_overlap
                 }
-                None => moving.radius - wall.distance(moving.position.z),
+                None => moving.radius - moving.position.z,
             },
         };
         integrator.post_force(&mut moving.body(), &mut moving_state, dt);

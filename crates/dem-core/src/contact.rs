@@ -3,7 +3,7 @@
 //! built here and only here, so the two cannot drift apart.
 
 use crate::Vec3;
-use crate::boundary::WallState;
+use crate::boundary::Touch;
 use crate::particle::Particle;
 use contact_models::{ContactForce, ContactModel, ContactPartner, ContactState};
 
@@ -104,27 +104,25 @@ pub struct WallContact {
     pub lever: f64,
 }
 
-/// The contact between particle `p` and the wall of index `wall_index` in state `wall`, or
-/// `None` if they do not overlap. The wall is an infinite-mass flat body that does not spin:
-/// `m* = m`, `R* = R`, `R_j = ∞`, relative spin `ω_i`.
+/// The contact between particle `p` and the wall of index `wall_index`, whose surface `touch`
+/// found ([`Boundary::touch`](crate::Boundary::touch)) and which moves at `wall_velocity`
+/// (length/time). The wall is an infinite-mass body that does not spin: `m* = m`, `R* = R`,
+/// `R_j = ∞`, relative spin `ω_i`.
 #[inline(always)]
 pub fn wall_contact<M: ContactModel>(
     model: &M,
     p: &Particle,
     wall_index: usize,
-    wall: &WallState,
+    touch: &Touch,
+    wall_velocity: &Vec3,
     dt: f64,
-) -> Option<WallContact> {
-    let overlap = p.radius - wall.distance(p.position.z);
-    if overlap <= 0.0 {
-        return None;
-    }
-    let normal = Vec3::new(0.0, 0.0, -wall.sign);
+) -> WallContact {
+    let Touch { normal, overlap } = *touch;
     let lever = model.wall_lever_arm(p.radius, overlap);
-    let relative = p.velocity - wall.velocity_vector();
+    let relative = p.velocity - wall_velocity;
     let normal_velocity = relative.dot(&normal);
     let slip = (relative - normal_velocity * normal) + lever * p.angular_velocity.cross(&normal);
-    Some(WallContact {
+    WallContact {
         state: ContactState {
             normal,
             normal_overlap: overlap,
@@ -140,7 +138,7 @@ pub fn wall_contact<M: ContactModel>(
             partner: ContactPartner::Wall(wall_index),
         },
         lever,
-    })
+    }
 }
 
 /// Force and torque on the particle of a wall contact: the torque is `l n̂ × F_t` plus the

@@ -75,6 +75,21 @@ impl LatticeBed {
     /// upward, then Gaussian velocities with zero total momentum. No two particles overlap.
     /// The same `rng` state gives the same bed.
     pub fn place(&self, domain: &PeriodicBox, rng: &mut Rng) -> Result<Vec<Particle>, PlacementError> {
+        self.place_within(domain, rng, |_, _| true)
+    }
+
+    /// [`LatticeBed::place`] inside a container: the lattice sites are taken in order (layer
+    /// by layer, row by row) and a site is used only if `inside(centre, R_max)` holds for it
+    /// (for example every boundary's [`crate::Boundary::contains`]: the lattice clipped to a
+    /// cylinder). With every site inside, this is `place` exactly. Fails with
+    /// [`PlacementError::DoesNotFit`] when the sites inside run out below `top` (`per_layer`
+    /// then counts the sites inside the last layer tried).
+    pub fn place_within(
+        &self,
+        domain: &PeriodicBox,
+        rng: &mut Rng,
+        inside: impl Fn(&Vec3, f64) -> bool,
+    ) -> Result<Vec<Particle>, PlacementError> {
         let diameters: Vec<f64> = (0..self.count)
             .map(|_| self.diameter * (1.0 + self.polydispersity * (2.0 * rng.uniform() - 1.0)))
             .collect();
@@ -88,21 +103,52 @@ impl LatticeBed {
         let Some(per_layer) = nx.checked_mul(ny) else {
             return Err(PlacementError::BoxTooLarge { diameter: d_max, lx: domain.lx, ly: domain.ly });
         };
-        let layers = self.count.div_ceil(per_layer);
         let dz = self.layer_spacing.max(1.0) * d_max;
-        let needed = self.bottom + layers.saturating_sub(1) as f64 * dz;
-        if self.count > 0 && needed > self.top {
-            return Err(PlacementError::DoesNotFit { count: self.count, layers, per_layer, needed, top: self.top });
+        // Sites in order; those outside the container are skipped.
+        let mut sites = Vec::with_capacity(self.count);
+        // `inside_last`: sites inside the last layer tried (before any, every site of a layer).
+        let (mut layer, mut inside_last) = (0usize, per_layer);
+        while sites.len() < self.count {
+            let z = self.bottom + layer as f64 * dz;
+            if z > self.top {
+                // Reported as the layers the count needs at the last layer's capacity (for an
+                // open box: every layer's, as `place` always reported it).
+                let per_layer = inside_last.max(1);
+                let layers = self.count.div_ceil(per_layer);
+                let needed = self.bottom + layers.saturating_sub(1) as f64 * dz;
+                return Err(PlacementError::DoesNotFit {
+                    count: self.count,
+                    layers,
+                    per_layer: inside_last,
+                    needed,
+                    top: self.top,
+                });
+            }
+            inside_last = 0;
+            for in_layer in 0..per_layer {
+                let site = Vec3::new((in_layer % nx) as f64 * sx + 0.5 * sx, (in_layer / nx) as f64 * sy + 0.5 * sy, z);
+                if inside(&site, 0.5 * d_max) {
+                    inside_last += 1;
+                    if sites.len() < self.count {
+                        sites.push(site);
+                    }
+                }
+            }
+            if inside_last == 0 && layer == 0 {
+                // No site of the first layer is inside: none of the others will be either
+                // for a container with vertical sides; report it at once.
+                return Err(PlacementError::DoesNotFit {
+                    count: self.count,
+                    layers: 1,
+                    per_layer: 0,
+                    needed: z,
+                    top: self.top,
+                });
+            }
+            layer += 1;
         }
         let mut particles = Vec::with_capacity(self.count);
-        for (k, &d) in diameters.iter().enumerate() {
-            let layer = k / per_layer;
-            let in_layer = k % per_layer;
-            let position = Vec3::new(
-                (in_layer % nx) as f64 * sx + 0.5 * sx,
-                (in_layer / nx) as f64 * sy + 0.5 * sy,
-                self.bottom + layer as f64 * dz,
-            );
+        for (k, (&d, &position)) in diameters.iter().zip(&sites).enumerate() {
             let velocity = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * self.velocity_spread;
             let mass = self.density * std::f64::consts::PI * d * d * d / 6.0;
             particles.push(Particle::solid_sphere(k as u64, position, velocity, 0.5 * d, mass));

@@ -43,22 +43,26 @@ pub mod collision;
 pub mod contact;
 pub mod domain;
 pub mod init;
+pub mod mesh;
 pub mod motion;
 pub mod neighbour;
 pub mod observer;
 pub mod particle;
 mod pool;
 pub mod rng;
+pub mod shapes;
 pub mod simulation;
 pub mod state;
 
-pub use boundary::{PlaneWall, WallFacing, WallMotion, WallState};
+pub use boundary::{Boundary, PlaneWall, Touch, WallFacing, WallHistory, WallMotion, WallState};
 pub use domain::PeriodicBox;
 pub use init::{LatticeBed, PlacementError};
+pub use mesh::{MeshError, MeshFeature, MeshTouch, StlError, TriangleMesh, parse_stl};
 pub use neighbour::{NeighbourList, Pair};
 pub use observer::{ContactEvent, ContactObserver, EventBody, ForceEvent, NoObserver, Partner, PartnerId};
 pub use particle::Particle;
 pub use rng::Rng;
+pub use shapes::{AnyWall, Cylinder, MeshWall, Plane, ShapeError};
 pub use simulation::{
     Body, EnergyLedger, LedgerBlock, LedgerChannels, LedgerState, MAX_LEDGER_WALLS, MAX_OVERLAP_FRACTION, SetupError,
     Simulation, SimulationBuilder, SimulationError, StepStatistics,

@@ -4,15 +4,16 @@
 //! * The pair list holds every pair closer than `R_i + R_j + skin` at the last build. It is
 //!   rebuilt only when some particle has moved more than half the skin since then, so no
 //!   contact can be missed in between.
-//! * The grid is one of *columns*: cells of the periodic `x`–`y` plane at least one cutoff
-//!   wide, unbounded in `z`, each holding its particles sorted by height. A particle's
-//!   candidates in a neighbouring column are the run of that column within one cutoff of its
-//!   height, found by a cursor that only advances (particles of a column come by height).
-//!   Memory and time so do not grow with the height of the box (a lone particle near a lid
-//!   at 1000 d costs nothing), and the search visits 9 columns
-//!   per particle, not 27 cells most of which are empty in a fluidised bed (in a 3-d grid
-//!   with cells of one cutoff the bed of the paper has about eight cells per particle; at
-//!   N = 6400 the 3-d search took about 0.7 ms per build on two threads).
+//! * The grid is one of *columns*: cells of the `x`–`y` plane at least one cutoff wide
+//!   (where the box is), unbounded in `z`, each holding its particles sorted by height. A
+//!   particle's candidates in a neighbouring column are the run of that column within one
+//!   cutoff of its height, found by a cursor that only advances (particles of a column come by
+//!   height). Memory and time so do not grow with the height of the box (a lone particle near
+//!   a lid at 1000 d costs nothing), and the search visits 9 columns per particle (fewer at
+//!   the ends of a walled axis, where the grid does not wrap), not 27 cells most of which are
+//!   empty in a fluidised bed (in a 3-d grid with cells of one cutoff the bed of the paper
+//!   has about eight cells per particle; at N = 6400 the 3-d search took about 0.7 ms per
+//!   build on two threads).
 //! * The history of pair `k` lives in `histories[k]`, contiguous with the pairs, so the force
 //!   loop reads it in order. At a rebuild the histories of the pairs in contact are carried
 //!   over by a sorted merge on the key `(smaller id, larger id)` (style.md §3); each pair is
@@ -153,10 +154,11 @@ impl Search<'_> {
             if own != current {
                 current = own;
                 stencil = 0;
-                for &oy in offsets(shape.ny) {
-                    let cy = wrap(iy, oy, shape.ny);
-                    for &ox in offsets(shape.nx) {
-                        let c = shape.index(wrap(ix, ox, shape.nx), cy);
+                let (columns_x, count_x) = adjacent(ix, shape.nx, shape.periodic_x);
+                let (columns_y, count_y) = adjacent(iy, shape.ny, shape.periodic_y);
+                for &cy in &columns_y[..count_y] {
+                    for &cx in &columns_x[..count_x] {
+                        let c = shape.index(cx, cy);
                         cursors[stencil] = grid.column_start[c] as usize;
                         ends[stencil] = grid.column_start[c + 1] as usize;
                         stencil += 1;
@@ -214,18 +216,35 @@ pub(crate) struct GridShape {
     ny: usize,
     inv_cx: f64,
     inv_cy: f64,
+    /// Whether the columns wrap along `x` (the box is periodic there).
+    periodic_x: bool,
+    /// Whether the columns wrap along `y`.
+    periodic_y: bool,
 }
 
 impl GridShape {
     /// The columns for a box and a neighbour cutoff (length): as many as fit, each at least
-    /// one cutoff wide.
+    /// one cutoff wide (one column narrower than the cutoff along a walled side shorter than
+    /// it).
     fn new(domain: &PeriodicBox, cutoff: f64) -> Self {
         let nx = ((domain.lx / cutoff) as usize).max(1);
         let ny = ((domain.ly / cutoff) as usize).max(1);
-        GridShape { nx, ny, inv_cx: nx as f64 / domain.lx, inv_cy: ny as f64 / domain.ly }
+        GridShape {
+            nx,
+            ny,
+            inv_cx: nx as f64 / domain.lx,
+            inv_cy: ny as f64 / domain.ly,
+            periodic_x: domain.periodic_x(),
+            periodic_y: domain.periodic_y(),
+        }
     }
 
-    /// The column of a position wrapped into the box.
+    /// The column of a position wrapped into the box. A coordinate outside `[0, l)` (on a
+    /// walled axis, where nothing wraps it) falls in the end column on its side: the
+    /// float-to-integer cast saturates (a negative or NaN value gives 0) and the `min` caps
+    /// the rest. Clamping keeps neighbouring columns neighbours (columns at least one cutoff
+    /// wide, a pair within the cutoff lies in the same or adjacent columns), so the search
+    /// still finds all pairs of such a particle.
     #[inline]
     pub(crate) fn column_of(&self, p: &Vec3) -> u32 {
         let (ix, iy) = self.column(p);
@@ -247,6 +266,30 @@ impl GridShape {
     fn index(&self, ix: usize, iy: usize) -> usize {
         iy * self.nx + ix
     }
+}
+
+/// The columns adjacent to column `i` of `n` along one axis, `i` included, in the order the
+/// search visits them, and how many there are: on a periodic axis `i − 1, i, i + 1` modulo `n`
+/// (distinct: fewer when `n < 3`); on a walled axis those of them within `0..n`, the two end
+/// columns not adjacent.
+#[inline]
+fn adjacent(i: usize, n: usize, periodic: bool) -> ([usize; 3], usize) {
+    let mut out = [0; 3];
+    let mut count = 0;
+    if periodic {
+        for &offset in offsets(n) {
+            out[count] = wrap(i, offset, n);
+            count += 1;
+        }
+    } else {
+        for j in [i.wrapping_sub(1), i, i + 1] {
+            if j < n {
+                out[count] = j;
+                count += 1;
+            }
+        }
+    }
+    (out, count)
 }
 
 /// Distinct neighbour offsets `{-1, 0, 1}` modulo `n` (fewer when `n < 3`).
@@ -274,7 +317,7 @@ fn wrap(i: usize, offset: usize, n: usize) -> usize {
 /// Errors in neighbour-search set-up.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum NeighbourError {
-    /// The periodic box is too small for a unique nearest image.
+    /// The box is too small along a periodic side for a unique nearest image.
     #[error(
         "box side {side} = {value} is too small: it must exceed twice the neighbour cutoff {cutoff} (largest diameter + skin)"
     )]
@@ -346,11 +389,17 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
         self.builds
     }
 
-    /// Checks that the box admits the cutoff for particles of largest radius `max_radius`.
+    /// Checks that the box admits the cutoff for particles of largest radius `max_radius`:
+    /// each periodic side must exceed twice the cutoff, so that a particle lies within the
+    /// cutoff of at most one image of another (the minimum image is then the only one a pair
+    /// can be listed by, and a pair is listed once). A walled side has no images and needs no
+    /// such margin: its columns do not wrap, and any side length works (one column if it is
+    /// shorter than the cutoff); that it be positive is the caller's check.
     pub fn check_box(&self, domain: &PeriodicBox, max_radius: f64) -> Result<(), NeighbourError> {
         let cutoff = 2.0 * max_radius + self.skin;
-        for (side, value) in [("lx", domain.lx), ("ly", domain.ly)] {
-            if value <= 2.0 * cutoff {
+        for (side, value, periodic) in [("lx", domain.lx, domain.periodic_x()), ("ly", domain.ly, domain.periodic_y())]
+        {
+            if periodic && value <= 2.0 * cutoff {
                 return Err(NeighbourError::BoxTooSmall { side, value, cutoff });
             }
         }
@@ -370,7 +419,10 @@ impl<H: Copy + Default + PartialEq> NeighbourList<H> {
     }
 
     /// Rebuilds the list for `particles`, whose `x`, `y` must already be wrapped into
-    /// `domain`. Histories of pairs that were in contact are carried over by global id.
+    /// `domain` along its periodic axes and lie in `[0, l)` along its walled ones (one outside
+    /// a walled side is counted in the end column on its side: the pairs stay right, nothing
+    /// panics, and reporting it is the caller's). Histories of pairs that were in contact are
+    /// carried over by global id.
     ///
     /// The particles are first copied in cell order (by column, then height) into a compact
     /// array (position, radius, id, index: 48 bytes), so the search of the 9 neighbouring
@@ -766,8 +818,9 @@ fn attach_histories<H: Copy + Default>(pairs: &[Pair], histories: &mut [H], ids:
     }
 }
 
-/// All pairs closer than `R_i + R_j + skin`, by testing every pair: the oracle for tests.
-/// Returned as sorted `(smaller id, larger id)` keys.
+/// All pairs closer than `R_i + R_j + skin`, by testing every pair (by the minimum image along
+/// the periodic axes of `domain`, the plain distance along its walled ones): the oracle for
+/// tests. Returned as sorted `(smaller id, larger id)` keys.
 pub fn brute_force_pairs(particles: &[Particle], domain: &PeriodicBox, skin: f64) -> Vec<(u64, u64)> {
     let mut out = Vec::new();
     for (a, pa) in particles.iter().enumerate() {

@@ -26,7 +26,7 @@
 //! into the loops; there is no allocation, hashing or dynamic dispatch per particle or contact.
 
 use crate::Vec3;
-use crate::boundary::{PlaneWall, WallState};
+use crate::boundary::{Boundary, PlaneWall, WallState};
 use crate::domain::PeriodicBox;
 use crate::neighbour::NeighbourList;
 use crate::particle::Particle;
@@ -52,6 +52,7 @@ pub use builder::{
 };
 pub use errors::{Body, MAX_OVERLAP_FRACTION, SetupError, SimulationError};
 pub use ledger::{EnergyLedger, LedgerBlock, LedgerChannels, LedgerState, MAX_LEDGER_WALLS};
+use walls::WallHistory;
 
 /// Whether a force computation advances the contact histories.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -100,12 +101,12 @@ pub struct StepStatistics {
 /// assert!(sim.particles()[0].position.z < 0.6); // it fell
 /// ```
 #[derive(Clone, Debug)]
-pub struct Simulation<M: ContactModel, I: Integrator> {
+pub struct Simulation<M: ContactModel, I: Integrator, B: Boundary = PlaneWall<M>> {
     // The set-up, fixed at assembly (except the thread count and sorting interval).
     domain: PeriodicBox,
     model: M,
     integrator: I,
-    walls: Vec<PlaneWall<M>>,
+    walls: Vec<B>,
     gravity: Vec3,
     /// Re-sort the particles every this many builds (0: never).
     sort_interval: u64,
@@ -114,7 +115,7 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
     // The dynamic state: what [`Simulation::state`] saves.
     particles: Vec<Particle>,
     /// Wall histories: `wall_histories[w][p]` for wall `w` and particle index `p`.
-    wall_histories: Vec<Vec<M::History>>,
+    wall_histories: Vec<Vec<WallHistory<B>>>,
     /// The pair list with its histories (and the grid, its scratch).
     neighbours: NeighbourList<M::History>,
     dt: f64,
@@ -141,7 +142,7 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
     common_weight: Option<Vec3>,
     /// Set by [`Simulation::particles_mut`]: `common_weight` must be recomputed.
     masses_changed: bool,
-    scratch: Scratch<M::History, I::BodyState>,
+    scratch: Scratch<M::History, I::BodyState, WallHistory<B>>,
 }
 
 /// The step loop's scratch: buffers kept to avoid allocating, and what the step in progress
@@ -150,7 +151,7 @@ pub struct Simulation<M: ContactModel, I: Integrator> {
 /// `far` flags a step leaves are cleared by the next), and the worst contacts and the escape
 /// are read only to report the error that ends their step.
 #[derive(Clone, Debug, Default)]
-struct Scratch<H, B> {
+struct Scratch<H, B, W> {
     /// The walls' states at the time of the force computation in progress.
     wall_states: Vec<WallState>,
     /// The wall contact with the largest overlap in the force computation in progress (wall,
@@ -169,7 +170,7 @@ struct Scratch<H, B> {
     /// order.
     order: Vec<usize>,
     particles: Vec<Particle>,
-    histories: Vec<H>,
+    histories: Vec<W>,
     far_copy: Vec<u8>,
     /// Two-thread: each side's copies of its particles of the pairs joining the blocks.
     halos: [[parallel::Halo; 2]; 2],
@@ -184,7 +185,7 @@ struct Scratch<H, B> {
     ledger: ledger::LedgerScratch,
 }
 
-impl<M: ContactModel, I: Integrator> Simulation<M, I> {
+impl<M: ContactModel, I: Integrator, B: Boundary> Simulation<M, I, B> {
     /// Assembles a simulation at time 0 and computes the initial forces (from fresh contact
     /// histories, which this does not advance: see `HistoryUpdate::Keep`), on one thread and
     /// without spatial sorting; [`SimulationBuilder::build`] resolves its defaults and calls it.
@@ -198,7 +199,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         domain: PeriodicBox,
         model: M,
         integrator: I,
-        walls: Vec<PlaneWall<M>>,
+        walls: Vec<B>,
         gravity: Vec3,
         skin: f64,
         dt: f64,
@@ -230,7 +231,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         for p in &mut particles {
             domain.wrap(&mut p.position);
         }
-        let wall_histories = walls.iter().map(|_| vec![M::History::default(); particles.len()]).collect();
+        let wall_histories = walls.iter().map(|_| vec![WallHistory::<B>::default(); particles.len()]).collect();
         let mut sim = Self {
             particles,
             domain,
@@ -330,7 +331,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     }
 
     /// The walls.
-    pub fn walls(&self) -> &[PlaneWall<M>] {
+    pub fn walls(&self) -> &[B] {
         &self.walls
     }
 
@@ -345,7 +346,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     }
 
     /// History of particle index `particle` against wall `wall`.
-    pub fn wall_history(&self, wall: usize, particle: usize) -> &M::History {
+    pub fn wall_history(&self, wall: usize, particle: usize) -> &WallHistory<B> {
         &self.wall_histories[wall][particle]
     }
 

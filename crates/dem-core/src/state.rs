@@ -26,8 +26,11 @@ use serde::{Deserialize, Serialize};
 /// integrator's per-body states of type `B` (`()` for velocity Verlet). Serialisable exactly
 /// when `H` and `B` are.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(bound(serialize = "H: Serialize, B: Serialize", deserialize = "H: Deserialize<'de>, B: Deserialize<'de>"))]
-pub struct SimulationState<H, B = ()> {
+#[serde(bound(
+    serialize = "H: Serialize, B: Serialize, W: Serialize",
+    deserialize = "H: Deserialize<'de>, B: Deserialize<'de>, W: Deserialize<'de>"
+))]
+pub struct SimulationState<H, B = (), W = H> {
     /// Particles in memory order (the order of force summation).
     pub particles: Vec<Particle>,
     /// Pair list `(i, j)` as indices into `particles`, in list order.
@@ -37,7 +40,7 @@ pub struct SimulationState<H, B = ()> {
     /// Positions at the last neighbour-list build (length), aligned with `particles`.
     pub reference_positions: Vec<Vec3>,
     /// `wall_histories[w][p]`: history of particle index `p` against wall `w`.
-    pub wall_histories: Vec<Vec<H>>,
+    pub wall_histories: Vec<Vec<W>>,
     /// Time step (time).
     pub dt: f64,
     /// Time at which the current time step was set (time).

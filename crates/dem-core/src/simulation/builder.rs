@@ -3,7 +3,7 @@
 
 use super::{SetupError, Simulation};
 use crate::Vec3;
-use crate::boundary::PlaneWall;
+use crate::boundary::{Boundary, PlaneWall};
 use crate::domain::PeriodicBox;
 use crate::particle::Particle;
 use contact_models::ContactModel;
@@ -70,12 +70,12 @@ pub const DEFAULT_SORT_INTERVAL: u64 = 20;
 /// assert_eq!(sim.neighbours().skin(), 0.1); // 0.1 × the diameter 1
 /// ```
 #[derive(Clone, Debug)]
-pub struct SimulationBuilder<M: ContactModel, I: Integrator = VelocityVerlet> {
+pub struct SimulationBuilder<M: ContactModel, I: Integrator = VelocityVerlet, B: Boundary = PlaneWall<M>> {
     particles: Vec<Particle>,
     domain: PeriodicBox,
     model: M,
     integrator: I,
-    walls: Vec<PlaneWall<M>>,
+    walls: Vec<B>,
     gravity: Vec3,
     skin: Option<f64>,
     time_step: Option<f64>,
@@ -114,9 +114,9 @@ impl<M: ContactModel> SimulationBuilder<M, VelocityVerlet> {
     }
 }
 
-impl<M: ContactModel, I: Integrator> SimulationBuilder<M, I> {
+impl<M: ContactModel, I: Integrator, B: Boundary> SimulationBuilder<M, I, B> {
     /// Steps with `integrator` instead of [`VelocityVerlet`].
-    pub fn integrator<J: Integrator>(self, integrator: J) -> SimulationBuilder<M, J> {
+    pub fn integrator<J: Integrator>(self, integrator: J) -> SimulationBuilder<M, J, B> {
         SimulationBuilder {
             particles: self.particles,
             domain: self.domain,
@@ -133,16 +133,32 @@ impl<M: ContactModel, I: Integrator> SimulationBuilder<M, I> {
         }
     }
 
-    /// Adds a wall after those already given (walls are indexed in the order given).
-    pub fn wall(mut self, wall: PlaneWall<M>) -> Self {
+    /// Adds a wall after those already given (walls are indexed in the order given), of the
+    /// builder's boundary type (horizontal [`PlaneWall`]s of the particle law unless
+    /// [`walls`](Self::walls) chose another).
+    pub fn wall(mut self, wall: B) -> Self {
         self.walls.push(wall);
         self
     }
 
-    /// Replaces the walls by `walls` (default: none).
-    pub fn walls(mut self, walls: Vec<PlaneWall<M>>) -> Self {
-        self.walls = walls;
-        self
+    /// Replaces the walls by `walls` (default: none), of any [`Boundary`] type: the
+    /// simulation is built for that type, so its geometry and contact law are inlined into
+    /// the force loop. Boundaries of several kinds go in one enum ([`crate::AnyWall`]).
+    pub fn walls<C: Boundary>(self, walls: Vec<C>) -> SimulationBuilder<M, I, C> {
+        SimulationBuilder {
+            particles: self.particles,
+            domain: self.domain,
+            model: self.model,
+            integrator: self.integrator,
+            walls,
+            gravity: self.gravity,
+            skin: self.skin,
+            time_step: self.time_step,
+            impact_speed: self.impact_speed,
+            threads: self.threads,
+            sort_interval: self.sort_interval,
+            energy_ledger: self.energy_ledger,
+        }
     }
 
     /// Gravitational acceleration (length/time²; default [`DEFAULT_GRAVITY`]).
@@ -216,7 +232,7 @@ impl<M: ContactModel, I: Integrator> SimulationBuilder<M, I> {
         }
         let speed = self.impact_speed;
         self.walls.iter().fold(self.model.contact_time(0.5 * mass, 0.5 * radius, speed), |t, wall| {
-            t.min(wall.model.contact_time(mass, radius, speed))
+            t.min(wall.law().contact_time(mass, radius, speed))
         })
     }
 
@@ -243,7 +259,7 @@ impl<M: ContactModel, I: Integrator> SimulationBuilder<M, I> {
     /// that cannot be derived ([`SetupError::NoTimeStep`]), when the second thread cannot be
     /// started, and on an initial state that is already unstable (an overlap beyond
     /// [`crate::MAX_OVERLAP_FRACTION`], a particle behind a wall).
-    pub fn build(self) -> Result<Simulation<M, I>, SetupError> {
+    pub fn build(self) -> Result<Simulation<M, I, B>, SetupError> {
         let skin = self.resolved_skin();
         let dt = self.resolved_time_step()?;
         let mut sim = Simulation::assemble(

@@ -2,6 +2,7 @@
 
 use super::Simulation;
 use super::pass::finite_sum;
+use crate::boundary::Boundary;
 use crate::neighbour::NeighbourError;
 use contact_models::ContactModel;
 use integrators::Integrator;
@@ -138,7 +139,7 @@ pub enum SetupError {
     InitialState(#[from] SimulationError),
 }
 
-impl<M: ContactModel, I: Integrator> Simulation<M, I> {
+impl<M: ContactModel, I: Integrator, B: Boundary> Simulation<M, I, B> {
     /// Fails on the first particle with a non-finite position, velocity or angular velocity.
     ///
     /// Run at the end of [`Simulation::run`](super::Simulation::run) (every neighbour-list build makes the same check
@@ -176,7 +177,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             index,
             id: p.id,
             wall_index: w,
-            wall: self.walls[w].name.clone(),
+            wall: self.walls[w].name().to_string(),
             z: p.position.z,
             wall_height: self.walls[w].state(self.time()).height,
         }
@@ -190,7 +191,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let particle = |index: usize| Body::Particle { index, id: self.particles[index].id };
         let (first, second) = match (worst_pair, self.scratch.worst_wall) {
             (Some((i, j)), _) => (particle(i), particle(j)),
-            (None, Some((w, p))) => (particle(p), Body::Wall { index: w, name: self.walls[w].name.clone() }),
+            (None, Some((w, p))) => (particle(p), Body::Wall { index: w, name: self.walls[w].name().to_string() }),
             (None, None) => unreachable!("an overlap beyond the limit was recorded with its contact"),
         };
         SimulationError::ExcessiveOverlap {

@@ -25,6 +25,7 @@ pub(super) fn emit_wall_event<I: Integrator, O: ContactObserver>(
     dt: f64,
     wall: usize,
     state: WallState,
+    normal: Vec3,
 ) {
     let event = ContactEvent {
         step,
@@ -32,7 +33,7 @@ pub(super) fn emit_wall_event<I: Integrator, O: ContactObserver>(
         time,
         first: full_step_body(integrator, p, body_state, gravity, dt, begin),
         second: Partner::Wall { index: wall, state },
-        normal: Vec3::new(0.0, 0.0, -state.sign),
+        normal,
     };
     if begin { observer.contact_begin(&event) } else { observer.contact_end(&event) }
 }

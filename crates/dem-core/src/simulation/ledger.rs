@@ -48,6 +48,7 @@
 
 use super::{SetupError, Simulation};
 use crate::Vec3;
+use crate::boundary::Boundary;
 use crate::contact::{pair_contact, wall_contact};
 use crate::particle::Particle;
 use contact_models::{ContactForce, ContactModel, ElasticEnergy};
@@ -376,19 +377,19 @@ pub(super) fn book_wall_contact(
     wall: usize,
     index: usize,
     force: &ContactForce,
+    normal: &Vec3,
     state: &crate::boundary::WallState,
 ) {
-    let normal = Vec3::new(0.0, 0.0, -state.sign);
     let wall_velocity = state.velocity_vector();
     book.add(index, force.tangential);
     let block = &mut sums[book.block(index)];
-    book_wall(wall, force.on_first(&normal), force.tangential, wall_velocity, block);
+    book_wall(wall, force.on_first(normal), force.tangential, wall_velocity, block);
 }
 
 /// The wall contacts' powers of one pass, per ledger block.
 pub(super) type PassBooks = [LedgerChannels; 2];
 
-impl<M: ContactModel, I: Integrator> Simulation<M, I> {
+impl<M: ContactModel, I: Integrator, B: Boundary> Simulation<M, I, B> {
     /// Starts the energy ledger at the current state ([`SimulationBuilder::energy_ledger`](super::SimulationBuilder::energy_ledger)
     /// calls it at time 0): the forces are recomputed as at set-up (the same forces, bit for
     /// bit, with the histories untouched) to book their powers, and the spring and mechanical
@@ -458,8 +459,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         for (w, wall) in self.walls.iter().enumerate() {
             let state = wall.state(time);
             for (p, history) in self.particles.iter().zip(&self.wall_histories[w]) {
-                if let Some(contact) = wall_contact(&wall.model, p, w, &state, 0.0) {
-                    add(wall.model.elastic_energy(&contact.state, history)?);
+                if let Some(touch) = wall.touch(&state, &p.position, p.radius) {
+                    let contact = wall_contact(wall.law(), p, w, &touch, &state.velocity, 0.0);
+                    add(wall.law().elastic_energy(&contact.state, history)?);
                 }
             }
         }

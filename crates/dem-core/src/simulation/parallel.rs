@@ -49,8 +49,9 @@ use super::Simulation;
 use super::ledger::{Book, LedgerBlock, PassBooks, book_touched};
 use super::pairs::{PairEvents, PairOutcome, PairTally, pair_kernel, reset_if_loaded};
 use super::pass::{FusedPass, MAX_INLINE_WALLS, PassConstants, PassLedger, PassOutcome, StepClock, WaveBlock};
+use super::walls::WallHistory;
 use crate::Vec3;
-use crate::boundary::WallState;
+use crate::boundary::{Boundary, WallState};
 use crate::domain::PeriodicBox;
 use crate::neighbour::Pair;
 use crate::observer::NoObserver;
@@ -282,10 +283,10 @@ enum ChunkEnd {
 }
 
 /// Everything both sides read.
-struct Shared<'a, M: ContactModel, I: Integrator> {
+struct Shared<'a, M: ContactModel, I: Integrator, W: Boundary> {
     model: &'a M,
     /// What the fused passes share (as one thread's).
-    constants: PassConstants<'a, M, I>,
+    constants: PassConstants<'a, M, I, W>,
     joining_pairs: &'a [Pair],
     domain: PeriodicBox,
     stage_start_time: f64,
@@ -307,7 +308,7 @@ struct Shared<'a, M: ContactModel, I: Integrator> {
 }
 
 /// One side's block and the histories it advances.
-struct Side<'a, H, B> {
+struct Side<'a, H, B, WH> {
     /// 0: the calling thread's first block; 1: the pool thread's second block.
     me: usize,
     particles: &'a mut [Particle],
@@ -317,7 +318,7 @@ struct Side<'a, H, B> {
     offset: usize,
     reference: &'a [Vec3],
     near_walls: &'a [u8],
-    wall_histories: [&'a mut [H]; MAX_INLINE_WALLS],
+    wall_histories: [&'a mut [WH]; MAX_INLINE_WALLS],
     block_pairs: &'a [Pair],
     /// Global index in the pair list of `block_pairs[0]`.
     pair_base: usize,
@@ -342,7 +343,7 @@ struct Side<'a, H, B> {
     ledger: Option<&'a mut LedgerBlock>,
 }
 
-impl<M: ContactModel, I: Integrator> Simulation<M, I> {
+impl<M: ContactModel, I: Integrator, B: Boundary> Simulation<M, I, B> {
     /// Whether `run` takes the two-thread path.
     pub(super) fn runs_two_threads(&self) -> bool {
         self.pool.is_some() && self.walls.len() <= MAX_INLINE_WALLS && self.particles.len() >= 2
@@ -448,8 +449,8 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let (reference_0, reference_1) = reference.split_at(middle);
         let (near_0, near_1) = self.near_walls.split_at(middle);
         let (far_0, far_1) = self.scratch.far.split_at_mut(middle);
-        let mut walls_0: [&mut [M::History]; MAX_INLINE_WALLS] = Default::default();
-        let mut walls_1: [&mut [M::History]; MAX_INLINE_WALLS] = Default::default();
+        let mut walls_0: [&mut [WallHistory<B>]; MAX_INLINE_WALLS] = Default::default();
+        let mut walls_1: [&mut [WallHistory<B>]; MAX_INLINE_WALLS] = Default::default();
         for (w, histories) in self.wall_histories.iter_mut().enumerate() {
             let (h0, h1) = histories.split_at_mut(middle);
             (walls_0[w], walls_1[w]) = (h0, h1);
@@ -511,7 +512,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             ledger: ledger_1,
         };
         let ((other, post_1), ((fused, end), post_0)) =
-            pool.join(|| run_side::<M, I, LEDGER>(&shared, side_1), || run_side::<M, I, LEDGER>(&shared, side_0));
+            pool.join(|| run_side::<M, I, B, LEDGER>(&shared, side_1), || run_side::<M, I, B, LEDGER>(&shared, side_0));
         debug_assert_eq!(other, (fused, end), "the two sides disagree on how the chunk ended");
         if end == ChunkEnd::Rebuild {
             // The build follows at once: keep the pool's thread spinning through it.
@@ -540,15 +541,15 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
 
 /// One side's loop through a chunk: the fused passes run and how the chunk ended (both sides
 /// return the same), and the side's post of its last step.
-fn run_side<M: ContactModel, I: Integrator, const LEDGER: bool>(
-    shared: &Shared<'_, M, I>,
-    mut side: Side<'_, M::History, I::BodyState>,
+fn run_side<M: ContactModel, I: Integrator, W: Boundary, const LEDGER: bool>(
+    shared: &Shared<'_, M, I, W>,
+    mut side: Side<'_, M::History, I::BodyState, WallHistory<W>>,
 ) -> ((u64, ChunkEnd), Post) {
     let _guard = AbandonOnPanic(&shared.barrier.0);
     let (me, other) = (side.me, 1 - side.me);
     let walls = shared.constants.walls;
     let mut fused = 0u64;
-    let mut wall_states = [WallState::at_rest(0.0, 1.0); MAX_INLINE_WALLS];
+    let mut wall_states = [WallState::at_rest(0.0); MAX_INLINE_WALLS];
     let mut round = 0usize;
     let events = PairEvents {
         step: 0,
@@ -611,7 +612,7 @@ fn run_side<M: ContactModel, I: Integrator, const LEDGER: bool>(
             return ((fused, ChunkEnd::Escaped), post);
         }
         let any_far = both & Flags::FAR != 0;
-        let joining = joining_pairs::<M, I::BodyState, LEDGER>(
+        let joining = joining_pairs::<M, I::BodyState, WallHistory<W>, LEDGER>(
             shared.model,
             &shared.domain,
             &mut side,
@@ -661,10 +662,10 @@ fn fill_halo(halo: &Halo, boundary: &[u32], particles: &[Particle], far: &[u8]) 
 
 /// The pairs joining the blocks, seen from `side`: the partner comes from the other side's
 /// `halo`; only this side's particle receives its share.
-fn joining_pairs<M: ContactModel, B, const LEDGER: bool>(
+fn joining_pairs<M: ContactModel, B, WH, const LEDGER: bool>(
     model: &M,
     domain: &PeriodicBox,
-    side: &mut Side<'_, M::History, B>,
+    side: &mut Side<'_, M::History, B, WH>,
     pairs: &[Pair],
     halo: &Halo,
     any_far: bool,

@@ -3,10 +3,10 @@
 use super::events::{ForceGeometry, emit_force, emit_wall_event};
 use super::ledger::{Book, PassBooks, book_wall_contact};
 use super::pairs::{Bodies, PairEvents, PairFilter, PairGroup, PairTally, pair_run};
-use super::walls::{WallOutcome, wall_force};
+use super::walls::{WallHistory, WallOutcome, wall_force};
 use super::{HistoryUpdate, StepStatistics};
 use crate::Vec3;
-use crate::boundary::{PlaneWall, WallState};
+use crate::boundary::{Boundary, WallState};
 use crate::domain::PeriodicBox;
 use crate::neighbour::{NeighbourList, Pair};
 use crate::observer::{ContactObserver, PartnerId};
@@ -34,8 +34,8 @@ pub(super) fn common_weight(particles: &[Particle], gravity: Vec3) -> Option<Vec
 pub(super) const MAX_INLINE_WALLS: usize = 4;
 
 /// The shared inputs of one fused particle pass: the run's constants and the step's own.
-pub(super) struct FusedPass<'a, M: ContactModel, I: Integrator> {
-    pub(super) constants: PassConstants<'a, M, I>,
+pub(super) struct FusedPass<'a, M: ContactModel, I: Integrator, W: Boundary> {
+    pub(super) constants: PassConstants<'a, M, I, W>,
     pub(super) wall_states: &'a [WallState],
     pub(super) close_previous: bool,
     /// The step being computed.
@@ -46,37 +46,38 @@ pub(super) struct FusedPass<'a, M: ContactModel, I: Integrator> {
 
 /// What every fused pass of a run shares, fixed for the run: set up by [`PassConstants::new`]
 /// for one thread's steps and two threads' alike.
-pub(super) struct PassConstants<'a, M: ContactModel, I: Integrator> {
+pub(super) struct PassConstants<'a, M: ContactModel, I: Integrator, W: Boundary> {
     pub(super) integrator: &'a I,
-    pub(super) walls: &'a [PlaneWall<M>],
+    pub(super) walls: &'a [W],
     pub(super) gravity: Vec3,
     /// `gravity × m` if all masses are equal.
     pub(super) common_weight: Option<Vec3>,
     /// A squared displacement above this since the last build asks for a rebuild (length²).
     pub(super) rebuild_threshold_sq: f64,
     pub(super) dt: f64,
+    pub(super) model: std::marker::PhantomData<M>,
 }
 
-impl<M: ContactModel, I: Integrator> Clone for PassConstants<'_, M, I> {
+impl<M: ContactModel, I: Integrator, W: Boundary> Clone for PassConstants<'_, M, I, W> {
     fn clone(&self) -> Self {
         *self
     }
 }
 
-impl<M: ContactModel, I: Integrator> Copy for PassConstants<'_, M, I> {}
+impl<M: ContactModel, I: Integrator, W: Boundary> Copy for PassConstants<'_, M, I, W> {}
 
-impl<'a, M: ContactModel, I: Integrator> PassConstants<'a, M, I> {
+impl<'a, M: ContactModel, I: Integrator, W: Boundary> PassConstants<'a, M, I, W> {
     /// The constants of a run with these parts of the simulation (time step `dt`, time).
     pub(super) fn new(
         integrator: &'a I,
-        walls: &'a [PlaneWall<M>],
+        walls: &'a [W],
         gravity: Vec3,
         common_weight: Option<Vec3>,
         neighbours: &NeighbourList<M::History>,
         dt: f64,
     ) -> Self {
         let rebuild_threshold_sq = neighbours.rebuild_threshold_squared();
-        Self { integrator, walls, gravity, common_weight, rebuild_threshold_sq, dt }
+        Self { integrator, walls, gravity, common_weight, rebuild_threshold_sq, dt, model: std::marker::PhantomData }
     }
 }
 
@@ -89,13 +90,13 @@ pub(super) struct StepClock {
     pub(super) step: u64,
 }
 
-impl<'a, M: ContactModel, I: Integrator> FusedPass<'a, M, I> {
+impl<'a, M: ContactModel, I: Integrator, W: Boundary> FusedPass<'a, M, I, W> {
     /// The pass of the step after `clock`: the step's number, its start and end times
     /// (`t_stage + k Δt`, as [`Simulation::time`](super::Simulation::time) computes them), and
     /// `wall_states` (one per wall) set to the walls at its end. `close_previous`: the pass
     /// begins with the previous step's closing stage (not at the start of a run).
     pub(super) fn for_step(
-        constants: PassConstants<'a, M, I>,
+        constants: PassConstants<'a, M, I, W>,
         clock: StepClock,
         close_previous: bool,
         wall_states: &'a mut [WallState],
@@ -120,7 +121,7 @@ pub(super) struct PassOutcome {
     pub(super) escaped: Option<(usize, usize)>,
 }
 
-impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
+impl<M: ContactModel, I: Integrator, W: Boundary> FusedPass<'_, M, I, W> {
     /// The pass over `particles[range]`, with their reference positions and, per wall, their
     /// wall histories (all slices indexed like `particles`); a particle found beyond half the
     /// skin is flagged in `far`. Each particle is independent of the others here, so the pass
@@ -132,22 +133,21 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
         body_states: &mut [I::BodyState],
         reference: &[Vec3],
         near_walls: &[u8],
-        wall_histories: &mut [&mut [M::History]],
+        wall_histories: &mut [&mut [WallHistory<W>]],
         far: &mut [u8],
         range: std::ops::Range<usize>,
         observer: &mut O,
         book: &mut Book<'_>,
         books: &mut PassBooks,
     ) -> PassOutcome {
-        let PassConstants { integrator, walls, gravity, common_weight, rebuild_threshold_sq, dt } = self.constants;
+        let PassConstants { integrator, walls, gravity, common_weight, rebuild_threshold_sq, dt, .. } = self.constants;
         let (step, next_time, previous_time) = (self.step, self.next_time, self.previous_time);
         let mut out =
             PassOutcome { beyond_half_skin: false, stats: StepStatistics::default(), worst_wall: None, escaped: None };
         // Events (observer module): the walls one step earlier give the full-step state
         // before a contact began.
-        let has_history = walls.first().is_some_and(|w| w.model.has_history());
-        let observing = O::ACTIVE && has_history;
-        let wants_forces = observing && observer.wants_forces();
+        let observing_walls = O::ACTIVE;
+        let wants_forces = O::ACTIVE && observer.wants_forces();
         let first = range.start;
         // A zero-sized integrator state (velocity Verlet's `()`) is not zipped into the loop:
         // a fourth iterator there cost about 15 instructions per particle-step (callgrind,
@@ -192,30 +192,46 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
                     continue;
                 }
                 let history = &mut wall_histories[w][index];
-                let was_loaded = observing && wall.model.history_loaded(history);
-                let found = wall_force(&wall.model, p, w, state, history, dt, HistoryUpdate::Advance);
+                // Contacts are seen to begin and end by their histories: a wall law without one
+                // reports no events (as a pair law without one).
+                let observing = observing_walls && wall.law().has_history();
+                let was_loaded = observing && wall.law().history_loaded(history);
+                let found = wall_force(wall, p, w, state, history, dt, HistoryUpdate::Advance);
                 out.record_wall(w, index, &found);
                 match found {
                     WallOutcome::Open => {
                         if was_loaded {
                             let body = (integrator, &*body_state);
-                            emit_wall_event(observer, false, step, next_time, p, body, &gravity, dt, w, *state);
+                            let normal = wall.touch(state, &p.position, f64::INFINITY).map(|t| t.normal);
+                            let normal = normal.unwrap_or_default();
+                            emit_wall_event(observer, false, step, next_time, p, body, &gravity, dt, w, *state, normal);
                         }
                     }
                     WallOutcome::Escaped => {}
-                    WallOutcome::Contact(fraction, f) => {
+                    WallOutcome::Contact(normal, fraction, f) => {
                         if LEDGER {
-                            book_wall_contact(book, books, w, index, &f, state);
+                            book_wall_contact(book, books, w, index, &f, &normal, state);
                         }
                         if observing && !was_loaded {
                             let before = wall.state(previous_time);
                             let body = (integrator, &*body_state);
-                            emit_wall_event(observer, true, step, previous_time, p, body, &gravity, dt, w, before);
+                            emit_wall_event(
+                                observer,
+                                true,
+                                step,
+                                previous_time,
+                                p,
+                                body,
+                                &gravity,
+                                dt,
+                                w,
+                                before,
+                                normal,
+                            );
                         }
                         if wants_forces {
-                            let normal = Vec3::new(0.0, 0.0, -state.sign);
                             let overlap = fraction * 2.0 * p.radius;
-                            let lever = wall.model.wall_lever_arm(p.radius, overlap);
+                            let lever = wall.law().wall_lever_arm(p.radius, overlap);
                             let contact = ForceGeometry {
                                 normal,
                                 overlap,
@@ -236,13 +252,13 @@ impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
 /// A block of particles for [`FusedPass::wave`]: the particle slices are indexed alike
 /// (local indices; `particles[0]` has global index `offset`), `pairs` and `histories` start at
 /// global pair index `pair_base` and hold at least the block's within-block pairs.
-pub(super) struct WaveBlock<'a, 'w, H, B> {
+pub(super) struct WaveBlock<'a, 'w, H, B, WH> {
     pub(super) particles: &'a mut [Particle],
     /// The integrator's states of `particles`.
     pub(super) body_states: &'a mut [B],
     pub(super) reference: &'a [Vec3],
     pub(super) near_walls: &'a [u8],
-    pub(super) wall_histories: &'a mut [&'w mut [H]],
+    pub(super) wall_histories: &'a mut [&'w mut [WH]],
     pub(super) far: &'a mut [u8],
     pub(super) offset: usize,
     pub(super) pairs: &'a [Pair],
@@ -261,14 +277,14 @@ pub(super) struct PassLedger<'a> {
     pub(super) sums: &'a mut PassBooks,
 }
 
-impl<M: ContactModel, I: Integrator> FusedPass<'_, M, I> {
+impl<M: ContactModel, I: Integrator, W: Boundary> FusedPass<'_, M, I, W> {
     /// The wavefront over one block ([`Simulation::wavefront_step`](super::Simulation::wavefront_step)): for each slice of
     /// [`WAVE_CHUNK`] particles the pass, then the within-block pairs whose later member is in
     /// the slice (skipping those of flagged particles once any is flagged). Returns the
     /// pass's outcome in the block's local indices; adds the pairs to `tally`.
     pub(super) fn wave<O: ContactObserver, const LEDGER: bool>(
         &self,
-        block: WaveBlock<'_, '_, M::History, I::BodyState>,
+        block: WaveBlock<'_, '_, M::History, I::BodyState, WallHistory<W>>,
         model: &M,
         domain: PeriodicBox,
         events: &PairEvents,
@@ -340,7 +356,7 @@ impl PassOutcome {
             WallOutcome::Escaped => {
                 self.escaped.get_or_insert((wall, index));
             }
-            WallOutcome::Contact(fraction, _) => {
+            WallOutcome::Contact(_, fraction, _) => {
                 self.stats.wall_contacts += 1;
                 if fraction > self.stats.max_overlap_fraction {
                     self.stats.max_overlap_fraction = fraction;

@@ -3,15 +3,16 @@
 use super::Simulation;
 use super::SimulationError;
 use super::pass::finite_sum;
+use super::walls::WallHistory;
 use super::walls::proximity_bits;
-use crate::boundary::PlaneWall;
+use crate::boundary::Boundary;
 use crate::domain::PeriodicBox;
 use crate::neighbour::{Ahead, GridShape, SearchSplit, block_boundary};
 use crate::particle::Particle;
 use contact_models::ContactModel;
 use integrators::Integrator;
 
-impl<M: ContactModel, I: Integrator> Simulation<M, I> {
+impl<M: ContactModel, I: Integrator, B: Boundary> Simulation<M, I, B> {
     /// Checks the particles finite, wraps the positions into the box and rebuilds the
     /// neighbour list; every [`spatial_sort_interval`](Self::set_spatial_sort_interval)-th
     /// build first re-orders the particles by cell. `warm` (a two-thread run): the pool's
@@ -78,7 +79,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             proximity: proximity && !many_walls,
             column_shape,
         };
-        let mut histories: [&[M::History]; MAX_PROXIMITY_WALLS] = Default::default();
+        let mut histories: [&[WallHistory<B>]; MAX_PROXIMITY_WALLS] = Default::default();
         for (slot, h) in histories.iter_mut().zip(&self.wall_histories) {
             *slot = h;
         }
@@ -121,7 +122,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         }
         for (index, (p, z)) in self.particles.iter().zip(reference).enumerate() {
             let loaded = |w: usize| self.wall_histories[w][index];
-            self.near_walls.push(proximity_bits(&self.walls, loaded, p.radius, z.z, margin));
+            self.near_walls.push(proximity_bits(&self.walls, loaded, p.radius, z, margin));
         }
     }
 
@@ -186,9 +187,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
 pub(super) const MAX_PROXIMITY_WALLS: usize = 8;
 
 /// The per-particle work at the start of a build ([`Simulation::prepare_build`](super::Simulation::prepare_build)).
-pub(super) struct PrepareBuild<'a, M> {
+pub(super) struct PrepareBuild<'a, B> {
     pub(super) domain: PeriodicBox,
-    pub(super) walls: &'a [PlaneWall<M>],
+    pub(super) walls: &'a [B],
     /// The proximity margin: the skin (length).
     pub(super) margin: f64,
     /// Set the proximity bits (else left as they are).
@@ -197,7 +198,7 @@ pub(super) struct PrepareBuild<'a, M> {
     pub(super) column_shape: Option<GridShape>,
 }
 
-impl<M: ContactModel> PrepareBuild<'_, M> {
+impl<B: Boundary> PrepareBuild<'_, B> {
     /// Over a block: `near[k]`, `columns[k]` (empty without a column shape) and
     /// `histories[w][k]` belong to `particles[k]`. Returns the first particle (index in the
     /// block) that was not finite, and the largest radius (of the finite ones). Particles not
@@ -207,7 +208,7 @@ impl<M: ContactModel> PrepareBuild<'_, M> {
         particles: &mut [Particle],
         near: &mut [u8],
         columns: &mut [u32],
-        histories: &[&[M::History]],
+        histories: &[&[WallHistory<B>]],
     ) -> (Option<usize>, f64) {
         let (mut first_bad, mut max_radius) = (None, 0.0f64);
         for (k, (p, near)) in particles.iter_mut().zip(near).enumerate() {
@@ -218,7 +219,7 @@ impl<M: ContactModel> PrepareBuild<'_, M> {
             self.domain.wrap(&mut p.position);
             max_radius = max_radius.max(p.radius);
             if self.proximity {
-                *near = proximity_bits(self.walls, |w| histories[w][k], p.radius, p.position.z, self.margin);
+                *near = proximity_bits(self.walls, |w| histories[w][k], p.radius, &p.position, self.margin);
             }
             if let Some(shape) = &self.column_shape {
                 columns[k] = shape.column_of(&p.position);

@@ -1,14 +1,16 @@
 //! The dynamic state out and back in, for checkpoints.
 
 use super::Simulation;
+use super::walls::WallHistory;
+use crate::boundary::Boundary;
 use crate::neighbour::Pair;
 use crate::state::{RestoreError, SimulationState};
 use contact_models::ContactModel;
 use integrators::Integrator;
 
-impl<M: ContactModel, I: Integrator> Simulation<M, I> {
+impl<M: ContactModel, I: Integrator, B: Boundary> Simulation<M, I, B> {
     /// A copy of the complete dynamic state, for a checkpoint (see [`crate::state`]).
-    pub fn state(&self) -> SimulationState<M::History, I::BodyState> {
+    pub fn state(&self) -> SimulationState<M::History, I::BodyState, WallHistory<B>> {
         SimulationState {
             body_states: self.body_states.clone(),
             ledger: self.ledger,
@@ -33,7 +35,10 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
     /// pair indices, ids, finite time step); on error nothing is changed. A state without
     /// integrator states (`body_states` empty) has them set by [`Integrator::initialise`]
     /// from the saved forces.
-    pub fn restore(&mut self, state: SimulationState<M::History, I::BodyState>) -> Result<(), RestoreError> {
+    pub fn restore(
+        &mut self,
+        state: SimulationState<M::History, I::BodyState, WallHistory<B>>,
+    ) -> Result<(), RestoreError> {
         let n = state.particles.len();
         let count = |what, expected: usize, found: usize| {
             if expected == found { Ok(()) } else { Err(RestoreError::CountMismatch { what, expected, found }) }

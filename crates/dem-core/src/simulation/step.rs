@@ -5,16 +5,16 @@ use super::pairs::{Bodies, PairEvents, PairFilter, PairGroup, PairTally, pair_ru
 use super::pass::{
     FusedPass, MAX_INLINE_WALLS, PassConstants, PassLedger, PassOutcome, StepClock, WaveBlock, common_weight,
 };
-use super::walls::{WallOutcome, wall_force};
+use super::walls::{WallHistory, WallOutcome, wall_force};
 use super::{HistoryUpdate, MAX_OVERLAP_FRACTION, Simulation, SimulationError};
 use crate::Vec3;
-use crate::boundary::WallState;
+use crate::boundary::{Boundary, WallState};
 use crate::neighbour::block_boundary;
 use crate::observer::{ContactObserver, NoObserver};
 use contact_models::ContactModel;
 use integrators::Integrator;
 
-impl<M: ContactModel, I: Integrator> Simulation<M, I> {
+impl<M: ContactModel, I: Integrator, B: Boundary> Simulation<M, I, B> {
     /// Advances `steps` steps; stops at the first error (the state is then left as it was when
     /// the error was found, for inspection).
     ///
@@ -102,7 +102,7 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             PassConstants::new(&self.integrator, &self.walls, self.gravity, self.common_weight, &self.neighbours, dt);
         let clock =
             StepClock { stage_start_time: self.stage_start_time, stage_steps: self.stage_steps, step: self.step };
-        self.scratch.wall_states.resize(self.walls.len(), WallState::at_rest(0.0, 1.0));
+        self.scratch.wall_states.resize(self.walls.len(), WallState::at_rest(0.0));
         let pass = FusedPass::for_step(constants, clock, close_previous, &mut self.scratch.wall_states);
         let next_time = pass.next_time;
         let observing = O::ACTIVE && self.model.has_history();
@@ -128,9 +128,9 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
         let ledger_book = &mut self.scratch.ledger;
         {
             // The wall histories as slices, without allocating (the vibrated bed has two walls).
-            let mut inline: [&mut [M::History]; MAX_INLINE_WALLS] = Default::default();
-            let mut many: Vec<&mut [M::History]> = Vec::new();
-            let wall_histories: &mut [&mut [M::History]] = if self.walls.len() <= MAX_INLINE_WALLS {
+            let mut inline: [&mut [WallHistory<B>]; MAX_INLINE_WALLS] = Default::default();
+            let mut many: Vec<&mut [WallHistory<B>]> = Vec::new();
+            let wall_histories: &mut [&mut [WallHistory<B>]] = if self.walls.len() <= MAX_INLINE_WALLS {
                 for (slot, h) in inline.iter_mut().zip(self.wall_histories.iter_mut()) {
                     *slot = &mut h[..];
                 }
@@ -308,10 +308,10 @@ impl<M: ContactModel, I: Integrator> Simulation<M, I> {
             p.torque = Vec3::zeros();
             for (w, (wall, state)) in self.walls.iter().zip(&self.scratch.wall_states).enumerate() {
                 let history = &mut self.wall_histories[w][index];
-                let found = wall_force(&wall.model, p, w, state, history, 0.0, HistoryUpdate::Keep);
+                let found = wall_force(wall, p, w, state, history, 0.0, HistoryUpdate::Keep);
                 walls_found.record_wall(w, index, &found);
-                if let (true, WallOutcome::Contact(_, f)) = (LEDGER, &found) {
-                    book_wall_contact(&mut book, &mut wall_sums, w, index, f, state);
+                if let (true, WallOutcome::Contact(normal, _, f)) = (LEDGER, &found) {
+                    book_wall_contact(&mut book, &mut wall_sums, w, index, f, normal, state);
                 }
             }
         }
