@@ -48,14 +48,28 @@ pub enum Wall {
     Base,
     /// The lid (normal −ẑ); only the in-run tracker ([`crate::tracker`]) reports it.
     Lid,
+    /// Another boundary (a scenario's `[[walls]]` entry), by its index among the engine's
+    /// walls; only the in-run tracker reports it.
+    Other(u8),
 }
 
 impl Wall {
-    /// Name for outputs.
+    /// Name for outputs: `base`, `lid`, or `wall` for another boundary (its scenario name is
+    /// [`Wall::label`]'s).
     pub fn name(&self) -> &'static str {
         match self {
             Wall::Base => "base",
             Wall::Lid => "lid",
+            Wall::Other(_) => "wall",
+        }
+    }
+
+    /// Name for outputs, another boundary named by `names` (the engine's walls' names, by
+    /// index).
+    pub fn label(&self, names: &[String]) -> String {
+        match self {
+            Wall::Other(w) => names.get(*w as usize).cloned().unwrap_or_else(|| format!("wall{w}")),
+            _ => self.name().to_string(),
         }
     }
 }

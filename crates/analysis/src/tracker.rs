@@ -435,7 +435,10 @@ impl CollisionTracker {
     /// so that a tracker attached part-way through a run knows which particles are busy: those
     /// contacts are not recorded, but a collision that begins on one of their particles is not
     /// binary.
-    pub fn adopt_contacts_in_progress<M: ContactModel, I: Integrator>(&mut self, sim: &Simulation<M, I>) {
+    pub fn adopt_contacts_in_progress<M: ContactModel, I: Integrator, B: dem_core::Boundary>(
+        &mut self,
+        sim: &Simulation<M, I, B>,
+    ) {
         let particles = sim.particles();
         let blank = |key: (u64, PartnerId)| Open {
             key,
@@ -457,7 +460,7 @@ impl CollisionTracker {
         }
         for w in 0..sim.walls().len() {
             for (k, p) in particles.iter().enumerate() {
-                if *sim.wall_history(w, k) != M::History::default() {
+                if *sim.wall_history(w, k) != Default::default() {
                     self.insert(blank((p.id, PartnerId::Wall(w))));
                 }
             }

@@ -1515,29 +1515,30 @@ fn in_run_regimes(path: &Path) -> Option<(RegimeFractions, usize)> {
 pub const COLLISIONS_HEADER: &str =
     "step_begin,step_end,i,j,binary,overlap_seen,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime";
 
-fn body_name(b: &Body) -> String {
+fn body_name(b: &Body, wall_names: &[String]) -> String {
     match b {
         Body::Particle(id) => id.to_string(),
-        Body::Wall(w) => w.name().to_string(),
+        Body::Wall(w) => w.label(wall_names),
     }
 }
 
 fn collisions_csv(records: &[CollisionRecord]) -> String {
     let mut s = format!("{COLLISIONS_HEADER}\n");
     for r in records {
-        s.push_str(&collision_row(r, "unclassified"));
+        s.push_str(&collision_row(r, "unclassified", &[]));
     }
     s
 }
 
 /// One row of `collisions.csv` (ending in a newline) for `r`, with the name of its regime
 /// (`unclassified` when there is none, `enduring` for an in-run contact that outlasted the
-/// force-history bound). The wall, if any, is named in `j`.
-pub fn collision_row(r: &CollisionRecord, regime: &str) -> String {
+/// force-history bound). The wall, if any, is named in `j`: `base`, `lid` or its scenario name
+/// (`wall_names`, the engine's walls by index).
+pub fn collision_row(r: &CollisionRecord, regime: &str, wall_names: &[String]) -> String {
     // The wall is named in `j` (the detectors keep it as body i).
     let (i, j) = match r.i {
-        Body::Wall(_) => (body_name(&r.j), body_name(&r.i)),
-        Body::Particle(_) => (body_name(&r.i), body_name(&r.j)),
+        Body::Wall(_) => (body_name(&r.j, wall_names), body_name(&r.i, wall_names)),
+        Body::Particle(_) => (body_name(&r.i, wall_names), body_name(&r.j, wall_names)),
     };
     let q = &r.quantities;
     let mut s = String::with_capacity(200);

@@ -335,8 +335,8 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
 
 /// [`ThreadComparison`]: `rounds` rounds of `steps` steps on one thread, then two; leaves the
 /// simulation on `threads` threads.
-fn compare_threads<M: contact_models::ContactModel>(
-    sim: &mut dem_core::Simulation<M, integrators::VelocityVerlet>,
+fn compare_threads<M: contact_models::ContactModel, B: dem_core::Boundary>(
+    sim: &mut dem_core::Simulation<M, integrators::VelocityVerlet, B>,
     rounds: u64,
     steps: u64,
     threads: usize,

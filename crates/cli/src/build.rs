@@ -2,11 +2,16 @@
 
 use crate::scenario::{FirstIncrement, Scenario, ScenarioError, Tangential};
 use crate::validate::min_diameter;
+use crate::walls_spec::{WallKind, WallLawKind, WallSpec};
 use contact_models::{
     ContactModel, ElasticMaterial, FrictionBound, HertzMindlin, HertzMindlinParameters, LinearSpringDashpot,
     LsdParameters, NormalDamping, TangentialOrdering, tangential::FirstIncrement as ModelFirstIncrement,
 };
-use dem_core::{LatticeBed, PeriodicBox, PlacementError, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
+use contact_models::{SmoothLinear, WallLaw};
+use dem_core::{
+    AnyWall, Boundary, Cylinder, LatticeBed, MeshWall, PeriodicBox, PlacementError, Plane, PlaneWall, Rng, Simulation,
+    Vec3, WallFacing, WallMotion,
+};
 use integrators::{Integrator, VelocityVerlet};
 use std::f64::consts::PI;
 
@@ -31,12 +36,16 @@ pub struct ResolvedStage {
     pub rows_per_cycle: usize,
 }
 
+/// The walls of a scenario's engine: any built-in shape, each with its own law of the
+/// particles' type or a smooth one.
+pub type SceneWall<M> = AnyWall<WallLaw<M>>;
+
 /// A simulation ready to run, with what the run loop needs to know about it, integrated by
 /// `I` (velocity Verlet unless the scenario's `[integrator] scheme` says otherwise).
 #[derive(Debug)]
 pub struct Built<M: ContactModel, I: Integrator = VelocityVerlet> {
     /// The engine.
-    pub simulation: Simulation<M, I>,
+    pub simulation: Simulation<M, I, SceneWall<M>>,
     /// Contact time that the stages' time steps are fractions of (τ): the shortest of the
     /// pair and wall contact times at the smallest particle mass.
     pub contact_time: f64,
@@ -46,6 +55,8 @@ pub struct Built<M: ContactModel, I: Integrator = VelocityVerlet> {
     pub base: usize,
     /// Index of the lid among the walls.
     pub lid: usize,
+    /// The walls' names, in the engine's order (`base`, `lid`, then the `[[walls]]`).
+    pub wall_names: Vec<String>,
     /// The stages.
     pub stages: Vec<ResolvedStage>,
     /// Name of the particle contact model (`lsd`, `hertz-mindlin`), as checkpoints record it.
@@ -86,7 +97,67 @@ pub fn particle_lsd(s: &Scenario) -> LsdParameters {
 /// LSD parameters of the base contact (particle values where the base gives none; the
 /// rolling friction is always the particles').
 pub fn base_lsd(s: &Scenario) -> LsdParameters {
-    let b = &s.base;
+    overridden_lsd(s, &s.base.overrides())
+}
+
+/// The contact parameters a wall may set instead of the particles' (`[base]` and each
+/// `[[walls]]` entry; `None`: the particles' value).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactOverrides {
+    /// Normal stiffness (m g/d).
+    pub kn: Option<f64>,
+    /// Restitution.
+    pub restitution: Option<f64>,
+    /// Dimensional dashpot.
+    pub damping: Option<f64>,
+    /// Per-unit-mass γ_n.
+    pub gamma_n: Option<f64>,
+    /// k_t/k_n.
+    pub kappa: Option<f64>,
+    /// Friction coefficient.
+    pub mu: Option<f64>,
+    /// Young's modulus (hertz-mindlin).
+    pub young: Option<f64>,
+    /// Poisson ratio (hertz-mindlin).
+    pub poisson: Option<f64>,
+}
+
+impl crate::scenario::Base {
+    /// The base's contact overrides.
+    pub fn overrides(&self) -> ContactOverrides {
+        let b = self;
+        ContactOverrides {
+            kn: b.kn,
+            restitution: b.restitution,
+            damping: b.damping,
+            gamma_n: b.gamma_n,
+            kappa: b.kappa,
+            mu: b.mu,
+            young: b.young,
+            poisson: b.poisson,
+        }
+    }
+}
+
+impl WallSpec {
+    /// The entry's contact overrides.
+    pub fn overrides(&self) -> ContactOverrides {
+        ContactOverrides {
+            kn: self.kn,
+            restitution: self.restitution,
+            damping: self.damping,
+            gamma_n: self.gamma_n,
+            kappa: self.kappa,
+            mu: self.mu,
+            young: self.young,
+            poisson: self.poisson,
+        }
+    }
+}
+
+/// LSD parameters of a wall contact: the particles' where `b` gives none (the rolling friction
+/// is always the particles').
+pub fn overridden_lsd(s: &Scenario, b: &ContactOverrides) -> LsdParameters {
     let mut p = particle_lsd(s);
     p.normal_stiffness = b.kn.unwrap_or(p.normal_stiffness);
     if b.restitution.is_some() || b.damping.is_some() || b.gamma_n.is_some() {
@@ -97,29 +168,62 @@ pub fn base_lsd(s: &Scenario) -> LsdParameters {
     p
 }
 
-/// LSD parameters of the lid: frictionless (no rolling friction either) and elastic.
-pub fn lid_lsd(s: &Scenario) -> LsdParameters {
-    let mut p = particle_lsd(s);
-    p.normal_stiffness = s.lid.kn.unwrap_or(p.normal_stiffness);
-    p.normal_damping = NormalDamping::Restitution(1.0);
-    p.friction = 0.0;
-    p.tangential_damping = 0.0;
-    p.rolling_friction = 0.0;
-    p
+/// The lid's law: smooth (frictionless, no rolling friction) and elastic, of stiffness
+/// `lid.kn` (default `contact.kn`).
+pub fn lid_law(s: &Scenario) -> Result<SmoothLinear, contact_models::ParameterError> {
+    SmoothLinear::elastic(s.lid.kn.unwrap_or(s.contact.kn))
+}
+
+/// The smooth law of a `[[walls]]` entry: `kn` (default `contact.kn`) and its damping keys
+/// (default restitution 1, elastic).
+fn smooth_law(s: &Scenario, spec: &WallSpec) -> Result<SmoothLinear, contact_models::ParameterError> {
+    let damping = if spec.restitution.is_some() || spec.damping.is_some() || spec.gamma_n.is_some() {
+        damping_of(spec.restitution, spec.damping, spec.gamma_n)
+    } else {
+        NormalDamping::Restitution(1.0)
+    };
+    SmoothLinear::smooth(spec.kn.unwrap_or(s.contact.kn), damping)
 }
 
 fn model_error(source: &str, e: contact_models::ParameterError) -> ScenarioError {
     ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() }
 }
 
-/// The LSD contact laws of the particle pairs, the base and the lid.
-type LsdModels = (LinearSpringDashpot, LinearSpringDashpot, LinearSpringDashpot);
+/// A `[[walls]]` entry's law error, naming the entry.
+fn wall_model_error(source: &str, index: usize, e: contact_models::ParameterError) -> ScenarioError {
+    ScenarioError::Inconsistent { source_name: source.into(), message: format!("{}: {e}", WallSpec::key(index)) }
+}
 
-fn lsd_models(s: &Scenario, source: &str) -> Result<LsdModels, ScenarioError> {
-    let model = particle_lsd(s).build().map_err(|e| model_error(source, e))?;
-    let base_model = base_lsd(s).build().map_err(|e| model_error(source, e))?;
-    let lid_model = lid_lsd(s).build().map_err(|e| model_error(source, e))?;
-    Ok((model, base_model, lid_model))
+/// The contact laws of a scenario: the particle pairs', the base's, the lid's and each
+/// `[[walls]]` entry's.
+pub struct Laws<M> {
+    /// Particle pairs.
+    pub particle: M,
+    /// The base (the particles' law type, with its overrides).
+    pub base: M,
+    /// The lid.
+    pub lid: WallLaw<M>,
+    /// The `[[walls]]`, in order.
+    pub walls: Vec<WallLaw<M>>,
+}
+
+fn lsd_models(s: &Scenario, source: &str) -> Result<Laws<LinearSpringDashpot>, ScenarioError> {
+    let particle = particle_lsd(s).build().map_err(|e| model_error(source, e))?;
+    let base = base_lsd(s).build().map_err(|e| model_error(source, e))?;
+    let lid = WallLaw::Smooth(lid_law(s).map_err(|e| model_error(source, e))?);
+    let walls = s
+        .walls
+        .iter()
+        .enumerate()
+        .map(|(k, spec)| {
+            let law = match spec.law {
+                WallLawKind::Particle => overridden_lsd(s, &spec.overrides()).build().map(WallLaw::Model),
+                WallLawKind::Smooth => smooth_law(s, spec).map(WallLaw::Smooth),
+            };
+            law.map_err(|e| wall_model_error(source, k, e))
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(Laws { particle, base, lid, walls })
 }
 
 /// Builds the LSD engine for a validated, resolved scenario.
@@ -179,21 +283,22 @@ pub fn planned_stage_steps(stage: &crate::scenario::Stage, period: f64, dt: f64)
     }
 }
 
-fn contact_time_of<M: ContactModel>(s: &Scenario, models: &(M, M, M), impact_speed: f64) -> f64 {
-    let (model, base_model, lid_model) = models;
+fn contact_time_of<M: ContactModel>(s: &Scenario, laws: &Laws<M>, impact_speed: f64) -> f64 {
     let d_min = min_diameter(s);
     let m_min = s.particles.density * PI * d_min.powi(3) / 6.0;
     let r_min = 0.5 * d_min;
-    model
+    let pairs_and_plates = laws
+        .particle
         .contact_time(0.5 * m_min, 0.5 * r_min, impact_speed)
-        .min(base_model.contact_time(m_min, r_min, impact_speed))
-        .min(lid_model.contact_time(m_min, r_min, impact_speed))
+        .min(laws.base.contact_time(m_min, r_min, impact_speed))
+        .min(laws.lid.contact_time(m_min, r_min, impact_speed));
+    laws.walls.iter().fold(pairs_and_plates, |t, law| t.min(law.contact_time(m_min, r_min, impact_speed)))
 }
 
 fn checked_contact_time<M: ContactModel>(
     s: &Scenario,
     source: &str,
-    models: &(M, M, M),
+    models: &Laws<M>,
     impact_speed: f64,
 ) -> Result<f64, ScenarioError> {
     let contact_time = contact_time_of(s, models, impact_speed);
@@ -242,10 +347,7 @@ pub fn build_hertz_with<I: Integrator>(
 
 /// The Hertz–Mindlin laws of the pairs, the base and the lid, and the impact speed of their
 /// contact times.
-fn hertz_models(
-    s: &Scenario,
-    source: &str,
-) -> Result<((HertzMindlin, HertzMindlin, HertzMindlin), f64), ScenarioError> {
+fn hertz_models(s: &Scenario, source: &str) -> Result<(Laws<HertzMindlin>, f64), ScenarioError> {
     let c = &s.contact;
     let b = &s.base;
     let e = c.restitution.unwrap_or(0.95);
@@ -258,9 +360,28 @@ fn hertz_models(
     let mut lid = hertz_parameters(s, particle, 1.0, 0.0);
     lid.rolling_friction = 0.0;
     let lid_model = lid.build().map_err(|err| model_error(source, err))?;
+    let walls = s
+        .walls
+        .iter()
+        .enumerate()
+        .map(|(k, spec)| {
+            let law = match spec.law {
+                WallLawKind::Particle => {
+                    let wall_material = material(spec.young.or(c.young), spec.poisson.or(c.poisson));
+                    hertz_parameters(s, wall_material, spec.restitution.unwrap_or(e), spec.mu.unwrap_or(c.mu))
+                        .build()
+                        .map(WallLaw::Model)
+                }
+                WallLawKind::Smooth => smooth_law(s, spec).map(WallLaw::Smooth),
+            };
+            law.map_err(|err| wall_model_error(source, k, err))
+        })
+        .collect::<Result<_, _>>()?;
     let u_b = s.base_wall_motion().peak_velocity();
     let impact_speed = if u_b > 0.0 { 2.0 * u_b } else { 1.0 };
-    Ok(((model, base_model, lid_model), impact_speed))
+    // The Hertz lid: frictionless and elastic, of the particles' material.
+    let laws = Laws { particle: model, base: base_model, lid: WallLaw::Model(lid_model), walls };
+    Ok((laws, impact_speed))
 }
 
 /// A bed that does not fit below the lid, blamed on the key at fault: a `layer_spacing` raised
@@ -306,31 +427,49 @@ fn assemble<M: ContactModel, I: Integrator>(
     s: &Scenario,
     source: &str,
     model_name: &'static str,
-    models: (M, M, M),
+    models: Laws<M>,
     impact_speed: f64,
     integrator: I,
 ) -> Result<Built<M, I>, ScenarioError> {
     let contact_time = checked_contact_time(s, source, &models, impact_speed)?;
-    let (model, base_model, lid_model) = models;
+    let Laws { particle: model, base: base_model, lid: lid_model, walls: wall_laws } = models;
     let motion = s.base_wall_motion();
-    let walls = vec![
-        PlaneWall {
+    let mut walls = vec![
+        AnyWall::Horizontal(PlaneWall {
             name: "base".into(),
             height: s.base.height,
             facing: WallFacing::Up,
             motion: motion.clone(),
-            model: base_model,
-        },
-        PlaneWall {
+            model: WallLaw::Model(base_model),
+        }),
+        AnyWall::Horizontal(PlaneWall {
             name: "lid".into(),
             height: s.lid.height,
             facing: WallFacing::Down,
             motion: WallMotion::Fixed,
             model: lid_model,
-        },
+        }),
     ];
+    for (k, (spec, law)) in s.walls.iter().zip(wall_laws).enumerate() {
+        let motion = match (spec.moves_with_base, &spec.motion, &spec.built_motion) {
+            (true, _, _) => motion.clone(),
+            (false, None, _) => WallMotion::Fixed,
+            (false, Some(_), Some(built)) => built.clone(),
+            (false, Some(_), None) => {
+                return Err(ScenarioError::Inconsistent {
+                    source_name: source.into(),
+                    message: format!("{}.motion was not built (the scenario must be loaded first)", WallSpec::key(k)),
+                });
+            }
+        };
+        walls.push(scene_wall(spec, motion, law).map_err(|e| ScenarioError::Inconsistent {
+            source_name: source.into(),
+            message: format!("{}: {e}", WallSpec::key(k)),
+        })?);
+    }
+    let containers = &walls[2..];
 
-    let domain = PeriodicBox::new(s.domain.lx, s.domain.ly);
+    let domain = PeriodicBox::with_periodicity(s.domain.lx, s.domain.ly, s.domain.periodic_x, s.domain.periodic_y);
     let d_max = crate::validate::max_diameter(s);
     let bed = LatticeBed {
         count: s.particles.count,
@@ -347,9 +486,30 @@ fn assemble<M: ContactModel, I: Integrator>(
         Some(particles) => particles.clone(),
         None => {
             let mut rng = Rng::seed_from(s.seed);
-            bed.place(&domain, &mut rng).map_err(|e| placement_error(s, source, &bed, e))?
+            // The lattice clipped to the `[[walls]]` (a cylinder's inside); the base and the
+            // lid bound it through `bottom` and `top`.
+            let inside = |centre: &Vec3, radius: f64| containers.iter().all(|w| w.contains(centre, radius));
+            bed.place_within(&domain, &mut rng, inside).map_err(|e| placement_error(s, source, &bed, e))?
         }
     };
+    // Every centre on the particles' side of every wall (a start from a file may hold any
+    // positions; the engine then refuses overlaps beyond its limit).
+    for (w, wall) in containers.iter().enumerate() {
+        if let Some(p) = particles.iter().find(|p| !wall.contains(&p.position, 0.0)) {
+            return Err(ScenarioError::Inconsistent {
+                source_name: source.into(),
+                message: format!(
+                    "particle {} at ({}, {}, {}) is outside wall '{}' ({}): its centre must be on the particles' side",
+                    p.id,
+                    p.position.x,
+                    p.position.y,
+                    p.position.z,
+                    wall.name(),
+                    WallSpec::key(w)
+                ),
+            });
+        }
+    }
 
     let period = motion.period().unwrap_or(f64::INFINITY);
     let stages: Vec<ResolvedStage> = s
@@ -395,14 +555,25 @@ fn assemble<M: ContactModel, I: Integrator>(
     // A base that moves farther in one step than the overlap the engine tolerates would stop
     // the run at its first contact: refuse it now, naming the stage (the paper's base moves
     // 2πAf Δt ≈ 1e-3 d per step at t_c/10).
+    let mut moving: Vec<(String, f64)> = Vec::new();
     if s.base.motion.is_some() {
+        moving.push(("base.motion".into(), motion.peak_velocity()));
+    }
+    for (k, spec) in s.walls.iter().enumerate() {
+        if spec.motion.is_some() {
+            moving.push((
+                format!("{}.motion", WallSpec::key(k)),
+                dem_core::Boundary::motion(&walls[2 + k]).peak_velocity(),
+            ));
+        }
+    }
+    for (key, speed) in moving {
         let reach = crate::validate::min_diameter(s) * dem_core::MAX_OVERLAP_FRACTION;
-        let speed = motion.peak_velocity();
         if let Some((k, st)) = stages.iter().enumerate().find(|(_, st)| speed * st.dt > reach) {
             return Err(ScenarioError::Inconsistent {
                 source_name: source.into(),
                 message: format!(
-                    "base.motion: its peak speed {speed} moves the base {} per step in stage {k} ('{}', dt = {}), more than the {} (the overlap limit, {} of the smallest diameter) a step may close: slow the motion or shorten the time step",
+                    "{key}: its peak speed {speed} moves the wall {} per step in stage {k} ('{}', dt = {}), more than the {} (the overlap limit, {} of the smallest diameter) a step may close: slow the motion or shorten the time step",
                     speed * st.dt,
                     st.name,
                     st.dt,
@@ -412,6 +583,7 @@ fn assemble<M: ContactModel, I: Integrator>(
             });
         }
     }
+    let walls_names: Vec<String> = walls.iter().map(|w| w.name().to_string()).collect();
     let first_dt = stages.first().map(|st| st.dt).unwrap_or(contact_time / 10.0);
     let simulation = Simulation::builder(particles, domain, model)
         .integrator(integrator)
@@ -430,7 +602,43 @@ fn assemble<M: ContactModel, I: Integrator>(
         velocity_scale: if u_b > 0.0 { u_b } else { 1.0 },
         base: 0,
         lid: 1,
+        wall_names: walls_names,
         stages,
         model_name,
+    })
+}
+
+/// The engine's boundary of a loaded `[[walls]]` entry with its law.
+fn scene_wall<M: ContactModel>(
+    spec: &WallSpec,
+    motion: WallMotion,
+    law: WallLaw<M>,
+) -> Result<SceneWall<M>, dem_core::ShapeError> {
+    let name = spec.name.clone();
+    Ok(match spec.kind {
+        WallKind::Plane => AnyWall::Plane(Plane::new(
+            name,
+            Vec3::from(spec.point.unwrap_or_default()),
+            Vec3::from(spec.normal.unwrap_or_default()),
+            motion,
+            law,
+        )?),
+        WallKind::Cylinder => AnyWall::Cylinder(Cylinder::new(
+            name,
+            Vec3::from(spec.center.unwrap_or_default()),
+            spec.radius.unwrap_or(f64::NAN),
+            motion,
+            law,
+        )?),
+        WallKind::Mesh => match &spec.built_mesh {
+            Some(mesh) => AnyWall::Mesh(MeshWall { name, mesh: mesh.0.clone(), motion, law }),
+            None => {
+                return Err(dem_core::ShapeError::OutOfRange {
+                    name: "file",
+                    value: f64::NAN,
+                    allowed: "a mesh read when the scenario is loaded",
+                });
+            }
+        },
     })
 }

@@ -46,7 +46,9 @@ pub const MAGIC: &[u8; 8] = b"DEMCHKPT";
 ///
 /// 5: the head names the integrator (`integrator`) and the state holds its per-body states.
 /// 6: the state holds the energy ledger's books (`ledger`, absent when it is not kept).
-pub const FORMAT_VERSION: u32 = 6;
+/// 7: the wall histories are `WallLawHistory` (the law's history and a contact-in-progress
+/// flag), each wall having its own law.
+pub const FORMAT_VERSION: u32 = 7;
 const HEADER_LEN: usize = 8 + 4 + 8 + 8;
 
 /// Where the run loop stood at a checkpoint.
@@ -148,9 +150,9 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 /// The bytes of a checkpoint file for `head` and `state`.
-pub fn encode<H: Serialize, B: Serialize>(
+pub fn encode<H: Serialize, B: Serialize, W: Serialize>(
     head: &CheckpointHead,
-    state: &SimulationState<H, B>,
+    state: &SimulationState<H, B, W>,
 ) -> Result<Vec<u8>, OutputError> {
     let mut payload = postcard::to_stdvec(head).map_err(|e| OutputError::Invalid(format!("checkpoint head: {e}")))?;
     payload.extend(postcard::to_stdvec(state).map_err(|e| OutputError::Invalid(format!("checkpoint state: {e}")))?);
@@ -203,16 +205,17 @@ pub fn decode_head(bytes: &[u8], path: &Path) -> Result<CheckpointHead, Checkpoi
         .map_err(|e| CheckpointError::Invalid { path: path.to_path_buf(), reason: format!("head: {e}") })
 }
 
-/// Reads the head and the state, with history type `H` and integrator state type `B`.
-pub fn decode<H: DeserializeOwned, B: DeserializeOwned>(
+/// Reads the head and the state, with pair history type `H`, integrator state type `B` and
+/// wall history type `W`.
+pub fn decode<H: DeserializeOwned, B: DeserializeOwned, W: DeserializeOwned>(
     bytes: &[u8],
     path: &Path,
-) -> Result<(CheckpointHead, SimulationState<H, B>), CheckpointError> {
+) -> Result<(CheckpointHead, SimulationState<H, B, W>), CheckpointError> {
     let invalid = |reason: String| CheckpointError::Invalid { path: path.to_path_buf(), reason };
     let data = payload(bytes, path)?;
     let (head, rest) = postcard::take_from_bytes::<CheckpointHead>(data).map_err(|e| invalid(format!("head: {e}")))?;
     let (state, rest) =
-        postcard::take_from_bytes::<SimulationState<H, B>>(rest).map_err(|e| invalid(format!("state: {e}")))?;
+        postcard::take_from_bytes::<SimulationState<H, B, W>>(rest).map_err(|e| invalid(format!("state: {e}")))?;
     if !rest.is_empty() {
         return Err(invalid(format!("{} bytes after the state", rest.len())));
     }
@@ -337,7 +340,7 @@ mod tests {
     fn round_trip_is_bit_exact() {
         let (head, state) = sample();
         let bytes = encode(&head, &state).unwrap();
-        let (h, s) = decode::<[f64; 3], integrators::GearState>(&bytes, Path::new("x")).unwrap();
+        let (h, s) = decode::<[f64; 3], integrators::GearState, [f64; 3]>(&bytes, Path::new("x")).unwrap();
         assert_eq!(h.position, head.position);
         assert_eq!((h.model, h.scenario, h.integrator), (head.model, head.scenario, head.integrator));
         assert_eq!((h.identity, h.threads), (head.identity, head.threads));
@@ -353,25 +356,28 @@ mod tests {
         let path = Path::new("c.bin");
         // Every truncation.
         for n in 0..bytes.len() {
-            assert!(decode::<[f64; 3], integrators::GearState>(&bytes[..n], path).is_err(), "truncated to {n} bytes");
+            assert!(
+                decode::<[f64; 3], integrators::GearState, [f64; 3]>(&bytes[..n], path).is_err(),
+                "truncated to {n} bytes"
+            );
         }
         // Every single flipped bit of the payload is caught by the checksum.
         for k in HEADER_LEN..bytes.len() {
             let mut b = bytes.clone();
             b[k] ^= 0x10;
-            let e = decode::<[f64; 3], integrators::GearState>(&b, path).unwrap_err().to_string();
+            let e = decode::<[f64; 3], integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
             assert!(e.contains("checksum"), "{e}");
         }
         let mut b = bytes.clone();
         b[8] = 99;
-        let e = decode::<[f64; 3], integrators::GearState>(&b, path).unwrap_err().to_string();
+        let e = decode::<[f64; 3], integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
         assert!(e.contains("format version 99"), "{e}");
-        // A file of the previous version (5: before the energy ledger) is refused with a
-        // message naming both versions.
-        b[8..12].copy_from_slice(&5u32.to_le_bytes());
-        let e = decode::<[f64; 3], integrators::GearState>(&b, path).unwrap_err().to_string();
-        assert!(e.contains("format version 5") && e.contains("reads version 6"), "{e}");
-        let e = decode::<[f64; 3], integrators::GearState>(b"not a checkpoint at all, just text", path)
+        // A file of the previous version (6: before each wall had its own law) is refused with
+        // a message naming both versions.
+        b[8..12].copy_from_slice(&6u32.to_le_bytes());
+        let e = decode::<[f64; 3], integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
+        assert!(e.contains("format version 6") && e.contains("reads version 7"), "{e}");
+        let e = decode::<[f64; 3], integrators::GearState, [f64; 3]>(b"not a checkpoint at all, just text", path)
             .unwrap_err()
             .to_string();
         assert!(e.contains("header"), "{e}");

@@ -26,6 +26,7 @@ pub mod signals;
 pub mod start;
 pub mod study;
 pub mod validate;
+pub mod walls_spec;
 
 use scenario::{Scenario, ScenarioError, parse_scenario, preset_text};
 use std::path::Path;
@@ -54,12 +55,29 @@ pub fn load_scenario(
     let mut scenario = parse_scenario(&text, &source, overrides)?;
     scenario.resolve();
     start::load(&mut scenario, file.and_then(Path::parent), &source)?;
-    if let Some(spec) = &mut scenario.base.motion {
-        spec.resolve_paths(file.and_then(Path::parent));
-        scenario.base.built_motion = Some(spec.build("base.motion", &source)?);
-    }
+    load_motions_and_walls(&mut scenario, file.and_then(Path::parent), &source)?;
     validate::validate(&scenario, &source)?;
     Ok((scenario, source))
+}
+
+/// Builds the base's `motion` and loads each `[[walls]]` entry (its motion, its mesh), with
+/// relative paths taken from `base_dir` (the scenario file's folder) and made absolute. A
+/// scenario read back from a checkpoint (its paths absolute already) goes through this too:
+/// without it, a resumed run would drive the base by the shorthand sinusoid.
+pub fn load_motions_and_walls(
+    scenario: &mut Scenario,
+    base_dir: Option<&Path>,
+    source: &str,
+) -> Result<(), ScenarioError> {
+    if let Some(spec) = &mut scenario.base.motion {
+        spec.resolve_paths(base_dir);
+        scenario.base.built_motion = Some(spec.build("base.motion", source)?);
+    }
+    for (k, wall) in scenario.walls.iter_mut().enumerate() {
+        wall.resolve_paths(base_dir);
+        wall.load(k, source)?;
+    }
+    Ok(())
 }
 
 /// Errors in loading a scenario.

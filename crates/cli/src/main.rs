@@ -505,6 +505,7 @@ fn resume(
     let source = format!("the scenario in checkpoint {}", path.display());
     let mut scenario = parse_scenario(&head.scenario, &source, &[]).map_err(|e| e.to_string())?;
     scenario.resolve();
+    dem_cli::load_motions_and_walls(&mut scenario, None, &source).map_err(|e| e.to_string())?;
     dem_cli::validate::validate(&scenario, &source).map_err(|e| e.to_string())?;
     let control = RunControl {
         threads,
@@ -570,7 +571,8 @@ fn restored<M: contact_models::ContactModel, I: dem_cli::checkpoint::CheckpointI
 where
     M::History: serde::de::DeserializeOwned,
 {
-    let (_, state) = decode::<M::History, I::BodyState>(bytes, path).map_err(|e| e.to_string())?;
+    let (_, state) = decode::<M::History, I::BodyState, contact_models::WallLawHistory<M::History>>(bytes, path)
+        .map_err(|e| e.to_string())?;
     built.simulation.restore(state).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(built)
 }

@@ -391,6 +391,8 @@ struct Tracking {
     max_rows: u64,
     /// Whether each stage is tracked.
     stages: Vec<bool>,
+    /// The engine's walls' names, by index (collisions.csv names the walls by them).
+    wall_names: Vec<String>,
 }
 
 impl Tracking {
@@ -430,7 +432,14 @@ impl Tracking {
                     kappa,
                     c.mu,
                     e,
-                    vec![Wall::Base, Wall::Lid],
+                    // Base, lid, then the `[[walls]]` by their index in the engine.
+                    (0..built.wall_names.len())
+                        .map(|w| match w {
+                            0 => Wall::Base,
+                            1 => Wall::Lid,
+                            _ => Wall::Other(w.min(u8::MAX as usize) as u8),
+                        })
+                        .collect(),
                     built.stages.first().map_or(1.0, |s| s.dt),
                 );
                 config.force_history = a.force_history;
@@ -443,7 +452,7 @@ impl Tracking {
                 )
             }
         };
-        Ok(Some(Self { tracker, log, tally, max_rows: a.max_collisions, stages }))
+        Ok(Some(Self { tracker, log, tally, max_rows: a.max_collisions, stages, wall_names: built.wall_names.clone() }))
     }
 
     /// Moves the completed collisions into collisions.csv and the counts.
@@ -463,7 +472,7 @@ impl Tracking {
                 self.tally.enduring += 1;
             }
             if self.tally.rows < self.max_rows {
-                self.log.append(&collision_row(&c.record, c.regime_name()))?;
+                self.log.append(&collision_row(&c.record, c.regime_name(), &self.wall_names))?;
                 self.tally.rows += 1;
             }
         }
@@ -514,7 +523,7 @@ where
 {
     built.simulation.set_threads(control.threads.max(1)).map_err(|e| RunError::Setup(e.to_string()))?;
     let u = built.velocity_scale;
-    let energy_unit = if built.simulation.walls()[built.base].motion.peak_velocity() > 0.0 {
+    let energy_unit = if dem_core::Boundary::motion(&built.simulation.walls()[built.base]).peak_velocity() > 0.0 {
         format!("m u_b^2 per particle, u_b = 2 pi A f = {u} sqrt(g d)")
     } else {
         "m g d per particle (the base does not move)".to_string()
@@ -558,7 +567,7 @@ where
             (log, position.stage, position.done_in_stage, position.wall_s)
         }
         None => {
-            let header = energy_header(built.simulation.has_energy_ledger());
+            let header = energy_header_of(built);
             let mut log = EnergyLog::create_with_header(&energy_path, &header)?;
             log.append(&row(built, u, "initial"))?;
             (log, 0, 0, 0.0)
@@ -588,7 +597,7 @@ where
         let at = position(0, 0, &stage_summaries, energy.bytes(), &tracking);
         write_checkpoint(built, &record, at, &tracking, &insitu, CHECKPOINT_FILE)?;
     }
-    let closed = built.simulation.walls().iter().all(|w| w.motion.peak_velocity() == 0.0);
+    let closed = built.simulation.walls().iter().all(|w| dem_core::Boundary::motion(w).peak_velocity() == 0.0);
     let guard = closed.then(|| {
         let (energy, scale) = mechanical_energy(built.simulation.particles(), built.simulation.gravity());
         EnergyGuard::new(energy, scale)
@@ -954,12 +963,31 @@ fn row<M: ContactModel, I: CheckpointIntegrator>(built: &Built<M, I>, u: f64, st
     let ledger = match sim.energy_ledger() {
         Some(books) => {
             let scale = sim.particles().iter().map(|p| p.mass()).sum::<f64>() * u * u;
-            ledger_columns(&books, sim, scale, built.base, built.lid)
+            let mut columns = ledger_columns(&books, sim, scale, built.base, built.lid);
+            for w in 2..sim.walls().len() {
+                let work = books.wall_work.get(w).copied().unwrap_or(0.0) / scale;
+                columns.push_str(&format!(",{}", work + 0.0));
+            }
+            columns
         }
         None => String::new(),
     };
+    let mut walls = String::new();
+    for w in moving_walls(built) {
+        let state = sim.wall_state(w);
+        let (d, v) = (state.displacement, state.velocity);
+        walls.push_str(&format!(
+            ",{},{},{},{},{},{}",
+            d.x + 0.0,
+            d.y + 0.0,
+            d.z + 0.0,
+            v.x + 0.0,
+            v.y + 0.0,
+            v.z + 0.0
+        ));
+    }
     format!(
-        "{},{},{},{},{},{},{},{},{},{},{}{ledger}\n",
+        "{},{},{},{},{},{},{},{},{},{},{}{ledger}{walls}\n",
         sim.step_count(),
         sim.time(),
         sim.wall_state(built.base).height,
@@ -991,12 +1019,46 @@ pub fn energy_header(ledger: bool) -> String {
     if ledger { format!("{},{LEDGER_COLUMNS}\n", ENERGY_HEADER.trim_end()) } else { ENERGY_HEADER.to_string() }
 }
 
+/// The `[[walls]]` entries (engine indices, from 2) that move: energy.csv gives their
+/// displacement and velocity.
+fn moving_walls<M: ContactModel, I: CheckpointIntegrator>(built: &Built<M, I>) -> Vec<usize> {
+    let walls = built.simulation.walls();
+    (2..walls.len())
+        .filter(|&w| {
+            let motion = dem_core::Boundary::motion(&walls[w]);
+            motion.peak_displacement() > 0.0 || motion.peak_velocity() > 0.0
+        })
+        .collect()
+}
+
+/// Header of energy.csv for `built`: [`energy_header`], then with the ledger the work of each
+/// `[[walls]]` entry (`work_<name>`), then for each moving entry its displacement from its
+/// reference placement and its velocity (`<name>_dx`, `_dy`, `_dz` in d, `<name>_vx`, `_vy`,
+/// `_vz` in √(g d)). A scenario without `[[walls]]` has exactly [`energy_header`]'s columns.
+pub fn energy_header_of<M: ContactModel, I: CheckpointIntegrator>(built: &Built<M, I>) -> String {
+    let ledger = built.simulation.has_energy_ledger();
+    let mut header = energy_header(ledger).trim_end().to_string();
+    if ledger {
+        for name in &built.wall_names[2..] {
+            header.push_str(&format!(",work_{name}"));
+        }
+    }
+    for w in moving_walls(built) {
+        let name = &built.wall_names[w];
+        for c in ["dx", "dy", "dz", "vx", "vy", "vz"] {
+            header.push_str(&format!(",{name}_{c}"));
+        }
+    }
+    header.push('\n');
+    header
+}
+
 /// The ledger's columns of a row ([`LEDGER_COLUMNS`], each with a leading comma), energies
 /// divided by `scale` (the total mass times `u_b²`); a law without spring energies leaves the
 /// three columns that need them empty.
-fn ledger_columns<M: ContactModel, I: CheckpointIntegrator>(
+fn ledger_columns<M: ContactModel, I: CheckpointIntegrator, B: dem_core::Boundary>(
     books: &dem_core::EnergyLedger,
-    sim: &dem_core::Simulation<M, I>,
+    sim: &dem_core::Simulation<M, I, B>,
     scale: f64,
     base: usize,
     lid: usize,

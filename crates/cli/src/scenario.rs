@@ -15,19 +15,22 @@ use std::fmt;
 pub const DEFAULT_PRESET: &str = include_str!("../presets/default.toml");
 /// Built-in `paper` scenario.
 pub const PAPER_PRESET: &str = include_str!("../presets/paper.toml");
+/// The paper's bed in a vibrated cylinder of the same area.
+pub const CYLINDER_PRESET: &str = include_str!("../presets/cylinder.toml");
 
 /// The paper's base frequency in reduced units: 100 Hz × √(d/g) for d = 5 mm, g = 9.81 m/s²
 /// (1/τ).
 pub const PAPER_BASE_FREQUENCY: f64 = 2.257_618_204_928_654_4;
 
 /// Names of the built-in presets.
-pub const PRESETS: &[&str] = &["default", "paper"];
+pub const PRESETS: &[&str] = &["default", "paper", "cylinder"];
 
 /// The text of built-in preset `name`.
 pub fn preset_text(name: &str) -> Option<&'static str> {
     match name {
         "default" => Some(DEFAULT_PRESET),
         "paper" => Some(PAPER_PRESET),
+        "cylinder" => Some(CYLINDER_PRESET),
         _ => None,
     }
 }
@@ -63,6 +66,9 @@ pub struct Scenario {
     /// The lid.
     #[serde(default)]
     pub lid: Lid,
+    /// More boundaries: planes, cylinders, meshes (module `walls_spec`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub walls: Vec<crate::walls_spec::WallSpec>,
     /// Gravity.
     #[serde(default)]
     pub gravity: Gravity,
@@ -238,15 +244,21 @@ impl Default for Particles {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BoxSize {
-    /// Period along x (d).
+    /// Period along x (d), or the box's side along a walled x.
     pub lx: f64,
-    /// Period along y (d).
+    /// Period along y (d), or the box's side along a walled y.
     pub ly: f64,
+    /// Periodic along x (default); false: the box spans [0, lx) and `[[walls]]` close it.
+    #[serde(skip_serializing_if = "is_true")]
+    pub periodic_x: bool,
+    /// Periodic along y (default); false: the box spans [0, ly) and `[[walls]]` close it.
+    #[serde(skip_serializing_if = "is_true")]
+    pub periodic_y: bool,
 }
 
 impl Default for BoxSize {
     fn default() -> Self {
-        Self { lx: 10.0, ly: 10.0 }
+        Self { lx: 10.0, ly: 10.0, periodic_x: true, periodic_y: true }
     }
 }
 

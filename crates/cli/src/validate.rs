@@ -366,8 +366,9 @@ pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
 
 #[cfg(test)]
 mod rolling_friction_key {
-    use crate::build::{base_lsd, lid_lsd, particle_lsd};
+    use crate::build::{base_lsd, lid_law, particle_lsd};
     use crate::scenario::{PRESETS, parse_scenario, preset_text};
+    use contact_models::{ContactModel, ContactState, Vec3};
 
     /// `[contact] rolling_friction`: 0 by default and then not printed (the presets' resolved
     /// scenario.toml is unchanged); a value given applies to the particles and the base but
@@ -385,7 +386,12 @@ mod rolling_friction_key {
         assert!(s.to_string().contains("rolling_friction = 0.2"));
         assert_eq!(particle_lsd(&s).rolling_friction, 0.2);
         assert_eq!(base_lsd(&s).rolling_friction, 0.2);
-        assert_eq!(lid_lsd(&s).rolling_friction, 0.0);
+        // The lid is smooth: no tangential force and no rolling couple on a spinning contact.
+        let mut contact = ContactState::head_on(1e-4, 1.0, 0.5, 1e-5);
+        contact.relative_spin = Vec3::new(0.0, 3.0, 0.0);
+        contact.slip_velocity = Vec3::new(0.5, 0.0, 0.0);
+        let f = lid_law(&s).unwrap().force(&contact, &mut ());
+        assert!(!f.has_couple() && f.tangential == Vec3::zeros());
         for bad in ["-0.1", "nan", "inf"] {
             let set = [format!("contact.rolling_friction={bad}")];
             let s = parse_scenario(preset_text("paper").unwrap(), "paper", &set).unwrap();

@@ -71,7 +71,7 @@ fn run_ok(cmd: &mut Command) -> Output {
 fn state_bytes(dir: &Path) -> Vec<u8> {
     let path = dir.join(CHECKPOINT_FILE);
     let bytes = std::fs::read(&path).unwrap();
-    let (head, state) = decode::<History, ()>(&bytes, &path).unwrap();
+    let (head, state) = decode::<History, (), contact_models::WallLawHistory<History>>(&bytes, &path).unwrap();
     assert_eq!(head.position.stage, 2, "the run in {} did not finish", dir.display());
     assert!(
         state.pair_histories.iter().any(|h| *h != History::default()),
@@ -246,12 +246,12 @@ fn bad_checkpoints_are_refused() {
 
     // Another format version.
     let mut other = good.clone();
-    other[8] = 7;
+    other[8] = 8;
     std::fs::write(&latest, &other).unwrap();
     std::fs::remove_file(out.join(PREVIOUS_CHECKPOINT_FILE)).unwrap();
     let o = dem().args(["run", "--resume"]).arg(&out).output().unwrap();
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("format version 7"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("format version 8"), "{}", stderr(&o));
 
     // No checkpoint at all.
     let empty = dir.join("empty");

@@ -47,6 +47,18 @@ pub enum PlacementError {
         /// Highest allowed height (length).
         top: f64,
     },
+    /// The sites inside a container ran out below `top` ([`LatticeBed::place_within`]).
+    #[error(
+        "only {placed} of {count} particles fit on the lattice inside the walls below the highest allowed centre z = {top:.3}: widen the container, raise the lid or lower particles.count"
+    )]
+    ContainerFull {
+        /// Particles asked for.
+        count: usize,
+        /// Sites found inside the walls below `top`.
+        placed: usize,
+        /// Highest allowed centre height (length).
+        top: f64,
+    },
     /// The box holds more lattice sites per layer than can be counted.
     #[error("a {lx} x {ly} box holds too many sites of diameter {diameter} per layer to count")]
     BoxTooLarge {
@@ -106,44 +118,39 @@ impl LatticeBed {
         let dz = self.layer_spacing.max(1.0) * d_max;
         // Sites in order; those outside the container are skipped.
         let mut sites = Vec::with_capacity(self.count);
-        // `inside_last`: sites inside the last layer tried (before any, every site of a layer).
-        let (mut layer, mut inside_last) = (0usize, per_layer);
+        // `rejected`: some site was outside the container.
+        let (mut layer, mut rejected) = (0usize, false);
         while sites.len() < self.count {
             let z = self.bottom + layer as f64 * dz;
             if z > self.top {
-                // Reported as the layers the count needs at the last layer's capacity (for an
-                // open box: every layer's, as `place` always reported it).
-                let per_layer = inside_last.max(1);
+                if rejected {
+                    return Err(PlacementError::ContainerFull {
+                        count: self.count,
+                        placed: sites.len(),
+                        top: self.top,
+                    });
+                }
+                // The layers the count needs (as `place` has always reported them).
                 let layers = self.count.div_ceil(per_layer);
                 let needed = self.bottom + layers.saturating_sub(1) as f64 * dz;
-                return Err(PlacementError::DoesNotFit {
-                    count: self.count,
-                    layers,
-                    per_layer: inside_last,
-                    needed,
-                    top: self.top,
-                });
+                return Err(PlacementError::DoesNotFit { count: self.count, layers, per_layer, needed, top: self.top });
             }
-            inside_last = 0;
+            let mut inside_layer = 0usize;
             for in_layer in 0..per_layer {
                 let site = Vec3::new((in_layer % nx) as f64 * sx + 0.5 * sx, (in_layer / nx) as f64 * sy + 0.5 * sy, z);
                 if inside(&site, 0.5 * d_max) {
-                    inside_last += 1;
+                    inside_layer += 1;
                     if sites.len() < self.count {
                         sites.push(site);
                     }
+                } else {
+                    rejected = true;
                 }
             }
-            if inside_last == 0 && layer == 0 {
-                // No site of the first layer is inside: none of the others will be either
-                // for a container with vertical sides; report it at once.
-                return Err(PlacementError::DoesNotFit {
-                    count: self.count,
-                    layers: 1,
-                    per_layer: 0,
-                    needed: z,
-                    top: self.top,
-                });
+            // A layer wholly outside above one with sites inside: the container is full (the
+            // layers above are outside too for a container closed above).
+            if inside_layer == 0 && !sites.is_empty() && sites.len() < self.count {
+                return Err(PlacementError::ContainerFull { count: self.count, placed: sites.len(), top: z });
             }
             layer += 1;
         }
@@ -213,5 +220,27 @@ mod tests {
         b.top = 10.0;
         let err = b.place(&domain, &mut Rng::seed_from(3)).unwrap_err();
         assert!(err.to_string().contains("1000 particles"), "{err}");
+    }
+
+    /// The lattice clipped to a cylinder of radius 5 about (6, 6): every centre at least a
+    /// radius inside, the sites taken in order, and the open box's bed when everything is inside.
+    #[test]
+    fn lattice_clipped_to_a_cylinder() {
+        let domain = PeriodicBox::with_periodicity(12.0, 12.0, false, false);
+        let inside = |c: &Vec3, r: f64| ((c.x - 6.0).powi(2) + (c.y - 6.0).powi(2)).sqrt() <= 5.0 - r;
+        let ps = bed(200, 0.0).place_within(&domain, &mut Rng::seed_from(3), inside).unwrap();
+        assert_eq!(ps.len(), 200);
+        for p in &ps {
+            assert!(inside(&p.position, 0.5), "{:?}", p.position);
+        }
+        // Sites of the first layer: the 144 lattice points with ρ ≤ 4.5, counted here.
+        let first_layer =
+            (0..144).filter(|k| inside(&Vec3::new((k % 12) as f64 + 0.5, (k / 12) as f64 + 0.5, 0.0), 0.5)).count();
+        assert_eq!(ps.iter().filter(|p| p.position.z == 0.75).count(), first_layer);
+        let open = bed(200, 0.1).place(&domain, &mut Rng::seed_from(3)).unwrap();
+        let all = bed(200, 0.1).place_within(&domain, &mut Rng::seed_from(3), |_, _| true).unwrap();
+        assert_eq!(open, all);
+        let full = bed(200, 0.0).place_within(&PeriodicBox::new(12.0, 12.0), &mut Rng::seed_from(3), |c, _| c.z < 2.0);
+        assert!(matches!(full, Err(PlacementError::ContainerFull { placed: 144, .. })), "{full:?}");
     }
 }

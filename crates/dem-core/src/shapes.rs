@@ -252,8 +252,12 @@ impl<L: ContactModel> Boundary for MeshWall<L> {
     /// On the particles' side of the mesh and clear of it: the nearest point is at least the
     /// radius away, and the centre is in front of the surface there.
     fn contains(&self, point: &Vec3, radius: f64) -> bool {
-        self.mesh.closest(point, radius).is_none()
-            && self.mesh.closest(point, f64::INFINITY).is_some_and(|t| t.overlap > 0.0)
+        // A probe sphere that surely reaches the surface: its overlap gives the signed distance.
+        let probe = self.mesh.clearance(point) + radius + 1.0;
+        match self.mesh.closest(point, probe) {
+            Some(touch) => probe - touch.overlap >= radius,
+            None => true,
+        }
     }
 }
 
@@ -399,5 +403,18 @@ mod tests {
             assert!(touch.is_none());
         }
         assert!(Cylinder::new("c", Vec3::zeros(), 0.0, WallMotion::Fixed, law()).is_err());
+    }
+
+    /// A mesh contains a sphere in front of it and clear of it, not one touching it or behind.
+    #[test]
+    fn mesh_contains_what_is_in_front() {
+        let (a, b, c, d) =
+            (Vec3::zeros(), Vec3::new(2.0, 0.0, 0.0), Vec3::new(2.0, 2.0, 0.0), Vec3::new(0.0, 2.0, 0.0));
+        let mesh = Arc::new(TriangleMesh::new(vec![[a, b, c], [a, c, d]]).unwrap());
+        let wall = MeshWall { name: "m".into(), mesh, motion: WallMotion::Fixed, law: law() };
+        assert!(wall.contains(&Vec3::new(1.0, 0.7, 0.7), 0.5));
+        assert!(!wall.contains(&Vec3::new(1.0, 0.7, 0.3), 0.5));
+        assert!(!wall.contains(&Vec3::new(1.0, 0.7, -0.7), 0.5));
+        assert!(wall.contains(&Vec3::new(1.0, 1.0, 1e-9), 0.0) && !wall.contains(&Vec3::new(1.0, 1.0, -1e-9), 0.0));
     }
 }

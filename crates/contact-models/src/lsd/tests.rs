@@ -87,7 +87,10 @@ proptest! {
         };
         let xi = rotated + contact.slip_velocity * contact.dt;
         let trial = -kappa * 1.0e8 * xi;
-        let limit = mu * f_n.abs();
+        // The bound is of the law's own normal force, checked against `f_n` just above: where
+        // spring and dashpot nearly cancel, |F_n| is small and the two agree only to the
+        // rounding of the terms (1e-12 of k_n δ), not of their sum.
+        let limit = mu * f.normal.abs();
         let ft = f.tangential.norm();
         prop_assert!(ft <= limit * (1.0 + 1e-12) + 1e-300);
         if trial.norm() > limit * (1.0 + 1e-9) {
