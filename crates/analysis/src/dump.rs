@@ -48,13 +48,16 @@ pub const MAX_ATOMS_PER_FRAME: usize = 20_000_000;
 /// Column header of the frames written by [`write_frame`].
 pub const ATOM_COLUMNS: &str = "id radius x y z vx vy vz omegax omegay omegaz";
 
-/// Box bounds of a frame (length): periodic `x`, `y` in `[0, lx)`, `[0, ly)`, fixed `z`.
+/// Box bounds of a frame (length): `x`, `y` in `[0, lx)`, `[0, ly)` (each periodic or not),
+/// fixed `z`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DumpBox {
-    /// Period along x.
+    /// Period (or side) along x.
     pub lx: f64,
-    /// Period along y.
+    /// Period (or side) along y.
     pub ly: f64,
+    /// Whether x and y are periodic (`pp` in the dump; `ff` for a walled axis).
+    pub periodic: [bool; 2],
     /// Lower z bound (e.g. the base's lowest position).
     pub z_low: f64,
     /// Upper z bound (e.g. the lid).
@@ -66,7 +69,8 @@ pub fn write_frame<W: Write>(out: &mut W, step: u64, bounds: &DumpBox, particles
     let mut sorted: Vec<&Particle> = particles.iter().collect();
     sorted.sort_unstable_by_key(|p| p.id);
     writeln!(out, "ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{}", sorted.len())?;
-    writeln!(out, "ITEM: BOX BOUNDS pp pp ff")?;
+    let flag = |periodic: bool| if periodic { "pp" } else { "ff" };
+    writeln!(out, "ITEM: BOX BOUNDS {} {} ff", flag(bounds.periodic[0]), flag(bounds.periodic[1]))?;
     writeln!(out, "0 {}\n0 {}\n{} {}", bounds.lx, bounds.ly, bounds.z_low, bounds.z_high)?;
     writeln!(out, "ITEM: ATOMS {ATOM_COLUMNS}")?;
     for p in sorted {
@@ -96,9 +100,10 @@ impl BoxBounds {
 }
 
 impl From<&DumpBox> for BoxBounds {
-    /// The bounds [`write_frame`] writes for `b`: periodic `[0, lx) × [0, ly)`, fixed z.
+    /// The bounds [`write_frame`] writes for `b`: `[0, lx) × [0, ly)` with its periodicity,
+    /// fixed z.
     fn from(b: &DumpBox) -> Self {
-        Self { lo: [0.0, 0.0, b.z_low], hi: [b.lx, b.ly, b.z_high], periodic: [true, true, false] }
+        Self { lo: [0.0, 0.0, b.z_low], hi: [b.lx, b.ly, b.z_high], periodic: [b.periodic[0], b.periodic[1], false] }
     }
 }
 
@@ -596,7 +601,7 @@ mod tests {
         a.angular_velocity = Vec3::new(0.0, 1e-17, -5.5);
         let b = Particle::solid_sphere(2, Vec3::new(1.0, 2.0, 3.0), Vec3::zeros(), 0.25, 0.125);
         let mut buf = Vec::new();
-        let bounds = DumpBox { lx: 40.0, ly: 40.0, z_low: -0.3, z_high: 1000.0 };
+        let bounds = DumpBox { lx: 40.0, ly: 40.0, periodic: [true, true], z_low: -0.3, z_high: 1000.0 };
         write_frame(&mut buf, 12, &bounds, &[a, b]).unwrap();
         let text = String::from_utf8(buf).unwrap();
         let lines: Vec<&str> = text.lines().collect();
@@ -625,7 +630,7 @@ mod tests {
     #[test]
     fn read_back_what_was_written() {
         let particles = sample_particles();
-        let bounds = DumpBox { lx: 40.0, ly: 30.0, z_low: -0.3, z_high: 1000.0 };
+        let bounds = DumpBox { lx: 40.0, ly: 30.0, periodic: [true, true], z_low: -0.3, z_high: 1000.0 };
         let mut buf = Vec::new();
         write_frame(&mut buf, 12, &bounds, &particles).unwrap();
         write_frame(&mut buf, 13, &bounds, &particles[..1]).unwrap();
@@ -786,7 +791,7 @@ mod tests {
 
         fn valid_dump() -> String {
             let mut buf = Vec::new();
-            let bounds = DumpBox { lx: 4.0, ly: 4.0, z_low: 0.0, z_high: 10.0 };
+            let bounds = DumpBox { lx: 4.0, ly: 4.0, periodic: [true, true], z_low: 0.0, z_high: 10.0 };
             write_frame(&mut buf, 3, &bounds, &sample_particles()).unwrap();
             write_frame(&mut buf, 4, &bounds, &sample_particles()).unwrap();
             String::from_utf8(buf).unwrap()

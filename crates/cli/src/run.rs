@@ -1088,6 +1088,7 @@ fn write_dump<M: ContactModel, I: CheckpointIntegrator>(
     let bounds = DumpBox {
         lx: sim.domain().lx,
         ly: sim.domain().ly,
+        periodic: [sim.domain().periodic_x(), sim.domain().periodic_y()],
         z_low: scenario.base.height - scenario.base_wall_motion().peak_displacement(),
         z_high: scenario.lid.height,
     };

@@ -55,8 +55,9 @@ fn dump_positions(dir: &Path) -> Vec<[f64; 3]> {
 }
 
 /// The cylinder preset, shortened: every particle starts (and stays) inside the cylinder of
-/// radius 40/√π about (24, 24), the side wall is named in collisions.csv, and energy.csv has
-/// the side wall's displacement, which is the base's (it moves with the base).
+/// radius 40/√π about (24, 24), and the side wall is named in collisions.csv and energy.csv
+/// (its work; it does not move, so it has no displacement columns); shaken with the base
+/// (`moves_with_base`), its displacement is the base's.
 #[test]
 fn cylinder_preset_keeps_its_bed_inside() {
     let dir = scratch("cylinder");
@@ -86,14 +87,27 @@ fn cylinder_preset_keeps_its_bed_inside() {
     }
     let energy = std::fs::read_to_string(out.join("energy.csv")).unwrap();
     let header: Vec<&str> = energy.lines().next().unwrap().split(',').collect();
+    assert!(header.contains(&"work_side") && !header.contains(&"side_dz"), "{header:?}");
+    let collisions = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
+    assert!(collisions.lines().any(|l| l.split(',').nth(3) == Some("side")), "no collision with the side wall named");
+
+    let shaken = dir.join("shaken");
+    let o = dem()
+        .args(["run", "-q", "--preset", "cylinder", "--set", "walls.0.moves_with_base=true"])
+        .args(["--set", "stages.0.steps=2000", "--set", "stages.0.until_steady=false", "--set", "stages.1.cycles=0.1"])
+        .args(["--set", "analysis.collisions=false", "--out"])
+        .arg(&shaken)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let energy = std::fs::read_to_string(shaken.join("energy.csv")).unwrap();
+    let header: Vec<&str> = energy.lines().next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|c| *c == name).unwrap_or_else(|| panic!("no column {name}"));
     let (base_z, side_dz) = (col("base_z"), col("side_dz"));
     for line in energy.lines().skip(1) {
         let v: Vec<&str> = line.split(',').collect();
         assert_eq!(v[base_z], v[side_dz], "the side wall moves with the base");
     }
-    let collisions = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
-    assert!(collisions.lines().any(|l| l.split(',').nth(3) == Some("side")), "no collision with the side wall named");
 }
 
 /// A walled box with planes at x = 0 and x = 6 (inward normals) keeps the bed inside it; a
@@ -185,4 +199,187 @@ fn mesh_walls_from_stl_and_bad_entries() {
         let e = stderr(&o);
         assert!(e.contains(expected), "{body}: {e}");
     }
+}
+
+/// The mean and the standard error (of blocks of `block` rows) of the column `name` of
+/// energy.csv over the rows of stage `stage`.
+fn stage_mean(out: &Path, stage: &str, name: &str, block: usize) -> (f64, f64) {
+    let energy = std::fs::read_to_string(out.join("energy.csv")).unwrap();
+    let mut lines = energy.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let (col, stage_col) =
+        (header.iter().position(|c| *c == name).unwrap(), header.iter().position(|c| *c == "stage").unwrap());
+    let values: Vec<f64> = lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|v| v[stage_col] == stage)
+        .map(|v| v[col].parse().unwrap())
+        .collect();
+    let blocks: Vec<f64> = values.chunks_exact(block).map(|c| c.iter().sum::<f64>() / block as f64).collect();
+    let n = blocks.len() as f64;
+    assert!(n >= 8.0, "{} blocks", blocks.len());
+    let mean = blocks.iter().sum::<f64>() / n;
+    let var = blocks.iter().map(|b| (b - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// An STL copy of the base: a vibrated two-triangle mesh floor (wider than the periodic box, so
+/// that particles a little outside it between list builds are still above a face) moving with
+/// the base, the base itself lowered out of reach, gives the bed statistics of the plane base:
+/// mean kinetic energy and centre-of-mass height within three combined standard errors. (A
+/// mesh contact with another restitution or a tilted normal moves both by many errors.)
+#[test]
+fn stl_base_gives_the_plane_base_bed() {
+    let dir = scratch("stl-base");
+    let path = dir.join("floor.stl");
+    let mut bytes = vec![0u8; 80];
+    bytes.extend_from_slice(&2u32.to_le_bytes());
+    let (lo, hi) = (-4.0f32, 12.0f32);
+    for t in [[[lo, lo], [hi, lo], [hi, hi]], [[lo, lo], [hi, hi], [lo, hi]]] {
+        bytes.extend_from_slice(&[0u8; 12]);
+        for [x, y] in t {
+            for c in [x, y, 0.0] {
+                bytes.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        bytes.extend_from_slice(&[0u8; 2]);
+    }
+    std::fs::write(&path, bytes).unwrap();
+    // `particles`: extra [particles] keys; `rest`: [base] and [[walls]].
+    let bed = |particles: &str, rest: &str| {
+        format!(
+            "name = \"stl-base\"\nseed = 7\n[particles]\ncount = 256\n{particles}[box]\nlx = 8.0\nly = 8.0\n\
+             [[stages]]\nname = \"equilibrate\"\ndt_over_tc = 10\nsteps = 150000\nenergy_every = 1000\n\
+             [[stages]]\nname = \"measure\"\ndt_over_tc = 10\nsteps = 600000\nenergy_every = 1000\n\
+             [analysis]\ncollisions = false\nsample_every = 0\n{rest}"
+        )
+    };
+    let plane = dir.join("plane.toml");
+    std::fs::write(&plane, bed("", "[base]\namplitude = 0.3\n")).unwrap();
+    let mesh = dir.join("mesh.toml");
+    let walls = "[base]\nheight = -100.0\namplitude = 0.3\n\
+                 [[walls]]\nname = \"floor\"\nkind = \"mesh\"\nfile = \"floor.stl\"\nmoves_with_base = true\n";
+    std::fs::write(&mesh, bed("bottom = 100.75\n", walls)).unwrap();
+    let (a, b) = (dir.join("plane"), dir.join("mesh"));
+    for (file, out) in [(&plane, &a), (&mesh, &b)] {
+        let o = run(file, out);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    // Blocks of 20 rows: 20 000 steps, about one base cycle at this time step.
+    for column in ["ke_trans", "z_cm"] {
+        let (ma, ea) = stage_mean(&a, "measure", column, 20);
+        let (mb, eb) = stage_mean(&b, "measure", column, 20);
+        let combined = (ea * ea + eb * eb).sqrt();
+        assert!((ma - mb).abs() < 3.0 * combined, "{column}: plane {ma} ± {ea}, mesh {mb} ± {eb}");
+        assert!(combined < 0.1 * ma.abs(), "{column}: the errors ({combined}) must be small to mean anything");
+    }
+}
+
+/// A run with a table-driven base and a cylinder wall, stopped and resumed, ends with the
+/// uninterrupted run's energy.csv and last snapshot, byte for byte: the resumed run rebuilds
+/// the base's motion and the walls from the checkpoint's scenario (it once drove such a base by
+/// the shorthand sinusoid).
+#[test]
+fn resumed_run_keeps_its_base_motion_and_walls() {
+    let dir = scratch("resume");
+    let mut table = String::from("time,displacement\n");
+    for k in 0..=200 {
+        let t = k as f64 * 0.01;
+        table.push_str(&format!("{t},{}\n", 0.2 * (std::f64::consts::TAU * 1.5 * t).sin() + 0.05 * t));
+    }
+    std::fs::write(dir.join("drive.csv"), table).unwrap();
+    let walls = "[[walls]]\nname = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 3.0, 0.0]\nradius = 2.9\nmu = 0.2\n\
+                 [output]\ndump_every = 500\n";
+    let file = scenario(
+        &dir,
+        "resume.toml",
+        "periodic_x = false\nperiodic_y = false\n[base]\nmotion = { kind = \"table\", file = \"drive.csv\" }",
+        walls,
+    );
+    let whole = dir.join("whole");
+    let o = run(&file, &whole);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let parts = dir.join("parts");
+    let o = dem().args(["run", "-q", "--stop-after", "900"]).arg(&file).arg("--out").arg(&parts).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = dem().args(["run", "-q", "--resume"]).arg(&parts).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(read(&whole, "energy.csv"), read(&parts, "energy.csv"), "energy.csv differs after the resume");
+    let last = "dumps/dump.0000002000.lammpstrj";
+    assert_eq!(read(&whole, last), read(&parts, last), "the last snapshot differs after the resume");
+}
+
+/// Per frame of the run in `out` (its dumps after the first `skip`), the mean v_z of the
+/// particles within 3 d of the cylinder's wall less the mean v_z of all particles (which removes
+/// the bed's breathing with the base); then the mean of those and its standard error from 10
+/// blocks of consecutive frames.
+fn near_wall_drift(out: &Path, skip: usize) -> (f64, f64) {
+    let radius = 40.0 / std::f64::consts::PI.sqrt();
+    let mut files: Vec<_> = std::fs::read_dir(out.join("dumps")).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    let mut drifts = Vec::new();
+    for file in &files[skip..] {
+        let text = std::fs::read_to_string(file).unwrap();
+        let rows: Vec<Vec<f64>> = text
+            .lines()
+            .skip_while(|l| !l.starts_with("ITEM: ATOMS"))
+            .skip(1)
+            .map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect())
+            .collect();
+        // Columns: id radius x y z vx vy vz ...
+        let all = rows.iter().map(|r| r[7]).sum::<f64>() / rows.len() as f64;
+        let near: Vec<f64> = rows
+            .iter()
+            .filter(|r| ((r[2] - 24.0).powi(2) + (r[3] - 24.0).powi(2)).sqrt() > radius - 3.0)
+            .map(|r| r[7])
+            .collect();
+        drifts.push(near.iter().sum::<f64>() / near.len() as f64 - all);
+    }
+    let per = drifts.len() / 10;
+    let blocks: Vec<f64> = drifts.chunks_exact(per).take(10).map(|c| c.iter().sum::<f64>() / per as f64).collect();
+    let mean = blocks.iter().sum::<f64>() / 10.0;
+    let var = blocks.iter().map(|b| (b - mean).powi(2)).sum::<f64>() / 9.0;
+    (mean, (var / 10.0).sqrt())
+}
+
+/// The side-wall effect of the cylinder preset (base shaken inside a fixed cylinder): with the
+/// frictional side wall, the particles near it drift down relative to the bed, beyond three
+/// standard errors; with a smooth elastic wall they do not (measured there: +0.06 ± 0.01, up),
+/// and the difference is beyond three combined errors. The two runs (1e6 steps to fluidise, then
+/// 40 base cycles sampled 100 times, at t_c/10) go side by side, one per core.
+///
+/// Measured on this machine over 80 cycles after 1.5e6 steps: frictional −0.091 ± 0.008 near the
+/// wall and +0.016 ± 0.008 within R/2 of the axis (the rise is spread over the whole inner
+/// region, too weak there for three errors at this length); smooth +0.056 ± 0.010 and
+/// −0.001 ± 0.011; a frictional wall shaken with the base: +0.014 ± 0.010 and −0.014 ± 0.008
+/// (no side-wall effect: the wall's own motion, 4.3 √(gd) at its peak, dominates the slip and its
+/// friction pushes both ways).
+#[test]
+fn cylinder_bed_shows_the_side_wall_effect() {
+    let dir = scratch("side-wall");
+    let run = |name: &str, law: &str| {
+        dem()
+            .args(["run", "-q", "--preset", "cylinder", "--set", &format!("walls.0.law={law}")])
+            .args(["--set", "stages.0.steps=1000000", "--set", "stages.0.until_steady=false"])
+            .args([
+                "--set",
+                "stages.1.dt_over_tc=10",
+                "--set",
+                "stages.1.cycles=40",
+                "--set",
+                "stages.1.dump_every=8000",
+            ])
+            .args(["--set", "analysis.collisions=false", "--set", "analysis.sample_every=0", "--out"])
+            .arg(dir.join(name))
+            .spawn()
+            .unwrap()
+    };
+    let (mut rough, mut smooth) = (run("rough", "particle"), run("smooth", "smooth"));
+    assert!(rough.wait().unwrap().success() && smooth.wait().unwrap().success());
+    let (r, r_err) = near_wall_drift(&dir.join("rough"), 0);
+    let (s, s_err) = near_wall_drift(&dir.join("smooth"), 0);
+    assert!(r < -3.0 * r_err, "frictional wall: near-wall drift {r} ± {r_err}");
+    assert!(s > -3.0 * s_err, "smooth wall: near-wall drift {s} ± {s_err}");
+    let combined = (r_err * r_err + s_err * s_err).sqrt();
+    assert!(r - s < -3.0 * combined, "frictional {r} ± {r_err} against smooth {s} ± {s_err}");
 }
