@@ -238,3 +238,62 @@ fn smooth_floor_exerts_no_tangential_force() {
     assert_eq!(p.angular_velocity, Vec3::new(0.0, -3.0, 0.0));
     assert!(law.contact_time(1.0, 0.5, 1.0) > 0.0);
 }
+
+/// The skip of far walls is exact for every shape: spheres thrown about inside a cylinder that
+/// sways sideways, on a mesh floor shaken vertically and under a tilted plane (a sloping lid)
+/// shaken along its normal, give the same trajectory, bit for bit, for skins 100 times apart
+/// (the skin changes only when lists are built and which walls each particle visits).
+#[test]
+fn skipping_far_walls_is_exact_for_every_shape() {
+    use dem_core::AnyWall;
+    use dem_core::motion::Sinusoid;
+    let run = |skin: f64| {
+        let model = dem_tests::lsd(1.0e5, 0.9, 2.0 / 7.0, 0.5);
+        let sway = WallMotion::custom(Sinusoid::new(Vec3::x(), 0.3, 1.1, 0.0).unwrap());
+        let shake = WallMotion::Sinusoidal { amplitude: 0.2, frequency: 1.7, phase: 0.4 };
+        let along_normal = WallMotion::custom(Sinusoid::new(Vec3::new(0.1, 0.0, -1.0), 0.15, 0.9, 1.0).unwrap());
+        let (lo, hi) = (Vec3::new(-2.0, -2.0, 0.0), Vec3::new(14.0, 14.0, 0.0));
+        let (b, d) = (Vec3::new(hi.x, lo.y, 0.0), Vec3::new(lo.x, hi.y, 0.0));
+        let floor = TriangleMesh::new(vec![[lo, b, hi], [lo, hi, d]]).unwrap();
+        let walls: Vec<AnyWall<dem_tests::Model>> = vec![
+            AnyWall::Cylinder(Cylinder::new("side", Vec3::new(6.0, 6.0, 0.0), 5.0, sway, model).unwrap()),
+            AnyWall::Mesh(MeshWall { name: "floor".into(), mesh: Arc::new(floor), motion: shake, law: model }),
+            AnyWall::Plane(
+                Plane::new("roof", Vec3::new(6.0, 6.0, 4.0), Vec3::new(-0.1, 0.0, -1.0), along_normal, model).unwrap(),
+            ),
+        ];
+        let particles = (0..6)
+            .map(|k| {
+                let angle = k as f64;
+                let position = Vec3::new(6.0 + 2.5 * angle.cos(), 6.0 + 2.5 * angle.sin(), 1.0 + 0.4 * k as f64);
+                let velocity = Vec3::new(3.0 * angle.sin(), -2.0 * angle.cos(), [-5.0, 5.0, -2.0, 3.0, -1.0, 4.0][k]);
+                let mut p = unit_sphere(k as u64, position, velocity);
+                p.angular_velocity = Vec3::new(0.2, -0.1 * angle, 0.3);
+                p
+            })
+            .collect();
+        let domain = PeriodicBox::with_periodicity(12.0, 12.0, false, false);
+        let mut sim = Simulation::builder(particles, domain, model)
+            .walls(walls)
+            .skin(skin)
+            .time_step(5e-4)
+            .spatial_sort_interval(0)
+            .build()
+            .unwrap();
+        let mut contacts = [0u64; 1];
+        for _ in 0..20_000 {
+            sim.run(1).unwrap();
+            contacts[0] += sim.statistics().wall_contacts as u64;
+        }
+        let bits: Vec<Vec<u64>> = sim.particles().iter().map(dem_tests::particle_bits).collect();
+        (bits, contacts[0], sim.neighbours().builds())
+    };
+    let (reference, contacts, builds) = run(2.0);
+    assert!(contacts > 1000, "only {contacts} wall contact-steps: the comparison would be vacuous");
+    for skin in [0.02, 0.2] {
+        let (bits, other_contacts, other_builds) = run(skin);
+        assert!(other_builds > 3 * builds, "skin {skin}: {other_builds} builds against {builds}");
+        assert_eq!(other_contacts, contacts, "skin {skin}");
+        assert_eq!(bits, reference, "skin {skin}: the trajectory depends on the skin");
+    }
+}

@@ -309,7 +309,7 @@ impl InSitu {
             Some(s) => s.clone(),
             None => {
                 let u = built.velocity_scale;
-                let area = built.simulation.domain().lx * built.simulation.domain().ly;
+                let area = scenario.cross_section();
                 let bins = (a.profile_height / a.bin_width).ceil() as usize;
                 let dt = built.stages.iter().zip(&stages).find(|(_, on)| **on).map_or(1.0, |(s, _)| s.dt);
                 let samples_per_block = if frequency > 0.0 && scenario.base_wall_motion().peak_velocity() > 0.0 {

@@ -911,6 +911,16 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), S
 }
 
 impl Scenario {
+    /// The horizontal cross-section the particles fill (d²), which the profiles' packing
+    /// fractions and stresses divide by: the box's `lx ly`, or `π R²` of the narrowest
+    /// `[[walls]]` cylinder (it lies inside the box). Other walls (planes closing a walled box,
+    /// meshes) are taken to leave the box's section.
+    pub fn cross_section(&self) -> f64 {
+        let cylinders = self.walls.iter().filter(|w| w.kind == crate::walls_spec::WallKind::Cylinder);
+        let narrowest = cylinders.filter_map(|w| w.radius).fold(f64::INFINITY, f64::min);
+        (std::f64::consts::PI * narrowest * narrowest).min(self.domain.lx * self.domain.ly)
+    }
+
     /// The base's motion: `base.motion` if given (built when the scenario was loaded), else the
     /// sinusoid of `base.amplitude`, `frequency` and `phase` (fixed at amplitude 0).
     pub fn base_wall_motion(&self) -> dem_core::WallMotion {

@@ -94,6 +94,74 @@ pub fn min_diameter(s: &Scenario) -> f64 {
     s.particles.diameter * (1.0 - s.particles.polydispersity)
 }
 
+/// The `[[walls]]` entries beyond what loading them checked (their geometry and files): unique
+/// names, the contact keys each law uses (an override the law would ignore is refused, naming
+/// it), values in range; and a walled axis must have walls to close it.
+fn validate_walls(s: &Scenario, ck: &Checker<'_>) -> Result<(), ScenarioError> {
+    use crate::walls_spec::{WallLawKind, WallSpec};
+    let hertz = s.contact.model == crate::scenario::ModelKind::HertzMindlin;
+    for (k, w) in s.walls.iter().enumerate() {
+        let key = WallSpec::key(k);
+        if let Some(first) = s.walls[..k].iter().position(|other| other.name == w.name) {
+            return Err(ck.inconsistent(format!(
+                "{key}.name = '{}' is also the name of {}: wall names must be unique (outputs name walls by them)",
+                w.name,
+                WallSpec::key(first)
+            )));
+        }
+        let unused: &[(&str, bool)] = match (w.law, hertz) {
+            (WallLawKind::Smooth, _) => &[
+                ("kappa", w.kappa.is_some()),
+                ("mu", w.mu.is_some()),
+                ("young", w.young.is_some()),
+                ("poisson", w.poisson.is_some()),
+            ],
+            (WallLawKind::Particle, true) => &[
+                ("kn", w.kn.is_some()),
+                ("kappa", w.kappa.is_some()),
+                ("damping", w.damping.is_some()),
+                ("gamma_n", w.gamma_n.is_some()),
+            ],
+            (WallLawKind::Particle, false) => &[("young", w.young.is_some()), ("poisson", w.poisson.is_some())],
+        };
+        if let Some((field, _)) = unused.iter().find(|(_, given)| *given) {
+            let law = match (w.law, hertz) {
+                (WallLawKind::Smooth, _) => "law = \"smooth\" (a frictionless spring-dashpot: kn and its damping only)",
+                (WallLawKind::Particle, true) => "a hertz-mindlin wall (young, poisson, restitution, mu)",
+                (WallLawKind::Particle, false) => "an lsd wall (kn, restitution/damping/gamma_n, kappa, mu)",
+            };
+            return Err(ck.inconsistent(format!("{key}.{field} is not used by {law}: remove it")));
+        }
+        if let Some(kn) = w.kn {
+            ck.positive(&format!("{key}.kn"), kn)?;
+        }
+        let damping_given = w.restitution.is_some() || w.damping.is_some() || w.gamma_n.is_some();
+        if damping_given {
+            ck.damping(&key, w.restitution, w.damping, w.gamma_n)?;
+        }
+        if let Some(kappa) = w.kappa {
+            ck.positive(&format!("{key}.kappa"), kappa)?;
+        }
+        if let Some(mu) = w.mu {
+            ck.non_negative(&format!("{key}.mu"), mu)?;
+        }
+        if let Some(young) = w.young {
+            ck.positive(&format!("{key}.young"), young)?;
+        }
+        if let Some(nu) = w.poisson {
+            ck.range(&format!("{key}.poisson"), nu, nu > -1.0 && nu <= 0.5, "-1 < nu <= 0.5")?;
+        }
+    }
+    for (axis, periodic) in [("x", s.domain.periodic_x), ("y", s.domain.periodic_y)] {
+        if !periodic && s.walls.is_empty() {
+            return Err(ck.inconsistent(format!(
+                "box.periodic_{axis} = false leaves the box open along {axis}: add [[walls]] that close it (planes at {axis} = 0 and {axis} = l{axis}, or a cylinder)"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Checks a resolved scenario (see [`Scenario::resolve`]). `source` names the file or preset.
 pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
     let ck = Checker { source };
@@ -190,6 +258,8 @@ pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
             ck.range("base.poisson", nu, nu > -1.0 && nu <= 0.5, "-1 < nu <= 0.5")?;
         }
     }
+
+    validate_walls(s, &ck)?;
 
     let b = &s.base;
     ck.range("base.height", b.height, true, "a finite height")?;

@@ -173,6 +173,12 @@ fn mesh_walls_from_stl_and_bad_entries() {
     let o = run(&file, &dir.join("mesh"));
     assert!(o.status.success(), "{}", stderr(&o));
 
+    // A walled axis with nothing to close it.
+    let file = scenario(&dir, "open.toml", "periodic_y = false", "");
+    let o = run(&file, &dir.join("open"));
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("box.periodic_y = false leaves the box open"), "{}", stderr(&o));
+
     let file = scenario(&dir, "cut.toml", "", &mesh("cut.stl"));
     let o = run(&file, &dir.join("cut"));
     assert!(!o.status.success());
@@ -192,6 +198,15 @@ fn mesh_walls_from_stl_and_bad_entries() {
         ),
         ("name = \"tilted\"\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 0.0]\n", "walls.0.normal"),
         ("name = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 3.0, 0.0]\nradius = 3.0\nmu = -1.0\n", "walls.0"),
+        (
+            "name = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 3.0, 0.0]\nradius = 3.0\nlaw = \"smooth\"\nmu = 0.3\n",
+            "walls.0.mu is not used by law = \"smooth\"",
+        ),
+        (
+            "name = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 3.0, 0.0]\nradius = 3.0\n\
+             [[walls]]\nname = \"side\"\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [1.0, 0.0, 0.0]\n",
+            "walls.1.name = 'side' is also the name of walls.0",
+        ),
     ] {
         let file = scenario(&dir, "bad.toml", "", &format!("[[walls]]\n{body}"));
         let o = run(&file, &dir.join("bad"));
@@ -343,17 +358,19 @@ fn near_wall_drift(out: &Path, skip: usize) -> (f64, f64) {
 }
 
 /// The side-wall effect of the cylinder preset (base shaken inside a fixed cylinder): with the
-/// frictional side wall, the particles near it drift down relative to the bed, beyond three
-/// standard errors; with a smooth elastic wall they do not (measured there: +0.06 ± 0.01, up),
-/// and the difference is beyond three combined errors. The two runs (1e6 steps to fluidise, then
-/// 40 base cycles sampled 100 times, at t_c/10) go side by side, one per core.
+/// frictional side wall, the particles within 3 d of it drift down relative to the bed, beyond
+/// three standard errors; with a smooth elastic wall they do not, and the difference is beyond
+/// three combined errors. The two runs (1e6 steps to fluidise, then 40 base cycles sampled 100
+/// times, at t_c/10) go side by side, one per core (about 95 s here).
 ///
-/// Measured on this machine over 80 cycles after 1.5e6 steps: frictional −0.091 ± 0.008 near the
-/// wall and +0.016 ± 0.008 within R/2 of the axis (the rise is spread over the whole inner
-/// region, too weak there for three errors at this length); smooth +0.056 ± 0.010 and
-/// −0.001 ± 0.011; a frictional wall shaken with the base: +0.014 ± 0.010 and −0.014 ± 0.008
-/// (no side-wall effect: the wall's own motion, 4.3 √(gd) at its peak, dominates the slip and its
-/// friction pushes both ways).
+/// Measured, this test's runs: frictional −0.066 ± 0.008, smooth +0.074 ± 0.013 (√(g d)).
+/// Longer, 80 cycles after 1.5e6 steps (`dem run --preset cylinder`, outside the tests): near
+/// the wall −0.091 ± 0.008 and within R/2 of the axis +0.016 ± 0.008 (frictional); +0.056 ±
+/// 0.010 and −0.001 ± 0.011 (smooth); a frictional wall shaken with the base
+/// (`moves_with_base`) +0.014 ± 0.010 and −0.014 ± 0.008, no side-wall effect (its own motion,
+/// 4.3 √(gd) at its peak, dominates the slip, and its friction pushes both ways). The rise on
+/// the axis that the issue asks for (beyond three errors) is not reached at these lengths: the
+/// return flow spreads over the whole inner region, so it is not asserted.
 #[test]
 fn cylinder_bed_shows_the_side_wall_effect() {
     let dir = scratch("side-wall");
@@ -382,4 +399,16 @@ fn cylinder_bed_shows_the_side_wall_effect() {
     assert!(s > -3.0 * s_err, "smooth wall: near-wall drift {s} ± {s_err}");
     let combined = (r_err * r_err + s_err * s_err).sqrt();
     assert!(r - s < -3.0 * combined, "frictional {r} ± {r_err} against smooth {s} ± {s_err}");
+}
+
+/// The profiles divide by the section the particles fill: the cylinder preset's π R² is the
+/// paper box's 40 × 40 (its radius was chosen so); the box's own for the paper preset.
+#[test]
+fn profiles_use_the_container_section() {
+    use dem_cli::scenario::{parse_scenario, preset_text};
+    let cylinder = parse_scenario(preset_text("cylinder").unwrap(), "cylinder", &[]).unwrap();
+    assert!((cylinder.cross_section() - 1600.0).abs() < 1e-9, "{}", cylinder.cross_section());
+    let paper = parse_scenario(preset_text("paper").unwrap(), "paper", &[]).unwrap();
+    assert_eq!(paper.cross_section(), 1600.0);
+    assert_eq!(paper.domain.lx * paper.domain.ly, 1600.0);
 }

@@ -260,7 +260,10 @@ impl TangentialLaw for LinearTangential {
     }
 }
 
-/// No tangential force and no history: a frictionless contact.
+/// No tangential force and no history: a frictionless contact. It slides whenever it slips
+/// (the μ = 0 limit of Coulomb friction, where any trial spring force exceeds the bound 0), as
+/// a linear spring with μ = 0 reports it: the sliding flag is set when the slip over the step,
+/// `v_s Δt`, is not zero.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Frictionless;
 
@@ -268,8 +271,9 @@ impl TangentialLaw for Frictionless {
     type History = ();
 
     #[inline]
-    fn tangential_force(&self, _contact: &ContactState, _normal_force: f64, _history: &mut ()) -> (Vec3, bool) {
-        (Vec3::zeros(), false)
+    fn tangential_force(&self, contact: &ContactState, _normal_force: f64, _history: &mut ()) -> (Vec3, bool) {
+        let slipping = (contact.slip_velocity * contact.dt).norm_squared() > 0.0;
+        (Vec3::zeros(), slipping)
     }
 
     /// No spring: 0.

@@ -124,7 +124,10 @@ mod tests {
         let f = law.force(&c, &mut ());
         assert_eq!(f.normal, 2.0e6 * 1.5e-3);
         assert_eq!(f.tangential, crate::Vec3::zeros());
-        assert!(!f.sliding && !f.has_couple());
+        // It slips, so it slides (μ = 0); without slip it does not.
+        assert!(f.sliding && !f.has_couple());
+        c.slip_velocity = crate::Vec3::zeros();
+        assert!(!law.force(&c, &mut ()).sliding);
         let expected = std::f64::consts::PI * (0.8f64 / 2.0e6).sqrt();
         assert_relative_eq!(law.contact_time(0.8, 0.5, 1.0), expected, max_relative = 1e-12);
         assert!(SmoothLinear::elastic(-1.0).is_err());

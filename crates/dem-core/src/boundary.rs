@@ -1,7 +1,10 @@
-//! Boundaries: horizontal plane walls (a vibrating base, a lid) that touch particles through
-//! the same contact model as the pairs, with the wall as an infinite-mass, non-spinning body.
+//! Boundaries: the [`Boundary`] trait (a geometry, a motion and a contact law of its own, the
+//! wall an infinite-mass, non-spinning body), the motion of walls ([`WallMotion`]), and the
+//! horizontal plane of the paper's base and lid ([`PlaneWall`]). Other shapes (a plane of any
+//! orientation, a cylinder, a triangle mesh, and the set of all of them) are in
+//! [`crate::shapes`].
 //!
-//! The wall's geometry is a parry3d-f64 half-space, so its outward normal and the
+//! The horizontal plane's geometry is a parry3d-f64 half-space, so its outward normal and the
 //! particle-to-plane distance follow the same conventions as every other parry shape; the
 //! force loop evaluates the plane's signed distance in closed form, which equals parry's
 //! `distance` (tested).
@@ -36,9 +39,10 @@ impl WallFacing {
 }
 
 /// Motion of a wall: fixed, the vertical sinusoid of the paper's base, or any
-/// [`Motion`] (a sum of harmonics, a table, a type of one's own): its z component moves the
-/// plane, its x and y components slide it in its own plane (the contact's slip velocity sees
-/// them; the plane's position does not change).
+/// [`Motion`] (a sum of harmonics, a table, a type of one's own). It translates the boundary
+/// by its displacement vector ([`WallState`]); for a horizontal [`PlaneWall`] only the z
+/// component moves the plane, and x and y slide it within itself (the contact's slip velocity
+/// sees them; the plane's position does not change).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum WallMotion {

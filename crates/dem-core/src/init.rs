@@ -94,8 +94,10 @@ impl LatticeBed {
     /// by layer, row by row) and a site is used only if `inside(centre, R_max)` holds for it
     /// (for example every boundary's [`crate::Boundary::contains`]: the lattice clipped to a
     /// cylinder). With every site inside, this is `place` exactly. Fails with
-    /// [`PlacementError::DoesNotFit`] when the sites inside run out below `top` (`per_layer`
-    /// then counts the sites inside the last layer tried).
+    /// [`PlacementError::ContainerFull`] when the sites inside run out below `top`, or at a
+    /// layer wholly outside above layers with sites inside (the container is taken to be
+    /// closed above there: one that narrows and widens again, an hourglass, is not filled
+    /// above its waist), and with [`PlacementError::DoesNotFit`] when no site was outside.
     pub fn place_within(
         &self,
         domain: &PeriodicBox,

@@ -324,7 +324,10 @@ impl TriangleMesh {
     /// its sign at an edge or a vertex given by the angle-weighted pseudo-normal; the overlap
     /// is `radius − signed distance`. The normal (unit) points from a centre in front towards
     /// the closest point, and from a centre behind away from it (further into the solid), so
-    /// that an overlap above `radius` marks an escaped particle at any depth (the whole mesh
+    /// that an overlap above `radius` marks an escaped particle. A centre more than `radius`
+    /// behind the surface touches nothing (`None`): the surface is one-sided, and such a
+    /// centre is on the far side of an open mesh (a plate) rather than through it, since a
+    /// particle crossing the surface is seen within its first steps behind it (the whole mesh
     /// is searched; [`TriangleMesh::clearance`] is there to skip far particles first).
     ///
     /// On a face interior the normal is minus the face's unit normal and the signed distance
@@ -344,7 +347,7 @@ impl TriangleMesh {
                 let a = self.mesh.vertices()[indices[0] as usize];
                 let signed = (point - a).dot(n);
                 let overlap = radius - signed;
-                return (overlap > 0.0).then(|| MeshTouch {
+                return (overlap > 0.0 && signed >= -radius).then(|| MeshTouch {
                     normal: from_parry(-n),
                     overlap,
                     feature: MeshFeature::Face(triangle),
@@ -369,7 +372,11 @@ impl TriangleMesh {
             let along = offset.dot(n);
             if (offset - n * along).length() <= EDGE_SNAP * self.magnitude.max(centre.abs().max()) {
                 let overlap = radius - along;
-                return (overlap > 0.0).then(|| MeshTouch { normal: from_parry(-n), overlap, feature });
+                return (overlap > 0.0 && along >= -radius).then(|| MeshTouch {
+                    normal: from_parry(-n),
+                    overlap,
+                    feature,
+                });
             }
         }
         let distance = offset.length();
@@ -383,7 +390,7 @@ impl TriangleMesh {
             // On the surface itself (a knife edge's pseudo-normal may vanish: the face's then).
             (-pseudo_normal.try_normalize().unwrap_or(self.face_normals[triangle]), radius)
         };
-        (overlap > 0.0).then(|| MeshTouch { normal: from_parry(normal), overlap, feature })
+        (overlap > 0.0 && overlap <= 2.0 * radius).then(|| MeshTouch { normal: from_parry(normal), overlap, feature })
     }
 }
 

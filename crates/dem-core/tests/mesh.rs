@@ -75,10 +75,14 @@ fn cube_container_inside_and_escaped() {
     let MeshFeature::Vertex(i) = touch.feature else { panic!("{:?}", touch.feature) };
     assert_eq!(mesh.vertex(i), Vec3::repeat(1.0));
 
-    // Far outside, still reported as escaped (the whole mesh is searched).
-    let touch = mesh.closest(&Vec3::new(0.0, 0.0, -4.0), r).unwrap();
-    assert!((touch.overlap - (r + 3.0)).abs() < 1e-12);
+    // Behind the floor by less than a radius: escaped. Farther behind, no contact: the surface
+    // is one-sided, and a centre a radius behind it cannot have crossed it unseen (a step
+    // moves a particle by far less), so it is on the other side of an open mesh.
+    let touch = mesh.closest(&Vec3::new(0.0, 0.0, -1.3), r).unwrap();
+    assert!((touch.overlap - (r + 0.3)).abs() < 1e-12);
     assert!((touch.normal - Vec3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+    assert!(mesh.closest(&Vec3::new(0.0, 0.0, -4.0), r).is_none());
+    assert!(mesh.closest(&Vec3::new(0.0, 0.0, -1.0 - r - 1e-9), r).is_none());
 
     // Inside, near a corner: three faces 0.1 away, one contact with one of them.
     let touch = mesh.closest(&Vec3::repeat(0.9), r).unwrap();

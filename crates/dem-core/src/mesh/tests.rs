@@ -441,6 +441,7 @@ proptest! {
 
         match mesh.closest(&centre, radius) {
             Some(touch) => {
+                prop_assert!(signed > -radius - 1e-9, "a touch {} behind the surface", -signed);
                 prop_assert!(((touch.overlap - radius).abs() - nearest).abs() < 1e-9,
                     "overlap {} radius {} distance {}", touch.overlap, radius, nearest);
                 prop_assert!((touch.normal.norm() - 1.0).abs() < 1e-12);
@@ -457,7 +458,8 @@ proptest! {
                     prop_assert!(foot_distance < 1e-9, "the normal misses the surface by {}", foot_distance);
                 }
             }
-            None => prop_assert!(radius - signed < 1e-9, "no touch, yet overlap {}", radius - signed),
+            // No touch: clear in front, or more than a radius behind (the surface is one-sided).
+            None => prop_assert!(radius - signed < 1e-9 || signed < -radius + 1e-9, "no touch, yet overlap {}", radius - signed),
         }
     }
 }
