@@ -489,7 +489,19 @@ fn assemble<M: ContactModel, I: Integrator>(
             // The lattice clipped to the `[[walls]]` (a cylinder's inside); the base and the
             // lid bound it through `bottom` and `top`.
             let inside = |centre: &Vec3, radius: f64| containers.iter().all(|w| w.contains(centre, radius));
-            bed.place_within(&domain, &mut rng, inside).map_err(|e| placement_error(s, source, &bed, e))?
+            match s.particles.placement {
+                crate::scenario::Placement::Lattice => bed.place_within(&domain, &mut rng, inside),
+                crate::scenario::Placement::Random => {
+                    let p = &s.particles;
+                    let height = p.random_height.unwrap_or_else(|| {
+                        // The height the particles fill to a solid fraction of 0.25.
+                        let volume = p.count as f64 * PI * p.diameter.powi(3) / 6.0;
+                        volume / (0.25 * s.cross_section())
+                    });
+                    bed.place_random(&domain, &mut rng, inside, height)
+                }
+            }
+            .map_err(|e| placement_error(s, source, &bed, e))?
         }
     };
     // Every centre on the particles' side of every wall (a start from a file may hold any

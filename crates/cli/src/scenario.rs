@@ -218,6 +218,14 @@ pub struct Particles {
     /// The dump frame to start from (its step number); default the last.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub from_step: Option<u64>,
+    /// How the particles are placed without `from`: on the lattice (default, clipped to the
+    /// `[[walls]]`) or by random sequential insertion with the scenario's seed.
+    #[serde(skip_serializing_if = "Placement::is_lattice")]
+    pub placement: Placement,
+    /// With `placement = "random"`: the height (d) of the region above `bottom` the centres are
+    /// drawn in; default the height that the particles fill to a solid fraction of 0.25.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub random_height: Option<f64>,
     /// The particles read from `from` (filled when the scenario is loaded).
     #[serde(skip)]
     pub loaded: Option<Vec<dem_core::Particle>>,
@@ -235,8 +243,27 @@ impl Default for Particles {
             velocity_spread: 1.0,
             from: None,
             from_step: None,
+            placement: Placement::Lattice,
+            random_height: None,
             loaded: None,
         }
+    }
+}
+
+/// How a bed is placed (`[particles] placement`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Placement {
+    /// A square lattice, layer by layer (`dem_core::LatticeBed::place_within`).
+    #[default]
+    Lattice,
+    /// Random sequential insertion (`dem_core::LatticeBed::place_random`).
+    Random,
+}
+
+impl Placement {
+    fn is_lattice(&self) -> bool {
+        *self == Placement::Lattice
     }
 }
 

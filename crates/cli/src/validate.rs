@@ -175,6 +175,9 @@ pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
         });
     }
     ck.positive("particles.diameter", p.diameter)?;
+    if let Some(height) = p.random_height {
+        ck.positive("particles.random_height", height)?;
+    }
     ck.range("particles.polydispersity", p.polydispersity, (0.0..0.9).contains(&p.polydispersity), "0 <= p < 0.9")?;
     ck.positive("particles.density", p.density)?;
     ck.range("particles.layer_spacing", p.layer_spacing, p.layer_spacing >= 1.0, ">= 1 (largest diameters)")?;

@@ -412,3 +412,37 @@ fn profiles_use_the_container_section() {
     assert_eq!(paper.cross_section(), 1600.0);
     assert_eq!(paper.domain.lx * paper.domain.ly, 1600.0);
 }
+
+/// `[particles] placement = "random"`: random sequential insertion inside a cylinder wall, the
+/// same seed giving the same start and every particle inside (its first snapshot); a region too
+/// small for the count is refused naming the keys.
+#[test]
+fn random_placement_inside_a_cylinder() {
+    let dir = scratch("random");
+    let walls = "[[walls]]\nname = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 3.0, 0.0]\nradius = 2.9\n\
+                 [output]\ndump_every = 100\n";
+    // The lattice scenario of `scenario`, placed at random (with `height` keys) in a walled box.
+    let text = |height: &str| {
+        let path = scenario(&dir, "random.toml", "periodic_x = false\nperiodic_y = false", walls);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let random = format!("[particles]\ncount = 60\nplacement = \"random\"\n{height}");
+        std::fs::write(&path, text.replace("[particles]\ncount = 60\n", &random)).unwrap();
+        path
+    };
+    let file = text("");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for out in [&a, &b] {
+        let o = run(&file, out);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let first = "dumps/dump.0000000100.lammpstrj";
+    assert_eq!(std::fs::read_to_string(a.join(first)).unwrap(), std::fs::read_to_string(b.join(first)).unwrap());
+    for p in dump_positions(&a) {
+        assert!(((p[0] - 3.0).powi(2) + (p[1] - 3.0).powi(2)).sqrt() < 2.9, "{p:?} outside the cylinder");
+    }
+    let file = text("random_height = 0.5\n");
+    let o = run(&file, &dir.join("crowded"));
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("random insertion placed") && e.contains("particles.random_height"), "{e}");
+}

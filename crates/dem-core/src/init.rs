@@ -59,6 +59,18 @@ pub enum PlacementError {
         /// Highest allowed centre height (length).
         top: f64,
     },
+    /// Random sequential insertion found no free place for a particle in its attempts.
+    #[error(
+        "random insertion placed {placed} of {count} particles: {attempts} random positions for the next all overlapped a particle or a wall; lower particles.count or raise particles.random_height"
+    )]
+    InsertionFailed {
+        /// Particles asked for.
+        count: usize,
+        /// Particles placed.
+        placed: usize,
+        /// Attempts made for the one that failed.
+        attempts: usize,
+    },
     /// The box holds more lattice sites per layer than can be counted.
     #[error("a {lx} x {ly} box holds too many sites of diameter {diameter} per layer to count")]
     BoxTooLarge {
@@ -174,6 +186,115 @@ impl LatticeBed {
     }
 }
 
+/// Attempts per particle of [`LatticeBed::place_random`] before it gives up.
+pub const INSERTION_ATTEMPTS: usize = 100_000;
+
+impl LatticeBed {
+    /// Random sequential insertion: the diameters drawn as [`LatticeBed::place`] draws them,
+    /// then each particle in turn at a uniformly random centre in `[0, lx) × [0, ly) × [bottom,
+    /// bottom + height]` (`height` capped at `top − bottom`), kept if `inside(centre, R)` (the
+    /// container: every boundary's [`crate::Boundary::contains`]) and it overlaps no particle
+    /// placed before it (nearest images on periodic axes), else drawn again, at most
+    /// [`INSERTION_ATTEMPTS`] times; then Gaussian velocities with zero total momentum. The same
+    /// `rng` state gives the same bed. Random packings jam near a solid fraction of 0.38, so ask
+    /// for a region at most half full.
+    pub fn place_random(
+        &self,
+        domain: &PeriodicBox,
+        rng: &mut Rng,
+        inside: impl Fn(&Vec3, f64) -> bool,
+        height: f64,
+    ) -> Result<Vec<Particle>, PlacementError> {
+        let diameters: Vec<f64> = (0..self.count)
+            .map(|_| self.diameter * (1.0 + self.polydispersity * (2.0 * rng.uniform() - 1.0)))
+            .collect();
+        let d_max = diameters.iter().copied().fold(self.diameter, f64::max);
+        if d_max > domain.lx || d_max > domain.ly {
+            return Err(PlacementError::BoxTooSmall { diameter: d_max, lx: domain.lx, ly: domain.ly });
+        }
+        let height = height.min(self.top - self.bottom).max(0.0);
+        // A cell grid of side d_max over the region (cells hold indices of placed particles):
+        // candidates are tested against the 27 cells around theirs.
+        let cells = |length: f64| ((length / d_max).floor() as usize).max(1);
+        let (nx, ny, nz) = (cells(domain.lx), cells(domain.ly), cells(height.max(d_max)));
+        let cell_of = |p: &Vec3| {
+            let ix = ((p.x / domain.lx * nx as f64) as usize).min(nx - 1);
+            let iy = ((p.y / domain.ly * ny as f64) as usize).min(ny - 1);
+            let iz = (((p.z - self.bottom) / height.max(d_max) * nz as f64).max(0.0) as usize).min(nz - 1);
+            (ix, iy, iz)
+        };
+        let mut grid: Vec<Vec<usize>> = vec![Vec::new(); nx * ny * nz];
+        let mut placed: Vec<(Vec3, f64)> = Vec::with_capacity(self.count);
+        for &d in &diameters {
+            let radius = 0.5 * d;
+            let mut attempts = 0;
+            let centre = loop {
+                if attempts == INSERTION_ATTEMPTS {
+                    return Err(PlacementError::InsertionFailed { count: self.count, placed: placed.len(), attempts });
+                }
+                attempts += 1;
+                let c = Vec3::new(
+                    rng.uniform() * domain.lx,
+                    rng.uniform() * domain.ly,
+                    self.bottom + rng.uniform() * height,
+                );
+                if !inside(&c, radius) {
+                    continue;
+                }
+                let (ix, iy, iz) = cell_of(&c);
+                let neighbour_cells = |i: usize, n: usize, periodic: bool| {
+                    let mut v = [i; 3];
+                    let mut len = 1;
+                    for j in [i as isize - 1, i as isize + 1] {
+                        let j = if periodic { j.rem_euclid(n as isize) } else { j };
+                        if (0..n as isize).contains(&j) && !v[..len].contains(&(j as usize)) {
+                            v[len] = j as usize;
+                            len += 1;
+                        }
+                    }
+                    (v, len)
+                };
+                let ((xs, nxs), (ys, nys), (zs, nzs)) = (
+                    neighbour_cells(ix, nx, domain.periodic_x()),
+                    neighbour_cells(iy, ny, domain.periodic_y()),
+                    neighbour_cells(iz, nz, false),
+                );
+                let free = xs[..nxs].iter().all(|&x| {
+                    ys[..nys].iter().all(|&y| {
+                        zs[..nzs].iter().all(|&z| {
+                            grid[(z * ny + y) * nx + x].iter().all(|&k| {
+                                let (other, r) = placed[k];
+                                domain.separation_any(&c, &other).norm() >= radius + r
+                            })
+                        })
+                    })
+                });
+                if free {
+                    break c;
+                }
+            };
+            let (ix, iy, iz) = cell_of(&centre);
+            grid[(iz * ny + iy) * nx + ix].push(placed.len());
+            placed.push((centre, radius));
+        }
+        let mut particles = Vec::with_capacity(self.count);
+        for (k, (&d, &(position, _))) in diameters.iter().zip(&placed).enumerate() {
+            let velocity = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * self.velocity_spread;
+            let mass = self.density * std::f64::consts::PI * d * d * d / 6.0;
+            particles.push(Particle::solid_sphere(k as u64, position, velocity, 0.5 * d, mass));
+        }
+        let total_mass: f64 = particles.iter().map(Particle::mass).sum();
+        if total_mass > 0.0 {
+            let momentum: Vec3 = particles.iter().map(|p| p.velocity * p.mass()).sum();
+            let mean = momentum / total_mass;
+            for p in &mut particles {
+                p.velocity -= mean;
+            }
+        }
+        Ok(particles)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -244,5 +365,41 @@ mod tests {
         assert_eq!(open, all);
         let full = bed(200, 0.0).place_within(&PeriodicBox::new(12.0, 12.0), &mut Rng::seed_from(3), |c, _| c.z < 2.0);
         assert!(matches!(full, Err(PlacementError::ContainerFull { placed: 144, .. })), "{full:?}");
+    }
+
+    /// Random insertion in a cylinder of radius 5: the count placed, every centre inside the
+    /// region and the container, no two particles overlapping (checked by brute force over all
+    /// pairs here), the same seed giving the same bed and another seed another; too many for
+    /// the region is refused.
+    #[test]
+    fn random_insertion_in_a_cylinder() {
+        let domain = PeriodicBox::with_periodicity(12.0, 12.0, false, false);
+        let inside = |c: &Vec3, r: f64| ((c.x - 6.0).powi(2) + (c.y - 6.0).powi(2)).sqrt() <= 5.0 - r;
+        let bed = bed(300, 0.2);
+        let ps = bed.place_random(&domain, &mut Rng::seed_from(5), inside, 8.0).unwrap();
+        assert_eq!(ps.len(), 300);
+        for (k, p) in ps.iter().enumerate() {
+            assert!(inside(&p.position, p.radius), "{:?}", p.position);
+            assert!(p.position.z >= 0.75 && p.position.z <= 8.75);
+            for q in &ps[k + 1..] {
+                assert!((p.position - q.position).norm() >= p.radius + q.radius, "{} and {} overlap", p.id, q.id);
+            }
+        }
+        assert_eq!(ps, bed.place_random(&domain, &mut Rng::seed_from(5), inside, 8.0).unwrap());
+        assert_ne!(ps, bed.place_random(&domain, &mut Rng::seed_from(6), inside, 8.0).unwrap());
+        let crowded = bed.place_random(&domain, &mut Rng::seed_from(5), inside, 1.0);
+        assert!(matches!(crowded, Err(PlacementError::InsertionFailed { .. })), "{crowded:?}");
+    }
+
+    /// In a periodic box, particles near opposite faces are tested through the nearest image.
+    #[test]
+    fn random_insertion_respects_periodic_images() {
+        let domain = PeriodicBox::new(4.0, 4.0);
+        let ps = bed(40, 0.0).place_random(&domain, &mut Rng::seed_from(9), |_, _| true, 3.0).unwrap();
+        for (k, p) in ps.iter().enumerate() {
+            for q in &ps[k + 1..] {
+                assert!(domain.separation_any(&p.position, &q.position).norm() >= 1.0, "{} and {} overlap", p.id, q.id);
+            }
+        }
     }
 }
