@@ -16,7 +16,7 @@
 //! * [`steady_state`]: onset of the steady part of a time series.
 //! * [`posthoc`]: collision detection over saved frames and the paper's collision quantities
 //!   (seed Appendix A; physics.md §7.2).
-//! * [`plot`]: SVG/PNG figures.
+//! * `plot` (cargo feature `plot`): SVG/PNG figures.
 //! * [`theory`]: regime theory lines (Walton's sliding line, Maw's boundaries) for the
 //!   β–X and ψ₂–ψ₁ figures.
 
@@ -26,6 +26,7 @@ pub mod dump;
 pub mod energy;
 pub mod insitu;
 pub mod kinetic_energies;
+#[cfg(feature = "plot")]
 pub mod plot;
 pub mod posthoc;
 pub mod profiles;
