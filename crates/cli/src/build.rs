@@ -207,22 +207,26 @@ pub struct Laws<M> {
     pub walls: Vec<WallLaw<M>>,
 }
 
+/// The laws of the `[[walls]]` entries, in order: `particle_law` of an entry with `law =
+/// "particle"` (the particles' law type with the entry's overrides), the smooth law of one with
+/// `law = "smooth"`; an error names the entry.
+fn wall_laws<M>(
+    s: &Scenario,
+    source: &str,
+    particle_law: impl Fn(&WallSpec) -> Result<M, contact_models::ParameterError>,
+) -> Result<Vec<WallLaw<M>>, ScenarioError> {
+    let law = |spec: &WallSpec| match spec.law {
+        WallLawKind::Particle => particle_law(spec).map(WallLaw::Model),
+        WallLawKind::Smooth => smooth_law(s, spec).map(WallLaw::Smooth),
+    };
+    s.walls.iter().enumerate().map(|(k, spec)| law(spec).map_err(|e| wall_model_error(source, k, e))).collect()
+}
+
 fn lsd_models(s: &Scenario, source: &str) -> Result<Laws<LinearSpringDashpot>, ScenarioError> {
     let particle = particle_lsd(s).build().map_err(|e| model_error(source, e))?;
     let base = base_lsd(s).build().map_err(|e| model_error(source, e))?;
     let lid = WallLaw::Smooth(lid_law(s).map_err(|e| model_error(source, e))?);
-    let walls = s
-        .walls
-        .iter()
-        .enumerate()
-        .map(|(k, spec)| {
-            let law = match spec.law {
-                WallLawKind::Particle => overridden_lsd(s, &spec.overrides()).build().map(WallLaw::Model),
-                WallLawKind::Smooth => smooth_law(s, spec).map(WallLaw::Smooth),
-            };
-            law.map_err(|e| wall_model_error(source, k, e))
-        })
-        .collect::<Result<_, _>>()?;
+    let walls = wall_laws(s, source, |spec| overridden_lsd(s, &spec.overrides()).build())?;
     Ok(Laws { particle, base, lid, walls })
 }
 
@@ -360,23 +364,10 @@ fn hertz_models(s: &Scenario, source: &str) -> Result<(Laws<HertzMindlin>, f64),
     let mut lid = hertz_parameters(s, particle, 1.0, 0.0);
     lid.rolling_friction = 0.0;
     let lid_model = lid.build().map_err(|err| model_error(source, err))?;
-    let walls = s
-        .walls
-        .iter()
-        .enumerate()
-        .map(|(k, spec)| {
-            let law = match spec.law {
-                WallLawKind::Particle => {
-                    let wall_material = material(spec.young.or(c.young), spec.poisson.or(c.poisson));
-                    hertz_parameters(s, wall_material, spec.restitution.unwrap_or(e), spec.mu.unwrap_or(c.mu))
-                        .build()
-                        .map(WallLaw::Model)
-                }
-                WallLawKind::Smooth => smooth_law(s, spec).map(WallLaw::Smooth),
-            };
-            law.map_err(|err| wall_model_error(source, k, err))
-        })
-        .collect::<Result<_, _>>()?;
+    let walls = wall_laws(s, source, |spec| {
+        let wall_material = material(spec.young.or(c.young), spec.poisson.or(c.poisson));
+        hertz_parameters(s, wall_material, spec.restitution.unwrap_or(e), spec.mu.unwrap_or(c.mu)).build()
+    })?;
     let u_b = s.base_wall_motion().peak_velocity();
     let impact_speed = if u_b > 0.0 { 2.0 * u_b } else { 1.0 };
     // The Hertz lid: frictionless and elastic, of the particles' material.

@@ -116,9 +116,7 @@ impl LatticeBed {
         rng: &mut Rng,
         inside: impl Fn(&Vec3, f64) -> bool,
     ) -> Result<Vec<Particle>, PlacementError> {
-        let diameters: Vec<f64> = (0..self.count)
-            .map(|_| self.diameter * (1.0 + self.polydispersity * (2.0 * rng.uniform() - 1.0)))
-            .collect();
+        let diameters = self.draw_diameters(rng);
         let d_max = diameters.iter().copied().fold(self.diameter, f64::max);
         let nx = (domain.lx / d_max + 1e-9).floor() as usize;
         let ny = (domain.ly / d_max + 1e-9).floor() as usize;
@@ -168,8 +166,19 @@ impl LatticeBed {
             }
             layer += 1;
         }
+        Ok(self.particles_at(&diameters, sites, rng))
+    }
+
+    /// The bed's diameters, drawn in order (uniform within ±polydispersity of the mean).
+    fn draw_diameters(&self, rng: &mut Rng) -> Vec<f64> {
+        (0..self.count).map(|_| self.diameter * (1.0 + self.polydispersity * (2.0 * rng.uniform() - 1.0))).collect()
+    }
+
+    /// Particles of `diameters` (ids in order) at `positions`, with Gaussian velocities of
+    /// spread `velocity_spread` drawn in order and the mean (mass-weighted) velocity removed.
+    fn particles_at(&self, diameters: &[f64], positions: Vec<Vec3>, rng: &mut Rng) -> Vec<Particle> {
         let mut particles = Vec::with_capacity(self.count);
-        for (k, (&d, &position)) in diameters.iter().zip(&sites).enumerate() {
+        for (k, (&d, position)) in diameters.iter().zip(positions).enumerate() {
             let velocity = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * self.velocity_spread;
             let mass = self.density * std::f64::consts::PI * d * d * d / 6.0;
             particles.push(Particle::solid_sphere(k as u64, position, velocity, 0.5 * d, mass));
@@ -182,7 +191,7 @@ impl LatticeBed {
                 p.velocity -= mean;
             }
         }
-        Ok(particles)
+        particles
     }
 }
 
@@ -205,9 +214,7 @@ impl LatticeBed {
         inside: impl Fn(&Vec3, f64) -> bool,
         height: f64,
     ) -> Result<Vec<Particle>, PlacementError> {
-        let diameters: Vec<f64> = (0..self.count)
-            .map(|_| self.diameter * (1.0 + self.polydispersity * (2.0 * rng.uniform() - 1.0)))
-            .collect();
+        let diameters = self.draw_diameters(rng);
         let d_max = diameters.iter().copied().fold(self.diameter, f64::max);
         if d_max > domain.lx || d_max > domain.ly {
             return Err(PlacementError::BoxTooSmall { diameter: d_max, lx: domain.lx, ly: domain.ly });
@@ -277,21 +284,7 @@ impl LatticeBed {
             grid[(iz * ny + iy) * nx + ix].push(placed.len());
             placed.push((centre, radius));
         }
-        let mut particles = Vec::with_capacity(self.count);
-        for (k, (&d, &(position, _))) in diameters.iter().zip(&placed).enumerate() {
-            let velocity = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * self.velocity_spread;
-            let mass = self.density * std::f64::consts::PI * d * d * d / 6.0;
-            particles.push(Particle::solid_sphere(k as u64, position, velocity, 0.5 * d, mass));
-        }
-        let total_mass: f64 = particles.iter().map(Particle::mass).sum();
-        if total_mass > 0.0 {
-            let momentum: Vec3 = particles.iter().map(|p| p.velocity * p.mass()).sum();
-            let mean = momentum / total_mass;
-            for p in &mut particles {
-                p.velocity -= mean;
-            }
-        }
-        Ok(particles)
+        Ok(self.particles_at(&diameters, placed.into_iter().map(|(c, _)| c).collect(), rng))
     }
 }
 

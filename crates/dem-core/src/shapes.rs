@@ -26,6 +26,24 @@ pub enum ShapeError {
     },
 }
 
+/// The [`Boundary`] accessors of a shape that stores its `name`, `law` and `motion` as fields.
+macro_rules! stored_parts {
+    () => {
+        fn name(&self) -> &str {
+            &self.name
+        }
+
+        #[inline(always)]
+        fn law(&self) -> &L {
+            &self.law
+        }
+
+        fn motion(&self) -> &WallMotion {
+            &self.motion
+        }
+    };
+}
+
 /// A plane of any orientation through `point` with unit normal `normal` pointing into the
 /// particles' side (an inclined floor, a side wall of a walled box).
 #[derive(Clone, Debug)]
@@ -74,18 +92,7 @@ impl<L> Plane<L> {
 impl<L: ContactModel> Boundary for Plane<L> {
     type Law = L;
 
-    fn name(&self) -> &str {
-        &self.name
-    }
-
-    #[inline(always)]
-    fn law(&self) -> &L {
-        &self.law
-    }
-
-    fn motion(&self) -> &WallMotion {
-        &self.motion
-    }
+    stored_parts!();
 
     #[inline]
     fn state(&self, t: f64) -> WallState {
@@ -155,18 +162,7 @@ impl<L> Cylinder<L> {
 impl<L: ContactModel> Boundary for Cylinder<L> {
     type Law = L;
 
-    fn name(&self) -> &str {
-        &self.name
-    }
-
-    #[inline(always)]
-    fn law(&self) -> &L {
-        &self.law
-    }
-
-    fn motion(&self) -> &WallMotion {
-        &self.motion
-    }
+    stored_parts!();
 
     #[inline]
     fn state(&self, t: f64) -> WallState {
@@ -217,18 +213,7 @@ pub struct MeshWall<L> {
 impl<L: ContactModel> Boundary for MeshWall<L> {
     type Law = L;
 
-    fn name(&self) -> &str {
-        &self.name
-    }
-
-    #[inline(always)]
-    fn law(&self) -> &L {
-        &self.law
-    }
-
-    fn motion(&self) -> &WallMotion {
-        &self.motion
-    }
+    stored_parts!();
 
     #[inline]
     fn state(&self, t: f64) -> WallState {

@@ -117,12 +117,22 @@ impl<M: ContactModel> SimulationBuilder<M, VelocityVerlet> {
 impl<M: ContactModel, I: Integrator, B: Boundary> SimulationBuilder<M, I, B> {
     /// Steps with `integrator` instead of [`VelocityVerlet`].
     pub fn integrator<J: Integrator>(self, integrator: J) -> SimulationBuilder<M, J, B> {
+        self.retyped(|_, walls| (integrator, walls))
+    }
+
+    /// This builder with the integrator and the walls that `parts` makes of the current ones
+    /// (of other types, perhaps), every other setting kept.
+    fn retyped<J: Integrator, C: Boundary>(
+        self,
+        parts: impl FnOnce(I, Vec<B>) -> (J, Vec<C>),
+    ) -> SimulationBuilder<M, J, C> {
+        let (integrator, walls) = parts(self.integrator, self.walls);
         SimulationBuilder {
             particles: self.particles,
             domain: self.domain,
             model: self.model,
             integrator,
-            walls: self.walls,
+            walls,
             gravity: self.gravity,
             skin: self.skin,
             time_step: self.time_step,
@@ -145,20 +155,7 @@ impl<M: ContactModel, I: Integrator, B: Boundary> SimulationBuilder<M, I, B> {
     /// simulation is built for that type, so its geometry and contact law are inlined into
     /// the force loop. Boundaries of several kinds go in one enum ([`crate::AnyWall`]).
     pub fn walls<C: Boundary>(self, walls: Vec<C>) -> SimulationBuilder<M, I, C> {
-        SimulationBuilder {
-            particles: self.particles,
-            domain: self.domain,
-            model: self.model,
-            integrator: self.integrator,
-            walls,
-            gravity: self.gravity,
-            skin: self.skin,
-            time_step: self.time_step,
-            impact_speed: self.impact_speed,
-            threads: self.threads,
-            sort_interval: self.sort_interval,
-            energy_ledger: self.energy_ledger,
-        }
+        self.retyped(|integrator, _| (integrator, walls))
     }
 
     /// Gravitational acceleration (length/time²; default [`DEFAULT_GRAVITY`]).
