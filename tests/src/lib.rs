@@ -9,7 +9,7 @@
 //!
 //! The oblique-collision helpers ([`Partner`], [`oblique_collision`], [`tensile_impulse`], …)
 //! drive `dem_core::collision::collide` for the regime and time-step tests
-//! (`tests/tests/regimes.rs`, `tests/tests/dt_convergence.rs`; physics.md §4–5).
+//! (`tests/tests/regimes.rs`, `tests/tests/dt_convergence.rs`; docs/physics.md §4–5).
 
 use contact_models::{
     CollisionBody, ContactModel, FirstIncrement, FrictionBound, LinearSpringDashpot, LsdParameters, NormalDamping,
@@ -56,14 +56,14 @@ pub fn lsd(kn: f64, e: f64, kappa: f64, mu: f64) -> Model {
 
 /// Dashpot coefficient (force per velocity) that gives restitution `e` to a contact of
 /// stiffness `kn` and effective mass `m_eff`: `c_n = 2√(k_n m*)|ln e|/√(π² + ln² e)`
-/// (physics.md §1.1), written out here independently of `contact-models`.
+/// (docs/physics.md §1.1), written out here independently of `contact-models`.
 pub fn lsd_damping_coefficient(kn: f64, e: f64, m_eff: f64) -> f64 {
     let ln_e = e.ln();
     2.0 * (kn * m_eff).sqrt() * ln_e.abs() / (PI * PI + ln_e * ln_e).sqrt()
 }
 
 /// Duration (time) of a head-on LSD contact, `t_c = π/√(k_n/m* − (c_n/(2m*))²)` with
-/// `c_n` from [`lsd_damping_coefficient`] (physics.md §1.1).
+/// `c_n` from [`lsd_damping_coefficient`] (docs/physics.md §1.1).
 pub fn lsd_contact_time(kn: f64, e: f64, m_eff: f64) -> f64 {
     let c = lsd_damping_coefficient(kn, e, m_eff);
     PI / (kn / m_eff - (c / (2.0 * m_eff)).powi(2)).sqrt()
@@ -132,7 +132,7 @@ pub fn particle_bits(p: &Particle) -> Vec<u64> {
 
 /// Contact timer: fed the overlap `δ(t)` at every step, it records the times at which `δ`
 /// first turns positive and then returns to zero, each by linear interpolation between the
-/// two samples on either side of the crossing (physics.md §5.3: a step count is biased by up to
+/// two samples on either side of the crossing (docs/physics.md §5.3: a step count is biased by up to
 /// a step).
 #[derive(Clone, Debug, Default)]
 pub struct ContactTimer {
@@ -164,14 +164,14 @@ impl ContactTimer {
 }
 
 /// Slip velocity of a sphere's contact point relative to a static wall whose unit normal from
-/// the sphere towards the wall is `normal`: `v − (v·n̂)n̂ + R ω × n̂` (physics.md §4, §7.1).
+/// the sphere towards the wall is `normal`: `v − (v·n̂)n̂ + R ω × n̂` (docs/physics.md §4, §7.1).
 pub fn wall_slip_velocity(p: &Particle, normal: Vec3) -> Vec3 {
     let v = p.velocity;
     v - v.dot(&normal) * normal + p.radius * p.angular_velocity.cross(&normal)
 }
 
 /// Normal approach speed (length/time, units of √(g d)) of the oblique-collision tests. It is
-/// small so that the pair geometry barely changes during a contact (physics.md §5.3): the peak
+/// small so that the pair geometry barely changes during a contact (docs/physics.md §5.3): the peak
 /// overlap is about `v_n/ω₀ ≈ 1e-6 d` at `k_n = 1e8`, and the tangential travel `v_s t_c`
 /// rotates a pair's normal by `≈ v_s t_c/d`.
 pub const OBLIQUE_IMPACT_SPEED: f64 = 0.01;
@@ -233,7 +233,7 @@ pub fn oblique_collision<M: ContactModel>(
 }
 
 /// Damping ratio `ζ = |ln e|/√(π² + ln² e)` (dimensionless) of a linear spring–dashpot contact
-/// with restitution `e` (physics.md §1.1), written out independently of `contact-models`.
+/// with restitution `e` (docs/physics.md §1.1), written out independently of `contact-models`.
 pub fn damping_ratio(e: f64) -> f64 {
     let ln_e = e.ln();
     ln_e.abs() / (PI * PI + ln_e * ln_e).sqrt()
@@ -241,7 +241,7 @@ pub fn damping_ratio(e: f64) -> f64 {
 
 /// Tensile impulse of a head-on LSD contact with restitution `e`, in units of `m* v_n`
 /// (dimensionless): the impulse of the attractive normal force `k_n δ + c_n δ̇ < 0` between its
-/// zero at `t*` and separation (physics.md §1.1).
+/// zero at `t*` and separation (docs/physics.md §1.1).
 ///
 /// In units `m* = v_n = ω₀ = 1`, `δ = e^{−ζt} sin(ω_d t)/ω_d` and the force is `−δ̈`, so the
 /// impulse after `t*` is `|δ̇(t*)| − e`; `t*` is where `(1 − 2ζ²) sin(ω_d t)/ω_d + 2ζ cos(ω_d t)`
@@ -265,13 +265,13 @@ pub fn kinetic_energy(body: &CollisionBody) -> f64 {
 }
 
 /// Maw's `χ = (κ/2)(1 + 1/K) = 7κ/4` for solid spheres and the LSD stiffness ratio `κ`
-/// (physics.md §5.2; the Hertz–Mindlin ratio `2(1 − ν)/(2 − ν)` plays the role of `κ`).
+/// (docs/physics.md §5.2; the Hertz–Mindlin ratio `2(1 − ν)/(2 − ν)` plays the role of `κ`).
 pub fn chi(kappa: f64) -> f64 {
     1.75 * kappa
 }
 
 /// `ψ₁` above which an LSD contact with stiffness ratio `κ` and restitution `e` slides
-/// throughout: `max(1, 2χ(1 + e) − e)` (physics.md §5.2, item 5).
+/// throughout: `max(1, 2χ(1 + e) − e)` (docs/physics.md §5.2, item 5).
 pub fn gross_sliding_threshold(kappa: f64, e: f64) -> f64 {
     f64::max(1.0, 2.0 * chi(kappa) * (1.0 + e) - e)
 }

@@ -1,4 +1,4 @@
-//! Momentum balance of the engine's pair forces (physics.md §1.5 and the `lever_arm` contract
+//! Momentum balance of the engine's pair forces (docs/physics.md §1.5 and the `lever_arm` contract
 //! of `ContactModel`), for random overlapping pairs with random velocities, spins, radii,
 //! masses, model parameters and tangential histories (built up over a few steps).
 //!

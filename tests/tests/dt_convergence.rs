@@ -1,6 +1,6 @@
 //! Time-step convergence of β(X) for the paper's LSD contact (κ = 3/4, μ = 0.5, e_n = 0.95,
 //! k_n = 1e8 m g/d; the seed's appendix B), with the default initial gap of half a step of
-//! travel (`θ = 1/2`), both first-increment options (physics.md §5.3), sphere and wall targets.
+//! travel (`θ = 1/2`), both first-increment options (docs/physics.md §5.3), sphere and wall targets.
 //!
 //! Why large X converges slowly with the LAMMPS-faithful full first increment: the spring's first
 //! increment is `v_s Δt` although the surfaces overlapped only for `θΔt` of that step, so the

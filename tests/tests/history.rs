@@ -1,5 +1,5 @@
 //! Contact histories survive neighbour-list rebuilds and re-orderings of the particles
-//! unchanged (style.md §3), and the trajectory does not notice them.
+//! unchanged, and the trajectory does not notice them.
 //!
 //! The scene, under gravity: a slow, oblique, sticking pair collision in mid-air (ids 3 and 6,
 //! `ψ₁ = κ v_t/(μ v_n) ≈ 0.06`, so the tangential spring is loaded and below the Coulomb

@@ -1,8 +1,8 @@
-//! Head-on collisions of the LSD model against the closed forms of physics.md §1.1.
+//! Head-on collisions of the LSD model against the closed forms of docs/physics.md §1.1.
 //!
 //! `k_n = 1e8`, `e_n = 0.95`, `Δt = t_c/100`. The restitution is measured from the normal
 //! relative velocity before and after the contact; the contact duration from the linearly
-//! interpolated zero crossings of the overlap (physics.md §5.3), and compared with
+//! interpolated zero crossings of the overlap (docs/physics.md §5.3), and compared with
 //! `π/√(k_n/m* − (c_n/2m*)²)`, `m* = m/2` for a pair and `m` for a sphere on a wall.
 //!
 //! The contact starts at eight phases within a step. The measured restitution depends on where
@@ -105,7 +105,7 @@ fn check(label: &str, m: &Measured) {
 
 #[test]
 fn pair_restitution_and_contact_time() {
-    // physics.md §1.1 table: t_c = 2.22174e-4 for the pair; a check of the closed form itself.
+    // docs/physics.md §1.1 table: t_c = 2.22174e-4 for the pair; a check of the closed form itself.
     assert!((lsd_contact_time(KN, E, 0.5) / 2.22174e-4 - 1.0).abs() < 1e-5);
     for speed in [1.0, 0.1, 0.01] {
         for k in 0..8 {
@@ -117,7 +117,7 @@ fn pair_restitution_and_contact_time() {
 
 #[test]
 fn wall_restitution_and_contact_time() {
-    // physics.md §1.1 table: t_c = 3.14201e-4 for a sphere on a wall.
+    // docs/physics.md §1.1 table: t_c = 3.14201e-4 for a sphere on a wall.
     assert!((lsd_contact_time(KN, E, 1.0) / 3.14201e-4 - 1.0).abs() < 1e-5);
     for speed in [1.0, 0.1, 0.01] {
         for k in 0..8 {

@@ -1,14 +1,14 @@
-//! The seed's Appendix-C sphere–wall example (physics.md §4 and §8 item 6): a unit sphere hits
+//! The seed's Appendix-C sphere–wall example (docs/physics.md §4 and §8 item 6): a unit sphere hits
 //! a static base with `v = (−100, 0, −50)` and a tiny spin, `κ = 2/7`, `μ = 0.5`, `k_n = 1e8`.
 //!
 //! The contact is in gross sliding (`ψ₁ = κ v_s/(μ v_n) = 1.14 > max(1, 2χ(1+e) − e) = 1`), so
 //! the tangential coefficient must follow Walton's sliding branch
 //! `β = −1 + (7/2) μ (1 + e_n) |v_n|/|v_s|`, where `7/2 = m*/m_t` is computed here from the
 //! sphere's mass and inertia. `β = −(v_s*·k̂_s)/|v_s|` with `v_s` the slip velocity of the
-//! contact point relative to the wall and `k̂_s` its pre-collision direction (physics.md §7.1).
+//! contact point relative to the wall and `k̂_s` its pre-collision direction (docs/physics.md §7.1).
 //!
 //! The damped LSD law differs from Walton's operator by the short initial stick that the
-//! dashpot's force jump causes (physics.md §5.3): over a time `(c_n/k_n)/(ψ₁ − 1)` the spring
+//! dashpot's force jump causes (docs/physics.md §5.3): over a time `(c_n/k_n)/(ψ₁ − 1)` the spring
 //! force stays below `μF_n`, which removes a fraction `2ζ²/((1+e)(ψ₁−1))` of the sliding
 //! impulse (≈ 1.9e-3 at `e = 0.95`, so `Δβ ≈ −3.3e-3`), partly offset by friction during the
 //! tensile tail (`+2ζ²e/(1+e)` of the impulse, `Δβ ≈ +0.9e-3`). Hence the 0.005 tolerance on
@@ -91,14 +91,14 @@ fn sliding_beta_follows_walton() {
             "dt = t_c/{steps}: beta = {beta:.5}, Walton {walton:.5}, diff {:+.2e}; e = {e_meas:.5}",
             beta - walton
         );
-        // physics.md §4: Walton's operator gives β = 0.70625 for this example.
+        // docs/physics.md §4: Walton's operator gives β = 0.70625 for this example.
         assert!((walton - 0.70625).abs() < 1e-6, "{walton}");
         assert!((beta - walton).abs() < 5e-3, "beta = {beta}, Walton {walton}");
         assert!((e_meas - e).abs() < 2e-3 * e, "e = {e_meas}");
     }
 }
 
-/// physics.md §8 item 6: with the wall restitution `e_w = 0.9644` (≈ 0.95^{1/√2}, the LAMMPS
+/// docs/physics.md §8 item 6: with the wall restitution `e_w = 0.9644` (≈ 0.95^{1/√2}, the LAMMPS
 /// mass-convention mismatch) the seed's `‖v_t*‖ = 50.89` and `‖R r̂ × ω*‖ = 122.76` follow from
 /// Walton's sliding operator: `‖v_t*‖ = 100 − J` and `‖Rω*‖ = (mR²/I) J` with the sliding
 /// impulse per unit mass `J = μ(1+e_w)·50`. The LSD values differ from Walton's by the

@@ -1,5 +1,5 @@
 //! Regimes of oblique binary collisions (Maw, Barber & Fawcett 1976; Di Maio & Di Renzo 2004;
-//! physics.md §4, §5 and §8) for the soft contact laws, through the public collision API
+//! docs/physics.md §4, §5 and §8) for the soft contact laws, through the public collision API
 //! `dem_core::collision::collide` and Walton's operator.
 //!
 //! Set-up of every collision ([`dem_tests::oblique_collision`]): the unit sphere (d = m = 1)
@@ -15,7 +15,7 @@
 //!    exactly. A contact that slides at every step therefore has `J_t = μ Σ|F_n|Δt`, and with the
 //!    measured restitution `e'` the normal impulse is `m*(1 + e')v_n` exactly. Undamped, this is
 //!    `ψ₂ = ψ₁ − 2χ(1 + e')` to rounding.
-//! 2. **Damped gross sliding** (physics.md §5.3). The dashpot's jump to `c_n v_n` at first contact
+//! 2. **Damped gross sliding** (docs/physics.md §5.3). The dashpot's jump to `c_n v_n` at first contact
 //!    makes the contact stick for `t_s = (c_n/k_n)/(ψ₁ − 1)` while the spring catches up with the
 //!    bound; the deficit `∫(μF_n − k_t ξ)dt = ½ μ c_n v_n t_s = 2μζ² m* v_n/(ψ₁ − 1)` is missing
 //!    from the tangential impulse. In the tensile tail (`F_n < 0`, impulse `J_T m* v_n`,
@@ -23,10 +23,10 @@
 //!    `2μ J_T m* v_n` relative to `μ J_n` (friction `μ|F_n|` while `J_n` counts `F_n < 0`
 //!    negatively), a sticking one between 0 and that. In `ψ₂`, a tangential impulse excess
 //!    `j μ m* v_n` shifts `ψ₂` by `−2χ j`.
-//! 3. **First-step artefact** (physics.md §5.3). With the LAMMPS-faithful full first increment the
+//! 3. **First-step artefact** (docs/physics.md §5.3). With the LAMMPS-faithful full first increment the
 //!    spring starts `θΔt` ahead of the overlap: a phase lead `ε = θ ω_n Δt = θπ/N` (normalised
 //!    time) of the tangential oscillation.
-//! 4. **Pair geometry** (physics.md §5.3). A pair's normal rotates by `≈ v_s t/d` during the
+//! 4. **Pair geometry** (docs/physics.md §5.3). A pair's normal rotates by `≈ v_s t/d` during the
 //!    contact, so quantities measured along the first-contact normal pick up relative errors of
 //!    order `G = (v_s/v_n)² v_n t_c/d` (measured: `e'` deviates by `≈ G`, `ψ₂` by `≈ 2χG`). Tests
 //!    of sphere targets keep `v_s/v_n ≤ 8` (`G ≤ 1.4e-4` for LSD) and add `G`-terms to their
@@ -229,7 +229,7 @@ proptest! {
     }
 
     /// `κ = 2/7` (`χ = 1/2`, equal normal and tangential periods), `e = 1`: only two regimes, with
-    /// `β = 1` for `ψ₁ ≤ 1` and `β = −1 + 2/ψ₁` above (physics.md §5.2). Near `ψ₁ = 1` from below
+    /// `β = 1` for `ψ₁ ≤ 1` and `β = −1 + 2/ψ₁` above (docs/physics.md §5.2). Near `ψ₁ = 1` from below
     /// the first-step artefact (fact 3) truncates the spring at the first step to the bound, which
     /// is *more* than the continuous spring by `θΔt μ v_n (1 − ψ₁)/κ`. That excess is a
     /// displacement of the tangential oscillator, which after half a period (the whole contact at
@@ -261,7 +261,7 @@ proptest! {
         prop_assert_eq!(r, if q.psi1 < 1.0 { Regime::NearNormal } else { Regime::GrossSliding });
     }
 
-    /// `ψ₁ → 0`, `e = 1`: `β → −cos(πω)`, `ω = √(7κ/2)` (physics.md §5.2), within 0.02. Two
+    /// `ψ₁ → 0`, `e = 1`: `β → −cos(πω)`, `ω = √(7κ/2)` (docs/physics.md §5.2), within 0.02. Two
     /// corrections, both derived here and checked to 1e-3: the first-step artefact (fact 3) leads
     /// the tangential phase by `ωε`, so `β ≈ −cos(πω + ωε) ≈ −cos(πω) + ωε sin(πω)` (up to
     /// `1.5 · π/400 ≈ 0.012`); and the final slip, which starts where `(ψ₁/ω)|sin πω| = sin τ` and
@@ -467,7 +467,7 @@ fn check_invariants(
     Ok(())
 }
 
-/// Bisected regime transitions (physics.md §5.2, item 5, and §8), by proptest:
+/// Bisected regime transitions (docs/physics.md §5.2, item 5, and §8), by proptest:
 /// * intermediate / gross sliding, `κ ∈ [0.5, 1]`, `e ∈ [0.6, 1)`: within 2.5 % of
 ///   `2χ(1 + e) − e` and within 0.5 % of [`refined_gross_sliding_threshold`]. The refinement is
 ///   −2.3 % at κ = 0.5, e = 0.6 (initial-stick deficit `4χζ²/(b − 1)` against the tail's
@@ -520,7 +520,7 @@ mod transitions {
 /// * near-normal / intermediate: 1 within 2 % undamped; with damping it lies above 1 (the
 ///   dashpot's initial stick must end before Maw's first slip can begin) and grows with the
 ///   damping and with κ (measured at `Δt = t_c/200`: e = 0.95 gives 1.071, 1.098, 1.117 for
-///   κ = 0.5, 0.75, 1; physics.md §8 quotes ≈ 1.07). Also printed at `t_c/1000`;
+///   κ = 0.5, 0.75, 1; docs/physics.md §8 quotes ≈ 1.07). Also printed at `t_c/1000`;
 /// * intermediate / gross sliding: as in [`transitions`], for `e` down to 0.6.
 #[test]
 fn regime_transition_table() {

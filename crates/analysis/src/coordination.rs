@@ -1,4 +1,4 @@
-//! Coordination numbers (seed Appendix A items 1–2; physics.md §7.3), and the pair search
+//! Coordination numbers (seed Appendix A items 1–2; docs/physics.md §7.3), and the pair search
 //! shared with [`crate::posthoc`].
 //!
 //! `CN_i` is the number of particles `j` with `|r_ij| < R_i + R_j` (strictly; for equal

@@ -1,4 +1,4 @@
-//! Velocity distributions (seed §3.3.2; physics.md §7.5).
+//! Velocity distributions (seed §3.3.2; docs/physics.md §7.5).
 //!
 //! Each component of `V = v/u_b` and `Ω = dω/(2u_b)` (dimensionless; `d` each particle's own
 //! diameter) is histogrammed and its central moments accumulated over every particle of every
@@ -173,7 +173,7 @@ impl VelocityDistributions {
         }
     }
 
-    /// `S_α = var(V_α)` for α = x, y, z (seed's variance; physics.md §7.5).
+    /// `S_α = var(V_α)` for α = x, y, z (seed's variance; docs/physics.md §7.5).
     pub fn variance(&self) -> [f64; 3] {
         self.translational_moments.map(|m| m.variance())
     }
@@ -194,7 +194,7 @@ impl VelocityDistributions {
     }
 }
 
-/// Both readings of a percentage difference between `a` and `b` (physics.md §7.5), in %:
+/// Both readings of a percentage difference between `a` and `b` (docs/physics.md §7.5), in %:
 /// `(a − b)/b · 100` (relative to `b`) and `(a − b)/a · 100` (relative to `a`).
 pub fn relative_difference(a: f64, b: f64) -> (f64, f64) {
     (100.0 * (a - b) / b, 100.0 * (a - b) / a)

@@ -5,7 +5,7 @@
 //! Use: before the step to be sampled, [`Sampler::arm`]; run that one step with the sampler
 //! as (part of) the observer; then [`Sampler::sample`] with the particles (whose velocities
 //! are then full-step) and the base's state. Only particle–particle contacts enter the virial
-//! (the base's contact forces are not particle–particle stress: physics.md §7.4 leaves the
+//! (the base's contact forces are not particle–particle stress: docs/physics.md §7.4 leaves the
 //! bin touching the base out of the momentum balance).
 
 use crate::coordination::{CoordinationOptions, CoordinationStatistics, PeriodicXY, coordination_numbers};

@@ -1,4 +1,4 @@
-//! Bed-averaged fluctuating kinetic energies from a height profile (seed §2.4; physics.md §7.4).
+//! Bed-averaged fluctuating kinetic energies from a height profile (seed §2.4; docs/physics.md §7.4).
 //!
 //! The seed defines `KE_T = (1/(2h)) ∫₀ʰ ⟨|V′|²⟩ dz = (1/h) ∫₀ʰ T dz` and
 //! `KE_R = (2I/(m d² h)) ∫₀ʰ ⟨|Ω′|²⟩ dz = (1/h) ∫₀ʰ T_R dz`: **unweighted height averages**

@@ -7,15 +7,15 @@
 //! * [`stats`]: means and block-averaging standard errors, fixed or automatic block length.
 //! * [`profiles`]: height-binned φ, T, T_R, stress tensor (seed and moving-plane kinetic
 //!   forms, contact virial), pressures and the weight above, with block errors and optional
-//!   phase bins (physics.md §7.4).
+//!   phase bins (docs/physics.md §7.4).
 //! * [`kinetic_energies`]: KE_T and KE_R from a profile, height-averaged (the seed's form,
 //!   explicit h) or number-weighted.
 //! * [`distributions`]: histograms and moments of V and Ω; S_α, S^Ω_α, both skewness forms
-//!   (physics.md §7.5).
-//! * [`coordination`]: coordination numbers, mean CN and P(CN = k) (physics.md §7.3).
+//!   (docs/physics.md §7.5).
+//! * [`coordination`]: coordination numbers, mean CN and P(CN = k) (docs/physics.md §7.3).
 //! * [`steady_state`]: onset of the steady part of a time series.
 //! * [`posthoc`]: collision detection over saved frames and the paper's collision quantities
-//!   (seed Appendix A; physics.md §7.2).
+//!   (seed Appendix A; docs/physics.md §7.2).
 //! * `plot` (cargo feature `plot`): SVG/PNG figures.
 //! * [`theory`]: regime theory lines (Walton's sliding line, Maw's boundaries) for the
 //!   β–X and ψ₂–ψ₁ figures.

@@ -1,8 +1,8 @@
 //! Post-hoc detection of collisions in a sequence of saved frames (seed Appendix A;
-//! physics.md §7.2), with the paper's quantities of each collision from
+//! docs/physics.md §7.2), with the paper's quantities of each collision from
 //! [`contact_models::CollisionQuantities::measure`].
 //!
-//! Conventions (physics.md §7.1): for a pair, `i` is the particle with the smaller id, `j`
+//! Conventions (docs/physics.md §7.1): for a pair, `i` is the particle with the smaller id, `j`
 //! the other, `r_ij = x_j − x_i` (minimum image in the periodic `x`, `y`), `r̂ = r_ij/|r_ij|`,
 //! `v_ij = v_j − v_i`, and `d_ij = R_i + R_j`. For the base, the wall is `i` and the particle
 //! `j`: `|r_ij|` is the height of the centre above the base plane, `r̂ = +ẑ` (from the wall to
@@ -23,7 +23,7 @@
 //!    another followed collision. The base itself is exempt (it touches many particles).
 //!
 //! The frames must be close enough in time that the shell is not jumped over
-//! (stride · v_rel · Δt ≪ ε d; physics.md §7.2). Each record also says whether an overlap was
+//! (stride · v_rel · Δt ≪ ε d; docs/physics.md §7.2). Each record also says whether an overlap was
 //! seen between its samples: with a coarse stride the contact itself may fall between two
 //! frames (`overlap_seen = false`), while a grazing pair that only passed through the shell
 //! also ends up recorded that way; filter on `e_n_measured` or `overlap_seen` as needed.
@@ -33,7 +33,7 @@
 //! collisions by particle id. The order is the same on every run.
 //!
 //! The quantities use the pre-collision normal for the pre and the post sample alike (that is
-//! what `CollisionQuantities::measure` takes). `e_n_post_normal` is physics.md's
+//! what `CollisionQuantities::measure` takes). `e_n_post_normal` is docs/physics.md's
 //! `e_meas = −(v_ij*·r̂*)/(v_ij·r̂)` with the post-collision normal `r̂*`.
 
 use crate::coordination::{PeriodicXY, for_each_pair_within};

@@ -1,4 +1,4 @@
-//! Height profiles of the vibrated bed (seed §2.4 "Analysis of DEM data"; physics.md §7.4).
+//! Height profiles of the vibrated bed (seed §2.4 "Analysis of DEM data"; docs/physics.md §7.4).
 //!
 //! Heights `h = z − z_b` are measured from the **instantaneous** base position `z_b` given
 //! with each sample; bin `b` covers `[b Δz, (b+1) Δz)` (Δz = 1 d by default) and has volume
@@ -13,7 +13,7 @@
 //! * the stress tensor `σ_αβ = V_b⁻¹[Σ_i m v′_α v′_β + Σ_c r_ij,α F_ij,β]` (force/area,
 //!   compressive positive), where the kinetic part uses the mass-weighted bin mean; and for
 //!   `zz` also the moving-plane kinetic flux `Σ_i m v_z (v_z − u_base)/V_b`, the momentum
-//!   carried across a plane moving with the base (physics.md §7.4), which is the form that
+//!   carried across a plane moving with the base (docs/physics.md §7.4), which is the form that
 //!   balances the weight above. `σ_zz` below is the moving-plane form, `σ_zz,paper` the
 //!   bin-mean form of the seed. `σ_xx`, `σ_yy` use the bin-mean form;
 //! * `p = tr σ/3` (moving-plane `σ_zz`) and the seed's printed `P = tr σ_paper/(N m g)`
@@ -25,7 +25,7 @@
 //! Contacts are given by the caller as [`ProfileContact`]s and assigned to the bin of their
 //! contact point (no line splitting). Every quantity has a standard error from block
 //! averaging ([`crate::stats`]): samples are grouped in blocks of `samples_per_block`
-//! consecutive samples (physics.md advises blocks of ≥ 10 cycles), the quantity is computed
+//! consecutive samples (docs/physics.md §7.4 advises blocks of ≥ 10 cycles), the quantity is computed
 //! from each complete block's sums, and the error is the standard deviation of the block
 //! values over √(number of blocks); `NaN` with fewer than two complete blocks. The means use
 //! every sample, including those of an incomplete last block.
@@ -47,7 +47,7 @@ pub enum VolumeFraction {
 /// Which bins a contact's virial `r_ij F_ij` goes to.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum ContactAssignment {
-    /// All of it to the bin of the contact point (physics.md §7.4's first recommendation).
+    /// All of it to the bin of the contact point (docs/physics.md §7.4's first recommendation).
     #[default]
     ContactPoint,
     /// Split along the branch: each bin gets the fraction of the branch's height that lies in

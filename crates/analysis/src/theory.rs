@@ -1,4 +1,4 @@
-//! Regime theory lines for the β–X and ψ₂–ψ₁ figures (physics.md §5.2, §4): Walton's sliding
+//! Regime theory lines for the β–X and ψ₂–ψ₁ figures (docs/physics.md §5.2, §4): Walton's sliding
 //! line, the Maw–Barber–Fawcett boundaries in their LSD form and the κ = 2/7 closed form.
 //!
 //! All quantities are dimensionless: κ = k_t/k_n, `e` the nominal normal restitution.
@@ -8,7 +8,7 @@
 //!
 //! let t = RegimeTheory { kappa: 0.75, e: 0.95 };
 //! assert!((t.chi() - 1.3125).abs() < 1e-15);
-//! assert!((t.x_of_psi1(1.0) - 5.11875).abs() < 1e-12); // physics.md §8: X = 5.119 at ψ₁ = 1
+//! assert!((t.x_of_psi1(1.0) - 5.11875).abs() < 1e-12); // docs/physics.md §8: X = 5.119 at ψ₁ = 1
 //! assert_eq!(t.gross_sliding_boundary(), Some(4.25));
 //! ```
 
@@ -22,7 +22,7 @@ pub struct RegimeTheory {
 }
 
 impl RegimeTheory {
-    /// χ = (7/4) κ for solid spheres, pair or wall (physics.md §5.2).
+    /// χ = (7/4) κ for solid spheres, pair or wall (docs/physics.md §5.2).
     pub fn chi(&self) -> f64 {
         1.75 * self.kappa
     }

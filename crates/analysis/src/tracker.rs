@@ -5,7 +5,7 @@
 //! * Pre-collision state: the bodies at the end of the last step before they touched;
 //!   post-collision state: at the end of the first step after they separated (the engine
 //!   reconstructs both full-step states, see `dem_core::observer`).
-//! * Conventions (physics.md §7.1): a pair is `i` = the smaller id, `j` the other, `r̂` from
+//! * Conventions (docs/physics.md §7.1): a pair is `i` = the smaller id, `j` the other, `r̂` from
 //!   `i` to `j`; for a wall, the wall is `i` (an infinite mass moving with the wall's
 //!   velocity), the particle `j`, `r̂` from the wall to the particle.
 //! * `binary`: neither body touched a third body (particle or wall) at any step of the

@@ -1,4 +1,4 @@
-//! `dem analyze`: the paper's analysis of saved frames (physics.md §7).
+//! `dem analyze`: the paper's analysis of saved frames (docs/physics.md §7).
 //!
 //! Reads LAMMPS text dumps (ours, or LAMMPS's own `dump custom` with `id x y z vx vy vz omegax
 //! omegay omegaz`, with or without `radius`), takes the box from the dump and the time step and
@@ -51,20 +51,15 @@ use analysis::stats::RunningStats;
 use analysis::steady_state::{SteadyStateCriterion, steady_state_onset};
 use analysis::theory::{RegimeTheory, log_space};
 use dem_core::Vec3;
+use dem_scenario::tables::{
+    COLLISIONS_HEADER, DILUTE_PHI, DISTRIBUTION_BINS, DISTRIBUTION_RANGE, collision_row, distributions_csv,
+    profiles_csv,
+};
 use serde_json::{Map, Value, json};
 use std::f64::consts::{PI, TAU};
 use std::fmt::Write as _;
 use std::io::{BufReader, Read as _};
 use std::path::{Path, PathBuf};
-
-/// Volume fraction below which the bed counts as dilute, for the default `ke_height`.
-pub const DILUTE_PHI: f64 = 0.01;
-
-/// Histogram half-range of every component of V and Ω in `distributions.csv`.
-pub const DISTRIBUTION_RANGE: f64 = 5.0;
-
-/// Histogram bins of every component in `distributions.csv`.
-pub const DISTRIBUTION_BINS: usize = 100;
 
 /// Most height bins of the profile (from the base to the highest particle centre of the
 /// production frames, in steps of `--bin-width`); about 3 kB of accumulators each.
@@ -97,7 +92,7 @@ pub const MAX_SIDE_FILE_BYTES: u64 = 16 << 20;
 pub struct AnalyzeArgs {
     /// A run directory (its dumps/, scenario.toml and energy.csv) or one LAMMPS text dump file.
     pub input: PathBuf,
-    /// Output directory (default DIR/analysis, or <DUMP stem>-analysis next to the DUMP).
+    /// Output directory (default DIR/analysis, or DUMPSTEM-analysis next to the DUMP, DUMPSTEM its file name without the extension).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Scenario file giving the time steps, the base's motion and the contact parameters
@@ -744,10 +739,6 @@ impl KeBin {
     }
 }
 
-fn fmt_f(v: f64) -> String {
-    format!("{v}")
-}
-
 /// Runs `dem analyze`.
 pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
     let files = dump_files(&args.input)?;
@@ -979,7 +970,7 @@ pub fn analyze(args: &AnalyzeArgs) -> Result<AnalyzeReport, String> {
                 setup.notes.push(if setup.base.moves() {
                     format!(
                         "blocks of {b} frames (an eighth of the production frames): fewer than 40 base cycles were sampled, \
-                         so blocks are shorter than the 10 cycles physics.md section 7.4 advises and the errors may be underestimated"
+                         so blocks are shorter than the 10 cycles docs/physics.md section 7.4 advises and the errors may be underestimated"
                     )
                 } else {
                     format!(
@@ -1424,59 +1415,6 @@ fn finite(v: f64) -> Value {
 /// `energy.csv` (m u² per particle), `used` whether the statistics use it.
 pub const FRAMES_HEADER: &str = "step,time,base_z,base_velocity,ke_trans,used";
 
-/// Header of `profiles.csv`.
-pub const PROFILES_HEADER: &str = "h,n,n_err,phi,phi_err,T,T_err,T_R,T_R_err,sigma_xx,sigma_xx_err,sigma_yy,sigma_yy_err,\
-sigma_zz,sigma_zz_err,sigma_zz_paper,sigma_zz_paper_err,p,p_err,p_paper,p_paper_err,weight_above,weight_above_err";
-
-/// `profiles.csv` for `bins`.
-pub fn profiles_csv(bins: &[ProfileBin]) -> String {
-    let mut s = format!("{PROFILES_HEADER}\n");
-    for b in bins {
-        let v = [
-            b.height,
-            b.mean_count,
-            b.mean_count_err,
-            b.volume_fraction,
-            b.volume_fraction_err,
-            b.temperature,
-            b.temperature_err,
-            b.rotational_temperature,
-            b.rotational_temperature_err,
-            b.sigma_xx,
-            b.sigma_xx_err,
-            b.sigma_yy,
-            b.sigma_yy_err,
-            b.sigma_zz,
-            b.sigma_zz_err,
-            b.sigma_zz_paper,
-            b.sigma_zz_paper_err,
-            b.pressure,
-            b.pressure_err,
-            b.pressure_paper,
-            b.pressure_paper_err,
-            b.weight_above,
-            b.weight_above_err,
-        ];
-        s.push_str(&v.iter().map(|x| fmt_f(*x)).collect::<Vec<_>>().join(","));
-        s.push('\n');
-    }
-    s
-}
-
-/// Quantity names of `distributions.csv`.
-pub const DISTRIBUTION_QUANTITIES: [&str; 6] = ["vx", "vy", "vz", "omegax", "omegay", "omegaz"];
-
-/// `distributions.csv` for `d`.
-pub fn distributions_csv(d: &VelocityDistributions) -> String {
-    let mut s = String::from("quantity,bin_center,density\n");
-    for (name, h) in DISTRIBUTION_QUANTITIES.iter().zip(d.translational.iter().chain(d.rotational.iter())) {
-        for (c, p) in h.centres().iter().zip(h.density()) {
-            let _ = writeln!(s, "{name},{c},{p}");
-        }
-    }
-    s
-}
-
 /// Fraction and standard error per regime name.
 type RegimeFractions = std::collections::BTreeMap<String, (f64, f64)>;
 
@@ -1511,54 +1449,11 @@ fn in_run_regimes(path: &Path) -> Option<(RegimeFractions, usize)> {
     })
 }
 
-/// Header of `collisions.csv`.
-pub const COLLISIONS_HEADER: &str =
-    "step_begin,step_end,i,j,binary,overlap_seen,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime";
-
-fn body_name(b: &Body, wall_names: &[String]) -> String {
-    match b {
-        Body::Particle(id) => id.to_string(),
-        Body::Wall(w) => w.label(wall_names),
-    }
-}
-
 fn collisions_csv(records: &[CollisionRecord]) -> String {
     let mut s = format!("{COLLISIONS_HEADER}\n");
     for r in records {
         s.push_str(&collision_row(r, "unclassified", &[]));
     }
-    s
-}
-
-/// One row of `collisions.csv` (ending in a newline) for `r`, with the name of its regime
-/// (`unclassified` when there is none, `enduring` for an in-run contact that outlasted the
-/// force-history bound). The wall, if any, is named in `j`: `base`, `lid` or its scenario name
-/// (`wall_names`, the engine's walls by index).
-pub fn collision_row(r: &CollisionRecord, regime: &str, wall_names: &[String]) -> String {
-    // The wall is named in `j` (the detectors keep it as body i).
-    let (i, j) = match r.i {
-        Body::Wall(_) => (body_name(&r.j, wall_names), body_name(&r.i, wall_names)),
-        Body::Particle(_) => (body_name(&r.i, wall_names), body_name(&r.j, wall_names)),
-    };
-    let q = &r.quantities;
-    let mut s = String::with_capacity(200);
-    let _ = writeln!(
-        s,
-        "{},{},{i},{j},{},{},{},{},{},{},{},{},{},{},{}",
-        r.step_begin,
-        r.step_end,
-        r.binary,
-        r.overlap_seen,
-        q.v_n,
-        q.v_s,
-        q.v_s_post,
-        q.beta,
-        q.psi1,
-        q.psi2,
-        q.x,
-        q.e_n_measured,
-        regime
-    );
     s
 }
 

@@ -1,5 +1,5 @@
 //! `dem bench`: throughput of the paper's vibrated bed, measured the way the project measures
-//! LAMMPS (`shared/bench/lammps/in.vibro`): the `paper` scenario (κ = 3/4, μ = 0.5,
+//! LAMMPS (the benchmark deck of BENCHMARKS.md): the `paper` scenario (κ = 3/4, μ = 0.5,
 //! Δt = t_c/10; four lattice layers 1.5 d apart from z = 0.75 with Gaussian velocities of unit
 //! spread) with `N` particles in a square box of side `40 √(N/6400)` d (so the bed keeps the
 //! paper's depth), a spin-up, then a timed run. Reports particle-steps per second

@@ -291,7 +291,7 @@ impl ModelArgs {
     }
 
     /// The stiffness ratio used in ψ₁: `--kappa` (0.75 by default), or 2(1−ν)/(2−ν) for
-    /// Hertz–Mindlin (physics.md §3, §6).
+    /// Hertz–Mindlin (docs/physics.md §3, §6).
     pub fn kappa(&self) -> f64 {
         match (self.model, self.poisson) {
             (ModelChoice::HertzMindlin, Some(nu)) => 2.0 * (1.0 - nu) / (2.0 - nu),
@@ -349,7 +349,7 @@ impl ModelArgs {
     }
 
     /// The nominal restitution the quantities use: `--en`, or the restitution that `--damping`
-    /// gives for the target (physics.md §1.1), or 0.95.
+    /// gives for the target (docs/physics.md §1.1), or 0.95.
     pub fn nominal_restitution(&self) -> f64 {
         match (self.en, self.damping) {
             (Some(e), _) => e,
@@ -661,7 +661,7 @@ use analysis::theory::{RegimeTheory as Theory, log_space};
 
 /// Draws `<stem>_beta_x` and `<stem>_psi2_psi1` (PNG and SVG) next to the sweep CSV `csv`, with
 /// Walton's sliding line, the Maw boundaries ψ₁ = 1 and ψ₁ = 4χ − 1, and for κ = 2/7 the
-/// closed form of physics.md §5.2. Returns the files written.
+/// closed form of docs/physics.md §5.2. Returns the files written.
 pub fn write_sweep_figures(
     rows: &[CollideReport],
     args: &ModelArgs,
@@ -816,7 +816,7 @@ pub struct ConvergenceChange {
 }
 
 /// β(X) sweeps (the paper's appendix B) at each resolution `t_c/N` of `resolutions`, for both
-/// first-increment options (physics.md §5.3), with the other options of `args`. Soft models only.
+/// first-increment options (docs/physics.md §5.3), with the other options of `args`. Soft models only.
 pub fn convergence(
     args: &ModelArgs,
     x_min: f64,

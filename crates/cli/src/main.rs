@@ -9,50 +9,19 @@ use clap::{Parser, Subcommand};
 #[global_allocator]
 static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
 use dem_cli::bench::{BenchOptions, run_bench};
-use dem_cli::build::{Built, build_hertz_with, build_lsd_with};
-use dem_cli::scenario::Scheme;
-use integrators::{Gear, VelocityVerlet};
 
-/// Builds the engine of `$scenario` for contact model `$model` (a `ModelKind`) and integration
-/// scheme `$scheme` (a `Scheme`), each combination monomorphised, and evaluates `$body` with
-/// it bound to `$built`; the build's error as a `String`.
-macro_rules! with_engine {
-    ($scenario:expr, $source:expr, $model:expr, $scheme:expr, |$built:ident| $body:expr) => {
-        match ($model, $scheme) {
-            (ModelKind::Lsd, Scheme::VelocityVerlet) => {
-                let $built = build_lsd_with($scenario, $source, VelocityVerlet).map_err(|e| e.to_string())?;
-                $body
-            }
-            (ModelKind::Lsd, Scheme::Gear) => {
-                let $built = build_lsd_with($scenario, $source, Gear::default()).map_err(|e| e.to_string())?;
-                $body
-            }
-            (ModelKind::HertzMindlin, Scheme::VelocityVerlet) => {
-                let $built = build_hertz_with($scenario, $source, VelocityVerlet).map_err(|e| e.to_string())?;
-                $body
-            }
-            (ModelKind::HertzMindlin, Scheme::Gear) => {
-                let $built = build_hertz_with($scenario, $source, Gear::default()).map_err(|e| e.to_string())?;
-                $body
-            }
-        }
-    };
-}
-use dem_cli::checkpoint::{CheckpointHead, decode, decode_head, read_latest};
 use dem_cli::collide::{
     Impact, ModelArgs, ModelChoice, collide_once, convergence, convergence_changes, convergence_csv, history_csv,
     sweep, sweep_compare, sweep_csv, write_convergence_figures, write_sweep_figures,
 };
 use dem_cli::load_scenario;
-use dem_cli::output::{atomic_write, timestamp};
-use dem_cli::run::{ProgressMode, RunControl, execute};
-use dem_cli::rundir::{
-    DirLock, RUN_LOCK_FILE, RunIdentity, path_component, prepare_fresh, scenario_differences, scenario_hash,
-};
-use dem_cli::scenario::ModelKind;
-use dem_cli::scenario::parse_scenario;
+use dem_cli::output::atomic_write;
+use dem_cli::progress_bar::TerminalProgress;
 use dem_cli::signals::{self, StopRequest};
 use dem_core::Vec3;
+use dem_scenario::driver::{self, Fresh, default_out, signal_of};
+use dem_scenario::progress::{Progress, Quiet};
+use dem_scenario::run::{RunControl, RunSummary};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -231,7 +200,7 @@ struct RunArgs {
     /// Override a value: section.key=value (repeatable), e.g. --set contact.mu=0.3 --set stages.0.steps=1000.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
-    /// Output directory (default runs/<scenario>-<UTC timestamp>). An existing run directory is
+    /// Output directory (default runs/NAME-TIMESTAMP, the scenario name and the UTC time). An existing run directory is
     /// refused unless --overwrite.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -276,7 +245,14 @@ fn main() -> ExitCode {
         Command::Collide(args) => finish(collide_command(*args)),
         Command::Bench(args) => finish(bench_command(args)),
         Command::Analyze(args) => finish(dem_cli::analyze::analyze(&args).map(|_| ())),
-        Command::Study(args) => {
+        Command::Study(mut args) => {
+            // The points run as children of this binary unless --dem names another.
+            if args.dem.is_none() {
+                match std::env::current_exe() {
+                    Ok(exe) => args.dem = Some(exe),
+                    Err(e) => return finish(Err(format!("cannot find the dem executable: {e} (name it with --dem)"))),
+                }
+            }
             let stop = stop_on_signals();
             finish_stoppable(dem_cli::study::study(&args, Some(&stop)))
         }
@@ -435,162 +411,7 @@ fn collide_command(args: CollideArgs) -> Result<(), String> {
     Ok(())
 }
 
-/// Refuses a checkpoint that does not belong to the run in `dir` (another run's, copied in), or
-/// a run directory whose `scenario.toml` was changed since the run started, saying what differs.
-fn check_identity(dir: &std::path::Path, path: &std::path::Path, head: &CheckpointHead) -> Result<(), String> {
-    let own = RunIdentity::read(dir)?;
-    let scenario_path = dir.join("scenario.toml");
-    let on_disk = std::fs::read_to_string(&scenario_path).ok();
-    let differences = |text: &str| {
-        let d = scenario_differences(text, &head.scenario, 6);
-        if d.is_empty() {
-            String::new()
-        } else {
-            format!(" (scenario.toml here -> the checkpoint's: {})", d.join("; "))
-        }
-    };
-    if head.identity.run_id != own.run_id {
-        let what = match &on_disk {
-            Some(text) if scenario_hash(text) != head.identity.scenario_hash => {
-                format!("of another scenario{}", differences(text))
-            }
-            Some(_) => "of the same scenario, started separately".to_string(),
-            None => "of another run".to_string(),
-        };
-        return Err(format!(
-            "{} belongs to run {}, not to the run of {} (run {}): it is a checkpoint {what}, copied in; resume each run from its own directory, or start this one afresh with --out {} --overwrite",
-            path.display(),
-            head.identity.run_id,
-            dir.display(),
-            own.run_id,
-            dir.display()
-        ));
-    }
-    if head.identity.scenario_hash != own.scenario_hash || scenario_hash(&head.scenario) != own.scenario_hash {
-        return Err(format!(
-            "{}: the checkpoint's scenario is not the one run {} started with ({})",
-            path.display(),
-            own.run_id,
-            dir.join(dem_cli::rundir::IDENTITY_FILE).display()
-        ));
-    }
-    match on_disk {
-        Some(text) if scenario_hash(&text) != own.scenario_hash => Err(format!(
-            "{} was changed since the run started{}: a resumed run continues the scenario it started with; restore the file (the checkpoint holds it: dem run --resume refuses to let the two disagree)",
-            scenario_path.display(),
-            differences(&text)
-        )),
-        Some(_) => Ok(()),
-        None => Err(format!("{} is missing: the run directory is incomplete", scenario_path.display())),
-    }
-}
-
-fn resume(
-    dir: &std::path::Path,
-    threads: Option<usize>,
-    control: RunControl,
-    quiet: bool,
-) -> Result<Option<i32>, String> {
-    if !dir.is_dir() {
-        return Err(format!("--resume {}: no such directory", dir.display()));
-    }
-    let _lock = DirLock::acquire(dir, RUN_LOCK_FILE, "dem run").map_err(|e| e.to_string())?;
-    let (bytes, path, skipped) = read_latest(dir).map_err(|e| e.to_string())?;
-    if let Some(reason) = skipped {
-        eprintln!("warning: {reason}; resuming from {}", path.display());
-    }
-    let head = decode_head(&bytes, &path).map_err(|e| e.to_string())?;
-    check_identity(dir, &path, &head)?;
-    let threads = threads.unwrap_or(head.threads.max(1));
-    let source = format!("the scenario in checkpoint {}", path.display());
-    let mut scenario = parse_scenario(&head.scenario, &source, &[]).map_err(|e| e.to_string())?;
-    scenario.resolve();
-    dem_cli::load_motions_and_walls(&mut scenario, None, &source).map_err(|e| e.to_string())?;
-    dem_cli::validate::validate(&scenario, &source).map_err(|e| e.to_string())?;
-    let control = RunControl {
-        threads,
-        resume: Some(head.position.clone()),
-        resume_tracker: head.tracker.clone(),
-        resume_sampler: head.sampler.clone(),
-        ..control
-    };
-    let mode = if quiet { ProgressMode::Quiet } else { ProgressMode::Auto };
-    if !quiet {
-        eprintln!(
-            "{}: resuming {} at step {} (stage {}, written by dem {})",
-            scenario.name,
-            dir.display(),
-            head.position.stage_steps_done.iter().sum::<u64>(),
-            head.position.stage,
-            head.dem_version
-        );
-    }
-    let model = match head.model.as_str() {
-        "lsd" => ModelKind::Lsd,
-        "hertz-mindlin" => ModelKind::HertzMindlin,
-        other => return Err(format!("{}: unknown contact model '{other}'", path.display())),
-    };
-    let scheme = match Scheme::from_name(&head.integrator) {
-        Some(scheme) if scheme == scenario.integrator.scheme => scheme,
-        Some(scheme) => {
-            return Err(format!(
-                "{}: the checkpoint's integrator '{}' differs from its scenario's integrator.scheme = \"{}\"",
-                path.display(),
-                scheme.name(),
-                scenario.integrator.scheme.name()
-            ));
-        }
-        None => {
-            return Err(format!(
-                "{}: unknown integrator '{}' (allowed: {})",
-                path.display(),
-                head.integrator,
-                Scheme::NAMES.join(", ")
-            ));
-        }
-    };
-    let summary = with_engine!(&scenario, &source, model, scheme, |built| {
-        continue_run(restored(built, &bytes, &path)?, &scenario, dir, mode, &control)
-    })
-    .map_err(|e| format!("{e}\n(outputs written so far are in {})", dir.display()))?;
-    report_done(&summary, dir, quiet);
-    Ok(signal_of(&summary, &control))
-}
-
-/// The signal that stopped the run, if one did.
-fn signal_of(summary: &dem_cli::run::RunSummary, control: &RunControl) -> Option<i32> {
-    summary.signal.as_ref().and(control.stop.as_ref()).and_then(StopRequest::requested)
-}
-
-/// `built` with the state of the checkpoint in `bytes`.
-fn restored<M: contact_models::ContactModel, I: dem_cli::checkpoint::CheckpointIntegrator>(
-    mut built: Built<M, I>,
-    bytes: &[u8],
-    path: &std::path::Path,
-) -> Result<Built<M, I>, String>
-where
-    M::History: serde::de::DeserializeOwned,
-{
-    let (_, state) = decode::<M::History, I::BodyState, contact_models::WallLawHistory<M::History>>(bytes, path)
-        .map_err(|e| e.to_string())?;
-    built.simulation.restore(state).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(built)
-}
-
-fn continue_run<M: contact_models::ContactModel, I: dem_cli::checkpoint::CheckpointIntegrator>(
-    mut built: Built<M, I>,
-    scenario: &dem_cli::scenario::Scenario,
-    out: &std::path::Path,
-    mode: ProgressMode,
-    control: &RunControl,
-) -> Result<dem_cli::run::RunSummary, dem_cli::run::RunError>
-where
-    M::History: serde::Serialize,
-{
-    execute(&mut built, scenario, out, mode, control)
-}
-
-fn report_done(summary: &dem_cli::run::RunSummary, out: &std::path::Path, quiet: bool) {
+fn report_done(summary: &RunSummary, out: &std::path::Path, quiet: bool) {
     if !quiet {
         let how = match (&summary.signal, summary.status.as_str()) {
             (Some(signal), _) => format!("stopped by {signal} (continue with --resume)"),
@@ -607,6 +428,11 @@ fn report_done(summary: &dem_cli::run::RunSummary, out: &std::path::Path, quiet:
     }
 }
 
+/// The progress display: none with `--quiet`, else a bar on a terminal, lines otherwise.
+fn progress(quiet: bool) -> Box<dyn Progress> {
+    if quiet { Box::new(Quiet) } else { Box::new(TerminalProgress::new()) }
+}
+
 fn run(args: RunArgs, stop: &StopRequest) -> Result<Option<i32>, String> {
     if let Some(threads) = args.threads
         && !(1..=2).contains(&threads)
@@ -620,7 +446,11 @@ fn run(args: RunArgs, stop: &StopRequest) -> Result<Option<i32>, String> {
         ..RunControl::default()
     };
     if let Some(dir) = &args.resume {
-        return resume(dir, args.threads, control, args.quiet);
+        let mut display = progress(args.quiet);
+        let summary = driver::resume(dir, args.threads, control.clone(), display.as_mut(), &mut dem_core::NoObserver)
+            .map_err(|e| e.to_string())?;
+        report_done(&summary, dir, args.quiet);
+        return Ok(signal_of(&summary, &control));
     }
     let (scenario, source) =
         load_scenario(args.file.as_deref(), args.preset.as_deref(), &args.set).map_err(|e| e.to_string())?;
@@ -629,52 +459,10 @@ fn run(args: RunArgs, stop: &StopRequest) -> Result<Option<i32>, String> {
         return Ok(None);
     }
     let out = args.out.clone().unwrap_or_else(|| default_out(&scenario.name));
-    let mode = if args.quiet { ProgressMode::Quiet } else { ProgressMode::Auto };
-    let summary = with_engine!(&scenario, &source, scenario.contact.model, scenario.integrator.scheme, |built| {
-        start_run(built, &scenario, &out, mode, args.overwrite, &control)?
-    })
-    .map_err(|e| format!("{e}\n(outputs written so far are in {})", out.display()))?;
+    let mut display = progress(args.quiet);
+    let fresh = Fresh { out: out.clone(), overwrite: args.overwrite, control };
+    let summary = driver::run_fresh(&scenario, &source, &fresh, display.as_mut(), &mut dem_core::NoObserver)
+        .map_err(|e| e.to_string())?;
     report_done(&summary, &out, args.quiet);
-    Ok(signal_of(&summary, &control))
-}
-
-/// `runs/<name>-<UTC time>`, the name reduced to one path component, with `-2`, `-3`, ...
-/// added when a run of the same name started in the same second.
-fn default_out(name: &str) -> PathBuf {
-    let stem = format!("{}-{}", path_component(name), timestamp(std::time::SystemTime::now()));
-    let runs = PathBuf::from("runs");
-    (1..)
-        .map(|k| runs.join(if k == 1 { stem.clone() } else { format!("{stem}-{k}") }))
-        .find(|p| !p.exists())
-        .unwrap_or_else(|| runs.join(stem))
-}
-
-/// Creates the output directory (only after the engine was built, so that a scenario refused
-/// while placing particles leaves nothing behind), locks it and runs.
-fn start_run<M: contact_models::ContactModel, I: dem_cli::checkpoint::CheckpointIntegrator>(
-    mut built: Built<M, I>,
-    scenario: &dem_cli::scenario::Scenario,
-    out: &std::path::Path,
-    mode: ProgressMode,
-    overwrite: bool,
-    control: &RunControl,
-) -> Result<Result<dem_cli::run::RunSummary, dem_cli::run::RunError>, String>
-where
-    M::History: serde::Serialize,
-{
-    let _lock = prepare_fresh(out, overwrite)?;
-    atomic_write(&out.join("scenario.toml"), scenario.to_string().as_bytes()).map_err(|e| e.to_string())?;
-    if mode != ProgressMode::Quiet {
-        eprintln!(
-            "{}: {} particles, t_c = {:.6e}, {} stage(s), {} steps; writing to {}\n  estimated peak {}",
-            scenario.name,
-            built.simulation.particles().len(),
-            built.contact_time,
-            built.stages.len(),
-            built.stages.iter().map(|s| s.steps).sum::<u64>(),
-            out.display(),
-            dem_cli::limits::estimate(scenario)
-        );
-    }
-    Ok(execute(&mut built, scenario, out, mode, control))
+    Ok(signal_of(&summary, &fresh.control))
 }

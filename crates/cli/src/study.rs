@@ -56,6 +56,10 @@ pub fn study_preset_text(name: &str) -> Option<&'static str> {
 pub struct StudyArgs {
     /// Study file (TOML); with --emit-jobs, an existing study directory instead.
     pub file: Option<PathBuf>,
+    /// The `dem` binary that runs and analyses the points (default: this one). A program that
+    /// calls [`study`] as a library must name it: its own executable is not `dem`.
+    #[arg(long, value_name = "PATH")]
+    pub dem: Option<PathBuf>,
     /// Built-in study: paper, quick.
     #[arg(long)]
     pub preset: Option<String>,
@@ -71,7 +75,7 @@ pub struct StudyArgs {
     /// Points run at the same time (default: the study file's `jobs`, else the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Study directory (default studies/<name>-<UTC timestamp>).
+    /// Study directory (default studies/NAME-TIMESTAMP, the UTC time).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Continue the study in DIR: finished points are kept, interrupted ones resumed.
@@ -594,11 +598,10 @@ fn log_file(path: &Path) -> Result<std::fs::File, String> {
         .map_err(|e| format!("cannot open {}: {e}", path.display()))
 }
 
-fn spawn(args: &[&std::ffi::OsStr], log: &Path) -> Result<Child, String> {
-    let exe = std::env::current_exe().map_err(|e| format!("cannot find the dem executable: {e}"))?;
+fn spawn(dem: &Path, args: &[&std::ffi::OsStr], log: &Path) -> Result<Child, String> {
     let out = log_file(log)?;
     let err = out.try_clone().map_err(|e| e.to_string())?;
-    let mut command = Command::new(exe);
+    let mut command = Command::new(dem);
     // Each child in a process group of its own: a Ctrl-C at the terminal reaches the study
     // alone, which then stops each child with one SIGTERM (a second signal would make the
     // child exit at once, without its checkpoint).
@@ -610,7 +613,7 @@ fn spawn(args: &[&std::ffi::OsStr], log: &Path) -> Result<Child, String> {
         .stdout(out)
         .stderr(err)
         .spawn()
-        .map_err(|e| format!("cannot start dem: {e}"))
+        .map_err(|e| format!("cannot start {}: {e}", dem.display()))
 }
 
 /// The last `error:` line of a log, or its last line.
@@ -726,10 +729,15 @@ fn new_state(study: &Study, jobs: usize, old: Option<StudyState>) -> StudyState 
 /// `dem run` gets SIGTERM and checkpoints), leaves the study resumable and returns the signal's
 /// number; `Ok(None)` when the study ran to its end.
 pub fn study(args: &StudyArgs, stop: Option<&StopRequest>) -> Result<Option<i32>, String> {
+    let dem = || {
+        args.dem.as_deref().ok_or_else(|| {
+            "StudyArgs.dem is not set: name the dem binary that runs the points (the command line fills it with its own executable)".to_string()
+        })
+    };
     if let Some(dir) = &args.collect {
         let study = load_dir_study(dir, args)?;
         let jobs = args.jobs.or(study.file.jobs).unwrap_or_else(cores);
-        analyse_finished(dir, &study, jobs, args.quiet)?;
+        analyse_finished(dem()?, dir, &study, jobs, args.quiet)?;
         refresh_state(dir, &study, jobs)?;
         let index = report::write_report(dir, &study, args.quiet)?;
         say(false, format!("report: {}", index.display()));
@@ -798,7 +806,7 @@ pub fn study(args: &StudyArgs, stop: Option<&StopRequest>) -> Result<Option<i32>
         return Ok(None);
     }
     let jobs = args.jobs.or(study.file.jobs).unwrap_or_else(cores);
-    if let Some(signal) = run_points(&dir, &study, jobs, args.quiet, args.retry_failed, stop)? {
+    if let Some(signal) = run_points(dem()?, &dir, &study, jobs, args.quiet, args.retry_failed, stop)? {
         say(
             false,
             format!(
@@ -835,8 +843,10 @@ fn cores() -> usize {
 
 /// Runs every unfinished point, `jobs` at a time, writing study.json at every change. When
 /// `stop` is requested, sends SIGTERM to the processes running, waits for them (each `dem run`
-/// writes a checkpoint), marks their points `pending` and returns the signal's number.
+/// writes a checkpoint), marks their points `pending` and returns the signal's number. The
+/// points run as child processes of the binary `dem`.
 pub fn run_points(
+    dem: &Path,
     dir: &Path,
     study: &Study,
     jobs: usize,
@@ -900,7 +910,7 @@ pub fn run_points(
             let Some(k) = queue.pop() else { break };
             let p = &study.points[k];
             let paths = point_paths(dir, &p.name);
-            match start_point(&paths, window, retry_failed) {
+            match start_point(dem, &paths, window, retry_failed) {
                 Ok((phase, child, what)) => {
                     let ps = &mut state.points[k];
                     match phase {
@@ -983,7 +993,7 @@ pub fn run_points(
                 }
             };
             if let Some(i) = next {
-                match analysis_step(&paths, window, i) {
+                match analysis_step(dem, &paths, window, i) {
                     Ok(Some(child)) => {
                         let ps = &mut state.points[task.point];
                         ps.analyses += 1;
@@ -1085,17 +1095,22 @@ fn fail(state: &mut StudyState, k: usize, e: String, t0: Instant, quiet: bool) {
 
 /// Starts the next process of a point that is not finished: its run (fresh or resumed) or,
 /// for a completed run, its first analysis.
-fn start_point(paths: &PointPaths, window: bool, retry_failed: bool) -> Result<(Phase, Child, &'static str), String> {
+fn start_point(
+    dem: &Path,
+    paths: &PointPaths,
+    window: bool,
+    retry_failed: bool,
+) -> Result<(Phase, Child, &'static str), String> {
     let os = |s: &str| std::ffi::OsString::from(s);
     match disk_state(&paths.run, window) {
         DiskState::NeedsAnalysis | DiskState::Finished => {
-            let child = analysis_step(paths, window, 0)?.ok_or("nothing to analyse")?;
+            let child = analysis_step(dem, paths, window, 0)?.ok_or("nothing to analyse")?;
             Ok((Phase::Analyze(0), child, "analysis"))
         }
         DiskState::Resumable => {
             let args = [os("run"), os("--resume"), paths.run.clone().into_os_string(), os("--quiet")];
             let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
-            Ok((Phase::Run, spawn(&refs, &paths.log)?, "dem run --resume"))
+            Ok((Phase::Run, spawn(dem, &refs, &paths.log)?, "dem run --resume"))
         }
         DiskState::Failed(e) if !retry_failed => Err(e),
         DiskState::Failed(_) | DiskState::Fresh => {
@@ -1109,13 +1124,13 @@ fn start_point(paths: &PointPaths, window: bool, retry_failed: bool) -> Result<(
                 os("--quiet"),
             ];
             let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
-            Ok((Phase::Run, spawn(&refs, &paths.log)?, "dem run"))
+            Ok((Phase::Run, spawn(dem, &refs, &paths.log)?, "dem run"))
         }
     }
 }
 
 /// Starts analysis `i` of a completed run (None when every analysis is done).
-fn analysis_step(paths: &PointPaths, window: bool, i: usize) -> Result<Option<Child>, String> {
+fn analysis_step(dem: &Path, paths: &PointPaths, window: bool, i: usize) -> Result<Option<Child>, String> {
     let inputs = analysis_inputs(&paths.run, window)?;
     let Some((input, out)) = inputs.get(i) else { return Ok(None) };
     let args = [
@@ -1126,12 +1141,12 @@ fn analysis_step(paths: &PointPaths, window: bool, i: usize) -> Result<Option<Ch
         "--quiet".into(),
     ];
     let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
-    spawn(&refs, &paths.log).map(Some)
+    spawn(dem, &refs, &paths.log).map(Some)
 }
 
 /// `--collect`: analyses completed runs lacking their analysis (the points may have run
 /// elsewhere), then leaves the rest as they are.
-fn analyse_finished(dir: &Path, study: &Study, jobs: usize, quiet: bool) -> Result<(), String> {
+fn analyse_finished(dem: &Path, dir: &Path, study: &Study, jobs: usize, quiet: bool) -> Result<(), String> {
     let window = study.file.collision_window.as_ref().is_some_and(|w| w.steps > 0);
     let mut pending: Vec<&Point> = study
         .points
@@ -1142,7 +1157,7 @@ fn analyse_finished(dir: &Path, study: &Study, jobs: usize, quiet: bool) -> Resu
     loop {
         while running.len() < jobs.max(1) {
             let Some(p) = pending.pop() else { break };
-            if let Some(c) = analysis_step(&point_paths(dir, &p.name), window, 0)? {
+            if let Some(c) = analysis_step(dem, &point_paths(dir, &p.name), window, 0)? {
                 say(quiet, format!("analysing {}", p.name));
                 running.push((p, 0, c));
             }
@@ -1167,7 +1182,7 @@ fn analyse_finished(dir: &Path, study: &Study, jobs: usize, quiet: bool) -> Resu
                     }
                     // Data written but figures failed (e.g. no font): go on with the next analysis.
                     if status.success() || written {
-                        if let Some(c) = analysis_step(&point_paths(dir, &p.name), window, i + 1)? {
+                        if let Some(c) = analysis_step(dem, &point_paths(dir, &p.name), window, i + 1)? {
                             running.push((p, i + 1, c));
                         }
                     }

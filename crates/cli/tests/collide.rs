@@ -38,7 +38,7 @@ fn json_keys_and_meaning() {
     ] {
         assert!(v.get(key).is_some(), "{key} missing: {v}");
     }
-    // κ = 2/7, e = 1, ψ₁ = 4: gross sliding, β = −1 + 2/ψ₁ (physics.md §5.2).
+    // κ = 2/7, e = 1, ψ₁ = 4: gross sliding, β = −1 + 2/ψ₁ (docs/physics.md §5.2).
     assert!((num(&v, "beta") + 0.5).abs() < 2e-3, "{v}");
     assert_eq!(v["regime"], "gross-sliding");
     assert!((num(&v, "psi1") - 4.0).abs() < 1e-9);
@@ -57,7 +57,7 @@ fn json_keys_and_meaning() {
 
 #[test]
 fn impact_forms_agree() {
-    // X = 3.5 μ (1+e) v_n/v_s; ψ₁ = κ v_s/(μ v_n): X ψ₁ = 3.5 κ (1+e) (physics.md §5.2).
+    // X = 3.5 μ (1+e) v_n/v_s; ψ₁ = κ v_s/(μ v_n): X ψ₁ = 3.5 κ (1+e) (docs/physics.md §5.2).
     let a = json(&["--psi1", "2"]);
     let x = 3.5 * 0.75 * 1.95 / 2.0;
     let b = json(&["--x", &x.to_string()]);

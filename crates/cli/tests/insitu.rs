@@ -1,5 +1,5 @@
 //! In-situ profiles through `dem run` (`[analysis] sample_every`): the momentum balance of
-//! physics.md §7.4 holds on a real run. With heights from the moving base, the cycle-averaged
+//! docs/physics.md §7.4 holds on a real run. With heights from the moving base, the cycle-averaged
 //! σ_zz in the moving-plane form (kinetic flux Σ m v_z (v_z − u_base)/V_b plus the contact
 //! virial, split along each branch over the bins it spans) equals the weight per unit area of
 //! the particles above, averaged over the bin. The bin touching the base also carries the
@@ -73,7 +73,7 @@ fn momentum_balance_holds_on_a_real_run() {
         assert!((s - w).abs() <= 3.0 * e + 0.01 * w, "h = {}: sigma_zz = {s} +- {e}, weight above {w}", r["h"]);
     }
     assert!((sigma / above - 1.0).abs() < 0.03, "summed over the bins above the first: {sigma} vs {above}");
-    // The paper's bin-mean kinetic form reads low next to the base (physics.md 7.4).
+    // The paper's bin-mean kinetic form reads low next to the base (docs/physics.md 7.4).
     let second = &rows[1];
     assert!(second["sigma_zz_paper"] < 0.97 * second["weight_above"], "{second:?}");
 

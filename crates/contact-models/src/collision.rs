@@ -2,7 +2,7 @@
 //! operators that map pre-collision to post-collision velocities directly (hard-sphere
 //! rules such as Walton's).
 //!
-//! Conventions (physics.md §4 and §7.1):
+//! Conventions (docs/physics.md §4 and §7.1):
 //! * `normal` points from the first body to the second; for a sphere–wall collision the sphere
 //!   is the first body and the wall the second (a wall is a body with zero inverse mass and
 //!   inertia, and zero radius);
@@ -13,9 +13,9 @@
 //! * `ψ₁ = κ v_s/(μ v_n)`, `ψ₂ = −β ψ₁`, `X = (7/2) μ (1 + e_n) v_n/v_s` with the nominal
 //!   `e_n`.
 //!
-//! (physics.md §7.1 writes the slip of j relative to i, `v_j − v_i + …`; for a pair that is
+//! (docs/physics.md §7.1 writes the slip of j relative to i, `v_j − v_i + …`; for a pair that is
 //! `−g`, with the same magnitudes, so every quantity above is the same; for a wall, where
-//! physics.md takes the wall as i, it is `g` itself.)
+//! docs/physics.md takes the wall as i, it is `g` itself.)
 
 use crate::Vec3;
 use serde::{Deserialize, Serialize};
@@ -66,7 +66,7 @@ pub fn contact_velocity(first: &CollisionBody, second: &CollisionBody, normal: &
 }
 
 /// Normal and tangential effective masses of a contact (mass): `1/m* = 1/m₁ + 1/m₂` and
-/// `1/m_t = 1/m* + R₁²/I₁ + R₂²/I₂` (physics.md notation). `m*/m_t = 7/2` for solid spheres.
+/// `1/m_t = 1/m* + R₁²/I₁ + R₂²/I₂` (docs/physics.md notation). `m*/m_t = 7/2` for solid spheres.
 pub fn effective_masses(first: &CollisionBody, second: &CollisionBody) -> (f64, f64) {
     let inv_normal = first.inverse_mass + second.inverse_mass;
     let inv_tangential = inv_normal
@@ -93,7 +93,7 @@ pub trait CollisionOperator {
     fn collide(&self, first: &CollisionBody, second: &CollisionBody, normal: &Vec3) -> CollisionOutcome;
 }
 
-/// The paper's quantities of one binary collision (physics.md §7.1).
+/// The paper's quantities of one binary collision (docs/physics.md §7.1).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CollisionQuantities {
     /// Normal approach speed `|g·n̂|` before (length/time).
@@ -172,7 +172,7 @@ mod tests {
     }
 
     /// The seed's wall example: v = (−100, 0, −50), ω = 2.5 î, d = 5 mm (R = 2.5e-3) gives a
-    /// spin term +6.25e-3 ĵ relative to the wall (physics.md §7.1: with the wall as body i
+    /// spin term +6.25e-3 ĵ relative to the wall (docs/physics.md §7.1: with the wall as body i
     /// there, its slip of the sphere relative to the wall is exactly our `g`).
     #[test]
     fn seed_wall_example_slip() {

@@ -1,4 +1,4 @@
-//! A contact law built from a normal part, a tangential part and a rolling part (style.md §2):
+//! A contact law built from a normal part, a tangential part and a rolling part:
 //! the normal force feeds the tangential part's Coulomb bound; the rolling part adds a couple;
 //! the history is the tangential part's.
 

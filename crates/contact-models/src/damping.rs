@@ -1,6 +1,6 @@
 //! Normal dashpot of the linear spring–dashpot model and its relation to restitution.
 //!
-//! For `m* δ̈ + c_n δ̇ + k_n δ = 0` (physics.md §1.1), with `ω₀ = √(k_n/m*)` and damping
+//! For `m* δ̈ + c_n δ̇ + k_n δ = 0` (docs/physics.md §1.1), with `ω₀ = √(k_n/m*)` and damping
 //! ratio `ζ = c_n / (2√(k_n m*))`:
 //!
 //! * restitution `e_n = exp(−π ζ / √(1 − ζ²))`,
@@ -68,7 +68,7 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
-    /// physics.md §1.1 table, computed here from the closed forms with k_n = 1e8, e = 0.95.
+    /// docs/physics.md §1.1 table, computed here from the closed forms with k_n = 1e8, e = 0.95.
     #[test]
     fn paper_table_pair_and_wall() {
         let kn = 1.0e8;
@@ -87,7 +87,7 @@ mod tests {
         }
     }
 
-    /// Mass-convention mismatches of physics.md §1.1: γ_n tuned for walls used on pairs gives
+    /// Mass-convention mismatches of docs/physics.md §1.1: γ_n tuned for walls used on pairs gives
     /// e^{1/√2}; tuned for pairs used on walls gives e^{√2}.
     #[test]
     fn mass_convention_mismatch() {
@@ -100,7 +100,7 @@ mod tests {
         assert_relative_eq!(e_wall, 0.95f64.powf(2f64.sqrt()), max_relative = 1e-5);
     }
 
-    /// physics.md §1.7: Silbert et al. (2001) parameters, LAMMPS per-unit-mass convention.
+    /// docs/physics.md §1.7: Silbert et al. (2001) parameters, LAMMPS per-unit-mass convention.
     #[test]
     fn silbert_per_unit_mass() {
         let kn = 2.0e5;

@@ -1,5 +1,5 @@
 //! Hertz–Mindlin contact law in the LIGGGHTS form (`model hertz` + `tangential history`;
-//! physics.md §1.6 and §3; Tsuji, Tanaka & Ishida 1992).
+//! docs/physics.md §1.6 and §3; Tsuji, Tanaka & Ishida 1992).
 //!
 //! With contact radius `a = √(R* δ)` and the effective moduli `E*`, `G*` of the two materials:
 //!
@@ -77,7 +77,7 @@ fn check_restitution(restitution: f64) -> Result<(), ParameterError> {
     check("restitution", restitution, restitution > 0.0 && restitution <= 1.0, "0 < e_n <= 1")
 }
 
-/// Hertzian normal force with the LIGGGHTS / Tsuji dashpot (physics.md §3):
+/// Hertzian normal force with the LIGGGHTS / Tsuji dashpot (docs/physics.md §3):
 /// `F_n = (4/3) E* √R* δ^{3/2} + 2√(5/6)|β_e| √(2 E* a m*) dδ/dt`, `a = √(R* δ)`.
 ///
 /// The dashpot is not clipped: the force turns tensile just before separation, as in LIGGGHTS
@@ -155,7 +155,7 @@ impl NormalLaw for HertzNormal {
         Some(0.4 * HertzNormal::elastic_force(self, contact.effective_radius, overlap) * overlap)
     }
 
-    /// Elastic Hertz estimate `t_c = 2.87 (m*² / (R* E*² v))^{1/5}` (time; physics.md §3) for
+    /// Elastic Hertz estimate `t_c = 2.87 (m*² / (R* E*² v))^{1/5}` (time; docs/physics.md §3) for
     /// impact speed `v = impact_speed` (length/time). The exact elastic constant is 2.868; the
     /// dashpot lengthens the contact (by 1.05 % at `e = 0.9`, 9 % at `e = 0.5`, measured),
     /// which this ignores.
@@ -179,7 +179,7 @@ impl NormalLaw for HertzNormal {
 ///
 /// This is a secant law (`F_t = −S_t(δ) ξ − c_t v_s`), not the incremental Mindlin law
 /// `ΔF_t = −S_t Δξ`: when the overlap changes at fixed `ξ` the tangential force follows
-/// `S_t ∝ δ^{1/2}` (LAMMPS's `mindlin`, not `mindlin/force`; physics.md §3).
+/// `S_t ∝ δ^{1/2}` (LAMMPS's `mindlin`, not `mindlin/force`; docs/physics.md §3).
 ///
 /// The optional dashpot is `c_t = 2√(5/6)|β_e| √(S_t m*)`, on by default as in LIGGGHTS.
 /// One difference from LIGGGHTS: the Coulomb test is applied to the whole trial force
@@ -333,14 +333,14 @@ impl ElasticMaterial {
 }
 
 /// Effective modulus `E*` (pressure) of a contact between two materials:
-/// `1/E* = (1 − ν₁²)/E₁ + (1 − ν₂²)/E₂` (physics.md §1.6). Unchecked.
+/// `1/E* = (1 − ν₁²)/E₁ + (1 − ν₂²)/E₂` (docs/physics.md §1.6). Unchecked.
 pub fn effective_modulus(first: &ElasticMaterial, second: &ElasticMaterial) -> f64 {
     let compliance = |m: &ElasticMaterial| (1.0 - m.poisson_ratio * m.poisson_ratio) / m.youngs_modulus;
     1.0 / (compliance(first) + compliance(second))
 }
 
 /// Effective shear modulus `G*` (pressure) of a contact between two materials:
-/// `1/G* = 2(2 − ν₁)(1 + ν₁)/E₁ + 2(2 − ν₂)(1 + ν₂)/E₂` (physics.md §1.6). Unchecked.
+/// `1/G* = 2(2 − ν₁)(1 + ν₁)/E₁ + 2(2 − ν₂)(1 + ν₂)/E₂` (docs/physics.md §1.6). Unchecked.
 pub fn effective_shear_modulus(first: &ElasticMaterial, second: &ElasticMaterial) -> f64 {
     let compliance = |m: &ElasticMaterial| 2.0 * (2.0 - m.poisson_ratio) * (1.0 + m.poisson_ratio) / m.youngs_modulus;
     1.0 / (compliance(first) + compliance(second))

@@ -262,7 +262,7 @@ pub trait ContactModel: Clone + Debug + Send + Sync {
     /// Lever arm (length) of a particle of radius `radius` against a wall, for overlap
     /// `normal_overlap`: used for the wall contact's torque and for the spin part of its slip
     /// velocity. The default is the undeformed radius `R`, as LAMMPS's `fix wall/gran` and its
-    /// `granular` framework use for walls (physics.md §1.5): a wall has no angular momentum to
+    /// `granular` framework use for walls (docs/physics.md §1.5): a wall has no angular momentum to
     /// balance, so the pair argument for `R − δ/2` does not apply, and `R` keeps the
     /// tangential impulse's spin-up equal to that of Walton's hard-sphere operator (§4, §8).
     #[inline]

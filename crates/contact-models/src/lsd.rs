@@ -1,5 +1,5 @@
 //! The linear spring–dashpot (LSD) model of the paper: linear normal spring and dashpot,
-//! linear tangential spring `k_t = κ k_n` with Coulomb truncation (physics.md §1–2), and
+//! linear tangential spring `k_t = κ k_n` with Coulomb truncation (docs/physics.md §1–2), and
 //! optionally rolling resistance by a constant directional torque (model A of Ai et al. 2011:
 //! [`ConstantDirectionalTorque`]).
 

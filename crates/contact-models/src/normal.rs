@@ -29,7 +29,7 @@ pub trait NormalLaw: Clone + std::fmt::Debug + Send + Sync {
     fn contact_time(&self, effective_mass: f64, effective_radius: f64, impact_speed: f64) -> f64;
 }
 
-/// Linear spring–dashpot normal force `F_n = k_n δ + c_n dδ/dt` (physics.md §1.1; Cundall &
+/// Linear spring–dashpot normal force `F_n = k_n δ + c_n dδ/dt` (docs/physics.md §1.1; Cundall &
 /// Strack 1979).
 ///
 /// The dashpot is not clipped: the force turns tensile shortly before separation, as in

@@ -1,11 +1,11 @@
 //! Contact regimes of an oblique collision (Maw, Barber & Fawcett 1976; Di Maio & Di Renzo
-//! 2004; physics.md §5) classified from a soft contact's force history.
+//! 2004; docs/physics.md §5) classified from a soft contact's force history.
 //!
 //! The history is read as a sequence of stick and slip phases while the normal force is
 //! repulsive (`f_n > 0`); the tensile tail of a damped contact just before separation is
 //! ignored. Phases lasting at most a fraction of the contact time (1 % by default, the
 //! paper's rule) are merged into their neighbours: every damped contact starts with a short
-//! stick while the spring loads against the dashpot's jump (physics.md §5.3), which would
+//! stick while the spring loads against the dashpot's jump (docs/physics.md §5.3), which would
 //! otherwise make gross sliding impossible. Then:
 //!
 //! | phases | regime |
@@ -17,7 +17,7 @@
 //!
 //! The last row is the damped form of the intermediate regime: just above ψ₁ = 1 the
 //! dashpot's initial stick lasts `≈ (c_n/k_n)/(ψ₁ − 1)`, longer than 1 % of the contact
-//! (physics.md §5.3), before the slip–stick–slip sequence of Maw's intermediate regime. Any
+//! (docs/physics.md §5.3), before the slip–stick–slip sequence of Maw's intermediate regime. Any
 //! other sequence is `other`. Walton's hard-sphere operator has its own two outcomes,
 //! `sliding` and `sticking`.
 

@@ -1,6 +1,6 @@
 //! Tangential parts of composite contact laws: the incremental Coulomb-truncated spring.
 //!
-//! The algorithm (physics.md §2; Cundall & Strack 1979, Luding 2008 eq. 17), per contact and
+//! The algorithm (docs/physics.md §2; Cundall & Strack 1979, Luding 2008 eq. 17), per contact and
 //! step, with the current unit normal `n̂` and slip velocity `v_s`:
 //!
 //! 1. rotate the stored spring `ξ` into the current tangent plane (Luding: keep its length);
@@ -77,7 +77,7 @@ pub enum FirstIncrement {
     /// A full `v_s Δt` even if the contact began part-way through the step (LAMMPS).
     #[default]
     Full,
-    /// `v_s θΔt` with `θΔt = δ/(dδ/dt)` the time the bodies have overlapped (physics.md §5.3):
+    /// `v_s θΔt` with `θΔt = δ/(dδ/dt)` the time the bodies have overlapped (docs/physics.md §5.3):
     /// converges much faster in `Δt` at large impact angles.
     OverlapWeighted,
 }

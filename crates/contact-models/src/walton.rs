@@ -1,5 +1,5 @@
 //! Walton's hard-sphere collision operator (Walton 1993; Lun & Savage 1987; Foerster et al.
-//! 1994; physics.md §4).
+//! 1994; docs/physics.md §4).
 //!
 //! The operator maps pre- to post-collision velocities directly, with three parameters: the
 //! normal restitution `e_n`, the tangential restitution of a sticking contact `β₀`, and the
@@ -303,7 +303,7 @@ mod tests {
         assert!(matches!(err, ParameterError::OutOfRange { name: "tangential_restitution", .. }), "{err}");
     }
 
-    /// physics.md §4 / Appendix C of the seed: v = (−100, 0, −50) onto a wall, no spin,
+    /// docs/physics.md §4 / Appendix C of the seed: v = (−100, 0, −50) onto a wall, no spin,
     /// e = 0.95, μ = 0.5 (d = m = 1).
     #[test]
     fn seed_appendix_c_wall_example() {
@@ -563,7 +563,7 @@ mod tests {
             prop_assert!(((ke0 - ke1) - loss).abs() < 1e-11 * (1.0 + ke0), "{} vs {loss}", ke0 - ke1);
         }
 
-        /// physics.md §4, equal solid spheres (m = 1, R = 1/2):
+        /// docs/physics.md §4, equal solid spheres (m = 1, R = 1/2):
         /// v₁′ = v₁ − ½(1+e)g_n − (1/7)(1+β)g_t, v₂′ = v₂ + ½(1+e)g_n + (1/7)(1+β)g_t,
         /// ω₁,₂′ = ω₁,₂ − [5(1+β)/(14R)] n̂×g_t.
         #[test]
@@ -591,7 +591,7 @@ mod tests {
             prop_assert!((out.second.angular_velocity - (w2 + dw)).norm() < TOL);
         }
 
-        /// physics.md §4, sphere on a (moving) wall, g = v − V_w + R ω × n̂:
+        /// docs/physics.md §4, sphere on a (moving) wall, g = v − V_w + R ω × n̂:
         /// v′ = v − (1+e)g_n − (2/7)(1+β)g_t, ω′ = ω − [5(1+β)/(7R)] n̂×g_t.
         #[test]
         fn wall_explicit_formulas(r in 0.2..1.0f64, m in 0.1..10.0f64, v in vec3(5.0), om in vec3(5.0),

@@ -1,7 +1,7 @@
 //! Criterion benchmark of the step loop on the fluidised 6400-particle paper bed, one thread.
 //!
 //! The bed (see `support/paper_bed.rs`) is spun up first, as in the LAMMPS protocol
-//! (`shared/bench/lammps/in.vibro`: 200 000 steps), so that the measured steps see the
+//! (the LAMMPS benchmark deck, BENCHMARKS.md: 200 000 steps), so that the measured steps see the
 //! fluidised state: about 0.5 listed pairs per particle, a handful of contacts and a
 //! neighbour rebuild every ~200 steps. The diagnostics of a short window after the spin-up
 //! are printed to stderr. Criterion then times batches of [`BATCH`] steps; its throughput

@@ -1,5 +1,5 @@
 //! Throughput of the fluidised 6400-particle paper bed on one thread, measured the way the
-//! project measures LAMMPS (`shared/bench/lammps/in.vibro`): spin up, then time a run and
+//! project measures LAMMPS (the benchmark deck of BENCHMARKS.md): spin up, then time a run and
 //! report `particle-steps/s = N × steps / seconds`.
 //!
 //! ```text

@@ -192,8 +192,8 @@ pub struct Touch {
 
 /// A boundary the particles touch: its geometry, its motion and its own contact law. The
 /// engine ([`crate::Simulation`]) is generic over the boundary type, so the geometry and the law
-/// are inlined into the force loop; a set of mixed boundaries is one enum ([`AnyWall`]) or a
-/// type of one's own.
+/// are inlined into the force loop; a set of mixed boundaries is one enum
+/// ([`AnyWall`](crate::shapes::AnyWall)) or a type of one's own.
 ///
 /// A boundary translates rigidly with its [`WallMotion`]: [`Boundary::state`] gives its
 /// displacement and velocity at a time, and [`Boundary::touch`] finds the contact of a sphere
@@ -270,7 +270,7 @@ pub type WallHistory<B> = <<B as Boundary>::Law as ContactModel>::History;
 
 /// A horizontal plane wall with its own contact law `M` (for the lid, typically frictionless
 /// and undamped; for the base, the particle law or its own parameters). The paper bed's base
-/// and lid; [`Plane`] is a plane of any orientation.
+/// and lid; [`Plane`](crate::shapes::Plane) is a plane of any orientation.
 #[derive(Clone, Debug)]
 pub struct PlaneWall<M> {
     /// Name used in outputs and errors (`base`, `lid`, ...).

@@ -9,7 +9,7 @@
 //! `gap_fraction × v_n Δt` (default 0.5: contact begins half-way through a step). Gravity is
 //! off. The post-collision state is taken after the first step that ends with the bodies
 //! apart. The contact time is measured between the linearly interpolated zero crossings of the
-//! overlap, not by counting steps (physics.md §5.3).
+//! overlap, not by counting steps (docs/physics.md §5.3).
 //!
 //! ```
 //! use contact_models::{LsdParameters, NormalDamping};
@@ -146,7 +146,7 @@ pub struct SoftCollision {
 
 impl SoftCollision {
     /// The paper's quantities for stiffness ratio `kappa`, friction `mu` and nominal
-    /// restitution `restitution` (physics.md §7.1).
+    /// restitution `restitution` (docs/physics.md §7.1).
     pub fn quantities(&self, kappa: f64, mu: f64, restitution: f64) -> CollisionQuantities {
         CollisionQuantities::measure(
             (&self.before.0, &self.before.1),
@@ -158,7 +158,7 @@ impl SoftCollision {
         )
     }
 
-    /// The regime from the recorded history (physics.md §5.3; [`regime::classify`]) with
+    /// The regime from the recorded history (docs/physics.md §5.3; [`regime::classify`]) with
     /// phases of at most `min_phase_fraction` of the contact time merged.
     pub fn regime(&self, min_phase_fraction: f64) -> Regime {
         regime::classify(

@@ -16,7 +16,7 @@
 //!   build on two threads).
 //! * The history of pair `k` lives in `histories[k]`, contiguous with the pairs, so the force
 //!   loop reads it in order. At a rebuild the histories of the pairs in contact are carried
-//!   over by a sorted merge on the key `(smaller id, larger id)` (style.md §3); each pair is
+//!   over by a sorted merge on the key `(smaller id, larger id)`; each pair is
 //!   stored with the smaller global id first, so the sign of a tangential spring never
 //!   depends on the particles' order in memory.
 

@@ -15,7 +15,7 @@
 //! **Velocities in events.** Inside a step the engine holds the integrator's intermediate
 //! values: half-step velocities for velocity Verlet, the predicted state at the end of the step
 //! for Gear. The bodies of an event carry the full-step state that collision analysis wants
-//! (physics.md §7.2): for a begin event, the state at the end of the last step *before* the
+//! (docs/physics.md §7.2): for a begin event, the state at the end of the last step *before* the
 //! bodies touched; for an end event, the state at the end of the first step *after* they
 //! separated. The integrator reconstructs both ([`integrators::Integrator::full_step`]),
 //! assuming for an end event that the body felt only gravity in that step (no other contact):

@@ -1,5 +1,5 @@
 //! The study's report: `DIR/report/index.html` and `report.md`, the figures beside them, and
-//! the table of the paper's quantitative claims (physics.md §8) against our numbers.
+//! the table of the paper's quantitative claims (docs/physics.md §8) against our numbers.
 //!
 //! Only finished points are used. A figure whose data are missing is left out with a note;
 //! nothing is interpolated or invented.
@@ -403,8 +403,10 @@ pub fn write_report(dir: &Path, study: &Study, quiet: bool) -> Result<PathBuf, S
                 };
                 claims.push(claim(&c, "2.36", ours, verdict(v, e, 2.36, 0.10)));
                 if let Some((sv, se)) = std {
-                    let c =
-                        c.replace("(third central moment)", "standardised (m3/m2^1.5, the variant of physics.md §7.5)");
+                    let c = c.replace(
+                        "(third central moment)",
+                        "standardised (m3/m2^1.5, the variant of docs/physics.md §7.5)",
+                    );
                     claims.push(claim(&c, "2.36", pm(sv, se), verdict(sv, se, 2.36, 0.10)));
                 }
             }
@@ -865,7 +867,7 @@ fn sweep_claims(sweeps: &[(f64, Vec<CollideReport>)], claims: &mut Vec<Claim>) {
                 a.beta, b.beta, b.v_t_post, b.spin_post
             ),
             format!(
-                "e_w = 0.95: {}; e_w = 0.9644 (physics.md §8: what the paper's numbers imply): {}",
+                "e_w = 0.95: {}; e_w = 0.9644 (docs/physics.md §8: what the paper's numbers imply): {}",
                 verdict(a.beta, f64::NAN, 0.72, 0.05),
                 verdict(b.beta, f64::NAN, 0.72, 0.05)
             ),
@@ -929,7 +931,10 @@ fn sweep_claims(sweeps: &[(f64, Vec<CollideReport>)], claims: &mut Vec<Claim>) {
             c,
             "0.718",
             format!("{p:.3} (sweep classifier, sphere target, e_n = 0.95, Δt = t_c/200)"),
-            format!("{}; physics.md §8: not derivable, theory gives 1 undamped", verdict(p, f64::NAN, 0.718, 0.05)),
+            format!(
+                "{}; docs/physics.md §8: not derivable, theory gives 1 undamped",
+                verdict(p, f64::NAN, 0.718, 0.05)
+            ),
         )),
         None => claims.push(not_measured(c, "0.718", "needs the κ = 3/4 sweep crossing both regimes")),
     }

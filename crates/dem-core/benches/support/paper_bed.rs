@@ -1,6 +1,6 @@
 //! The fluidised 6400-particle paper bed, shared by the `step` bench and the
 //! `paper_bed_throughput` example (included in both with `#[path]`), so the two measure the
-//! same system as the LAMMPS deck `shared/bench/lammps/in.vibro` with `N = 6400`.
+//! same system as the LAMMPS benchmark deck of the paper's bed (BENCHMARKS.md, "LAMMPS") with `N = 6400`.
 //!
 //! 40 × 40 periodic box, 6400 monodisperse spheres (d = m = 1) in four lattice layers 1.5 d
 //! apart from z = 0.75, Gaussian velocities of unit spread; LSD contacts (`k_n = 1e8`,

@@ -16,19 +16,20 @@
 //! `energy.csv` grows by whole rows and is flushed at least every few seconds and whenever the
 //! run stops, including when it stops on an error.
 
-use crate::analyze::{
-    COLLISIONS_HEADER, DILUTE_PHI, DISTRIBUTION_BINS, DISTRIBUTION_RANGE, collision_row, distributions_csv,
-    profiles_csv,
-};
 use crate::build::{Built, ResolvedStage};
 use crate::checkpoint::{
     CHECKPOINT_FILE, CheckpointHead, CheckpointIntegrator, CollisionTally, FAILED_CHECKPOINT_FILE,
     PREVIOUS_CHECKPOINT_FILE, RunPosition, encode, write_rotating,
 };
 use crate::output::{EnergyLog, OutputError, atomic_write};
+use crate::progress::{LinesProgress, Progress, Quiet};
 use crate::rundir::{DirWatch, RunIdentity};
 use crate::scenario::{CheckpointSettings, Scenario};
 use crate::signals::{StopRequest, signal_name};
+use crate::tables::{
+    COLLISIONS_HEADER, DILUTE_PHI, DISTRIBUTION_BINS, DISTRIBUTION_RANGE, collision_row, distributions_csv,
+    profiles_csv,
+};
 use analysis::EnergySample;
 use analysis::distributions::VelocityDistributions;
 use analysis::dump::{DumpBox, write_frame};
@@ -42,10 +43,9 @@ use analysis::tracker::{
 };
 use contact_models::ContactModel;
 use contact_models::damping::restitution_from_coefficient;
+use dem_core::{ContactObserver, NoObserver};
 use dem_core::{SimulationError, Vec3};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -195,74 +195,6 @@ pub struct RunSummary {
     pub insitu: Option<InSituSummary>,
 }
 
-struct Progress {
-    bar: Option<ProgressBar>,
-    total: u64,
-    every: Duration,
-    last: Instant,
-    start: Instant,
-    done: u64,
-}
-
-impl Progress {
-    fn new(mode: ProgressMode, total: u64, every_s: f64) -> Self {
-        let bar = (mode == ProgressMode::Auto && std::io::stderr().is_terminal()).then(|| {
-            let bar = ProgressBar::new(total);
-            bar.set_style(
-                ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} steps  {per_sec}  ETA {eta}")
-                    .unwrap_or_else(|_| ProgressStyle::default_bar())
-                    .progress_chars("=> "),
-            );
-            bar
-        });
-        let every = if mode == ProgressMode::Quiet { Duration::MAX } else { Duration::from_secs_f64(every_s) };
-        Self { bar, total, every, last: Instant::now(), start: Instant::now(), done: 0 }
-    }
-
-    fn stage(&mut self, name: &str) {
-        if let Some(bar) = &self.bar {
-            bar.set_message(name.to_string());
-        } else if self.every != Duration::MAX {
-            eprintln!("stage '{name}' starts at step {}", self.done);
-        }
-    }
-
-    /// A line for the user (not in quiet mode), above the bar if there is one.
-    fn note(&self, message: &str) {
-        if let Some(bar) = &self.bar {
-            bar.println(message);
-        } else if self.every != Duration::MAX {
-            eprintln!("{message}");
-        }
-    }
-
-    fn advance(&mut self, steps: u64, stage: &str) {
-        self.done += steps;
-        if let Some(bar) = &self.bar {
-            bar.set_position(self.done);
-        } else if self.last.elapsed() >= self.every {
-            self.last = Instant::now();
-            let elapsed = self.start.elapsed().as_secs_f64();
-            let rate = self.done as f64 / elapsed.max(1e-9);
-            let eta = (self.total - self.done) as f64 / rate.max(1e-9);
-            eprintln!(
-                "[{stage}] step {}/{} ({:.1}%)  {:.0} steps/s  ETA {:.0} s",
-                self.done,
-                self.total,
-                100.0 * self.done as f64 / self.total.max(1) as f64,
-                rate,
-                eta
-            );
-        }
-    }
-
-    fn finish(&self) {
-        if let Some(bar) = &self.bar {
-            bar.finish_and_clear();
-        }
-    }
-}
-
 /// How a run starts: fresh, or from a checkpoint's position.
 #[derive(Clone, Debug, Default)]
 pub struct RunControl {
@@ -367,13 +299,13 @@ pub struct InSituSummary {
     pub ke_t_number_weighted: Option<f64>,
     /// Number-weighted KE_R.
     pub ke_r_number_weighted: Option<f64>,
-    /// Variances S_x, S_y, S_z of V = v/u_b (physics.md §7.5).
+    /// Variances S_x, S_y, S_z of V = v/u_b (docs/physics.md §7.5).
     pub s: [f64; 3],
     /// Third central moment of V_z as the paper prints it (u_b³).
     pub skew_vz_paper: f64,
     /// Standardised skewness of V_z.
     pub skew_vz_std: f64,
-    /// S^Ω_x, S^Ω_y, S^Ω_z = 4 var(Ω_a), Ω = d ω/(2 u_b) (physics.md §7.5).
+    /// S^Ω_x, S^Ω_y, S^Ω_z = 4 var(Ω_a), Ω = d ω/(2 u_b) (docs/physics.md §7.5).
     pub s_omega: [f64; 3],
     /// Mean coordination number (particle–particle contacts per particle).
     pub cn_mean: f64,
@@ -521,6 +453,31 @@ pub fn execute<M: ContactModel, I: CheckpointIntegrator>(
 where
     M::History: serde::Serialize,
 {
+    match mode {
+        ProgressMode::Auto => {
+            let mut lines = LinesProgress::default();
+            execute_with(built, scenario, out_dir, &mut lines, control, &mut NoObserver)
+        }
+        ProgressMode::Quiet => execute_with(built, scenario, out_dir, &mut Quiet, control, &mut NoObserver),
+    }
+}
+
+/// [`execute`], reporting progress to `progress` and every contact of every stage to
+/// `observer` (module [`dem_core::observer`]; [`NoObserver`] for none). The trajectory and the
+/// outputs are those of [`execute`]: an observer only watches. An active observer makes the
+/// steps run on one thread (the engine reports events from one thread), which changes no
+/// result either.
+pub fn execute_with<M: ContactModel, I: CheckpointIntegrator, O: ContactObserver>(
+    built: &mut Built<M, I>,
+    scenario: &Scenario,
+    out_dir: &Path,
+    progress: &mut dyn Progress,
+    control: &RunControl,
+    observer: &mut O,
+) -> Result<RunSummary, RunError>
+where
+    M::History: serde::Serialize,
+{
     built.simulation.set_threads(control.threads.max(1)).map_err(|e| RunError::Setup(e.to_string()))?;
     let u = built.velocity_scale;
     let energy_unit = if dem_core::Boundary::motion(&built.simulation.walls()[built.base]).peak_velocity() > 0.0 {
@@ -575,8 +532,7 @@ where
     };
     let mut tracking = Tracking::start(built, scenario, out_dir, control)?;
     let mut insitu = InSitu::start(built, scenario, control);
-    let mut progress = Progress::new(mode, total, scenario.output.progress_every_s);
-    progress.done = built.simulation.step_count();
+    progress.start(total, built.simulation.step_count(), scenario.output.progress_every_s);
     let start = Instant::now();
     let mut checkpoints = Checkpointer::new(&scenario.checkpoint, built.simulation.step_count());
     let position =
@@ -616,7 +572,7 @@ where
             outcome = Err(RunError::Output(OutputError::Invalid(e.to_string())));
             break;
         }
-        progress.stage(&stage.name);
+        progress.stage(&stage.name, built.simulation.step_count());
         let tracked = tracking.as_ref().is_some_and(|t| t.stages[k]);
         let available = built.simulation.stepping_threads();
         stage_summaries[k].threads = Some(if tracked { 1 } else { available });
@@ -660,9 +616,9 @@ where
                 }
                 n = n.min(stop - step);
             }
-            let observer = if tracked { tracking.as_mut().map(|t| &mut t.tracker) } else { None };
+            let tracker = if tracked { tracking.as_mut().map(|t| &mut t.tracker) } else { None };
             let sample = if sample_every > 0 && (done + n) % sample_every == 0 { insitu.as_mut() } else { None };
-            if let Err(e) = step_chunk(built, n, observer, sample) {
+            if let Err(e) = step_chunk(built, n, tracker, sample, observer) {
                 done += e.1;
                 stage_summaries[k].steps_done = done;
                 outcome = Err(RunError::Simulation(e.0));
@@ -688,7 +644,7 @@ where
                 });
                 break 'stages;
             }
-            progress.advance(n, &stage.name);
+            progress.advance(built.simulation.step_count(), total, &stage.name);
             if stage.energy_every > 0 && done % stage.energy_every == 0 {
                 energy.append(&row(built, u, &stage.name))?;
                 if stage.until_steady {
@@ -923,29 +879,30 @@ fn gcd(a: u64, b: u64) -> u64 {
     if b == 0 { a } else { gcd(b, a % b) }
 }
 
-/// Runs `n` steps; on failure returns the error and the steps completed before it.
-/// Runs `n` steps, observed by `tracker` if given; with `sample`, the last step is run with the
-/// sampler armed and sampled afterwards. On failure returns the error and the steps completed.
-fn step_chunk<M: ContactModel, I: CheckpointIntegrator>(
+/// Runs `n` steps, observed by `tracker` if given and by `observer`; with `sample`, the last
+/// step is run with the sampler armed and sampled afterwards. On failure returns the error and
+/// the steps completed.
+fn step_chunk<M: ContactModel, I: CheckpointIntegrator, O: ContactObserver>(
     built: &mut Built<M, I>,
     n: u64,
     mut tracker: Option<&mut CollisionTracker>,
     sample: Option<&mut InSitu>,
+    observer: &mut O,
 ) -> Result<(), (SimulationError, u64)> {
     let start = built.simulation.step_count();
     let sim = &mut built.simulation;
     let plain = if sample.is_some() { n.saturating_sub(1) } else { n };
     let mut result = match tracker.as_deref_mut() {
-        Some(t) => sim.run_observed(plain, t),
-        None => sim.run(plain),
+        Some(t) => sim.run_observed(plain, &mut (t, &mut *observer)),
+        None => sim.run_observed(plain, observer),
     };
     if let (Ok(()), Some(s)) = (&result, sample)
         && n > 0
     {
         s.sampler.arm();
         result = match tracker {
-            Some(t) => sim.run_observed(1, &mut (t, &mut s.sampler)),
-            None => sim.run_observed(1, &mut s.sampler),
+            Some(t) => sim.run_observed(1, &mut (t, (&mut s.sampler, &mut *observer))),
+            None => sim.run_observed(1, &mut (&mut s.sampler, &mut *observer)),
         };
         if result.is_ok() {
             let base = sim.wall_state(built.base);

@@ -2,7 +2,7 @@
 //!
 //! A scenario is read in three layers: a built-in preset or a file, then `--set
 //! section.key=value` overrides, then defaults for everything left out. Unknown keys are
-//! refused. After parsing, [`Scenario::validate`] checks every value and reports the key, the
+//! refused. After parsing, [`crate::validate::validate`] checks every value and reports the key, the
 //! value and the allowed range. Units are reduced (`d = m = g = 1`, stiffness in `m g/d`)
 //! unless `[units]` gives the particle diameter in metres, which lets the base frequency be
 //! given in hertz.

@@ -1,0 +1,281 @@
+//! The run driver: a validated scenario to a finished (or stopped) run directory, as `dem run`
+//! does it. [`run_fresh`] builds the engine for the scenario's contact model and integration
+//! scheme (each combination monomorphised: no dynamic dispatch below this level), prepares
+//! and locks the output directory and runs; [`resume`] continues a run directory from its
+//! latest checkpoint after checking that the checkpoint, the directory's identity and its
+//! `scenario.toml` belong together.
+
+use crate::build::{Built, build_hertz_with, build_lsd_with};
+use crate::checkpoint::{CheckpointHead, CheckpointIntegrator, decode, decode_head, read_latest};
+use crate::output::{atomic_write, timestamp};
+use crate::progress::Progress;
+use crate::run::{RunControl, RunError, RunSummary, execute_with};
+use crate::rundir::{
+    DirLock, IDENTITY_FILE, RUN_LOCK_FILE, RunIdentity, path_component, prepare_fresh, scenario_differences,
+    scenario_hash,
+};
+use crate::scenario::{ModelKind, Scenario, Scheme, parse_scenario};
+use crate::signals::StopRequest;
+use contact_models::ContactModel;
+use dem_core::ContactObserver;
+use integrators::{Gear, VelocityVerlet};
+use std::path::{Path, PathBuf};
+
+/// Why a run did not start, or stopped on an error.
+#[derive(Debug, thiserror::Error)]
+pub enum DriverError {
+    /// The run could not start (the engine cannot be built, the output directory is refused,
+    /// the checkpoint does not belong to the run directory...); nothing was run.
+    #[error("{0}")]
+    Refused(String),
+    /// The run started and stopped on an error; what it wrote until then is kept in `out`.
+    #[error("{source}\n(outputs written so far are in {})", out.display())]
+    Failed {
+        /// The error that stopped the run.
+        source: RunError,
+        /// The run directory.
+        out: PathBuf,
+    },
+}
+
+/// A fresh run: where it writes and how it is controlled.
+#[derive(Clone, Debug, Default)]
+pub struct Fresh {
+    /// The run directory (created; an existing run directory is refused unless `overwrite`).
+    pub out: PathBuf,
+    /// Replace the run directory `out` (its outputs are deleted first).
+    pub overwrite: bool,
+    /// Threads, a stop after a number of steps, a stop request (`resume` fields unused).
+    pub control: RunControl,
+}
+
+/// Builds the engine of `$scenario` for contact model `$model` (a `ModelKind`) and integration
+/// scheme `$scheme` (a `Scheme`), each combination monomorphised, and evaluates `$body` with it
+/// bound to `$built`; the build's error returns `DriverError::Refused`.
+macro_rules! with_engine {
+    ($scenario:expr, $source:expr, $model:expr, $scheme:expr, |$built:ident| $body:expr) => {
+        match ($model, $scheme) {
+            (ModelKind::Lsd, Scheme::VelocityVerlet) => {
+                let $built = build_lsd_with($scenario, $source, VelocityVerlet).map_err(refused)?;
+                $body
+            }
+            (ModelKind::Lsd, Scheme::Gear) => {
+                let $built = build_lsd_with($scenario, $source, Gear::default()).map_err(refused)?;
+                $body
+            }
+            (ModelKind::HertzMindlin, Scheme::VelocityVerlet) => {
+                let $built = build_hertz_with($scenario, $source, VelocityVerlet).map_err(refused)?;
+                $body
+            }
+            (ModelKind::HertzMindlin, Scheme::Gear) => {
+                let $built = build_hertz_with($scenario, $source, Gear::default()).map_err(refused)?;
+                $body
+            }
+        }
+    };
+}
+
+fn refused(e: impl std::fmt::Display) -> DriverError {
+    DriverError::Refused(e.to_string())
+}
+
+/// Runs the validated `scenario` (from `source`, for messages) into `fresh.out`: builds the
+/// engine, then (only then, so that a scenario refused while placing its particles leaves
+/// nothing behind) creates and locks the directory, writes the resolved `scenario.toml` and
+/// runs every stage ([`crate::run::execute_with`]), with `observer` watching every contact.
+pub fn run_fresh<O: ContactObserver>(
+    scenario: &Scenario,
+    source: &str,
+    fresh: &Fresh,
+    progress: &mut dyn Progress,
+    observer: &mut O,
+) -> Result<RunSummary, DriverError> {
+    let out = fresh.out.as_path();
+    with_engine!(scenario, source, scenario.contact.model, scenario.integrator.scheme, |built| {
+        start_run(built, scenario, fresh, progress, observer)?
+    })
+    .map_err(|source| DriverError::Failed { source, out: out.to_path_buf() })
+}
+
+fn start_run<M: ContactModel, I: CheckpointIntegrator, O: ContactObserver>(
+    mut built: Built<M, I>,
+    scenario: &Scenario,
+    fresh: &Fresh,
+    progress: &mut dyn Progress,
+    observer: &mut O,
+) -> Result<Result<RunSummary, RunError>, DriverError>
+where
+    M::History: serde::Serialize,
+{
+    let out = fresh.out.as_path();
+    let _lock = prepare_fresh(out, fresh.overwrite).map_err(DriverError::Refused)?;
+    atomic_write(&out.join("scenario.toml"), scenario.to_string().as_bytes()).map_err(refused)?;
+    progress.note(&format!(
+        "{}: {} particles, t_c = {:.6e}, {} stage(s), {} steps; writing to {}\n  estimated peak {}",
+        scenario.name,
+        built.simulation.particles().len(),
+        built.contact_time,
+        built.stages.len(),
+        built.stages.iter().map(|s| s.steps).sum::<u64>(),
+        out.display(),
+        crate::limits::estimate(scenario)
+    ));
+    Ok(execute_with(&mut built, scenario, out, progress, &fresh.control, observer))
+}
+
+/// Continues the run in `dir` from its latest checkpoint (falling back to the one before it if
+/// the latest is damaged, with a note), on `threads` threads (default: those the run had),
+/// with `control`'s stop settings (its `resume` fields are filled here).
+///
+/// Refused when the checkpoint belongs to another run (copied in), when the directory's
+/// `scenario.toml` was changed since the run started, or when the checkpoint's contact model or
+/// integrator is not one this build knows.
+pub fn resume<O: ContactObserver>(
+    dir: &Path,
+    threads: Option<usize>,
+    control: RunControl,
+    progress: &mut dyn Progress,
+    observer: &mut O,
+) -> Result<RunSummary, DriverError> {
+    if !dir.is_dir() {
+        return Err(DriverError::Refused(format!("--resume {}: no such directory", dir.display())));
+    }
+    let _lock = DirLock::acquire(dir, RUN_LOCK_FILE, "dem run").map_err(refused)?;
+    let (bytes, path, skipped) = read_latest(dir).map_err(refused)?;
+    if let Some(reason) = skipped {
+        progress.note(&format!("warning: {reason}; resuming from {}", path.display()));
+    }
+    let head = decode_head(&bytes, &path).map_err(refused)?;
+    check_identity(dir, &path, &head).map_err(DriverError::Refused)?;
+    let threads = threads.unwrap_or(head.threads.max(1));
+    let source = format!("the scenario in checkpoint {}", path.display());
+    let mut scenario = parse_scenario(&head.scenario, &source, &[]).map_err(refused)?;
+    scenario.resolve();
+    crate::load_motions_and_walls(&mut scenario, None, &source).map_err(refused)?;
+    crate::validate::validate(&scenario, &source).map_err(refused)?;
+    let control = RunControl {
+        threads,
+        resume: Some(head.position.clone()),
+        resume_tracker: head.tracker.clone(),
+        resume_sampler: head.sampler.clone(),
+        ..control
+    };
+    progress.note(&format!(
+        "{}: resuming {} at step {} (stage {}, written by dem {})",
+        scenario.name,
+        dir.display(),
+        head.position.stage_steps_done.iter().sum::<u64>(),
+        head.position.stage,
+        head.dem_version
+    ));
+    let model = match head.model.as_str() {
+        "lsd" => ModelKind::Lsd,
+        "hertz-mindlin" => ModelKind::HertzMindlin,
+        other => return Err(DriverError::Refused(format!("{}: unknown contact model '{other}'", path.display()))),
+    };
+    let scheme = match Scheme::from_name(&head.integrator) {
+        Some(scheme) if scheme == scenario.integrator.scheme => scheme,
+        Some(scheme) => {
+            return Err(DriverError::Refused(format!(
+                "{}: the checkpoint's integrator '{}' differs from its scenario's integrator.scheme = \"{}\"",
+                path.display(),
+                scheme.name(),
+                scenario.integrator.scheme.name()
+            )));
+        }
+        None => {
+            return Err(DriverError::Refused(format!(
+                "{}: unknown integrator '{}' (allowed: {})",
+                path.display(),
+                head.integrator,
+                Scheme::NAMES.join(", ")
+            )));
+        }
+    };
+    with_engine!(&scenario, &source, model, scheme, |built| {
+        let mut built = restored(built, &bytes, &path)?;
+        execute_with(&mut built, &scenario, dir, progress, &control, observer)
+    })
+    .map_err(|source| DriverError::Failed { source, out: dir.to_path_buf() })
+}
+
+/// `built` with the state of the checkpoint in `bytes`.
+fn restored<M: ContactModel, I: CheckpointIntegrator>(
+    mut built: Built<M, I>,
+    bytes: &[u8],
+    path: &Path,
+) -> Result<Built<M, I>, DriverError>
+where
+    M::History: serde::de::DeserializeOwned,
+{
+    let (_, state) =
+        decode::<M::History, I::BodyState, contact_models::WallLawHistory<M::History>>(bytes, path).map_err(refused)?;
+    built.simulation.restore(state).map_err(|e| DriverError::Refused(format!("{}: {e}", path.display())))?;
+    Ok(built)
+}
+
+/// Refuses a checkpoint that does not belong to the run in `dir` (another run's, copied in), or
+/// a run directory whose `scenario.toml` was changed since the run started, saying what differs.
+fn check_identity(dir: &Path, path: &Path, head: &CheckpointHead) -> Result<(), String> {
+    let own = RunIdentity::read(dir)?;
+    let scenario_path = dir.join("scenario.toml");
+    let on_disk = std::fs::read_to_string(&scenario_path).ok();
+    let differences = |text: &str| {
+        let d = scenario_differences(text, &head.scenario, 6);
+        if d.is_empty() {
+            String::new()
+        } else {
+            format!(" (scenario.toml here -> the checkpoint's: {})", d.join("; "))
+        }
+    };
+    if head.identity.run_id != own.run_id {
+        let what = match &on_disk {
+            Some(text) if scenario_hash(text) != head.identity.scenario_hash => {
+                format!("of another scenario{}", differences(text))
+            }
+            Some(_) => "of the same scenario, started separately".to_string(),
+            None => "of another run".to_string(),
+        };
+        return Err(format!(
+            "{} belongs to run {}, not to the run of {} (run {}): it is a checkpoint {what}, copied in; resume each run from its own directory, or start this one afresh with --out {} --overwrite",
+            path.display(),
+            head.identity.run_id,
+            dir.display(),
+            own.run_id,
+            dir.display()
+        ));
+    }
+    if head.identity.scenario_hash != own.scenario_hash || scenario_hash(&head.scenario) != own.scenario_hash {
+        return Err(format!(
+            "{}: the checkpoint's scenario is not the one run {} started with ({})",
+            path.display(),
+            own.run_id,
+            dir.join(IDENTITY_FILE).display()
+        ));
+    }
+    match on_disk {
+        Some(text) if scenario_hash(&text) != own.scenario_hash => Err(format!(
+            "{} was changed since the run started{}: a resumed run continues the scenario it started with; restore the file (the checkpoint holds it: dem run --resume refuses to let the two disagree)",
+            scenario_path.display(),
+            differences(&text)
+        )),
+        Some(_) => Ok(()),
+        None => Err(format!("{} is missing: the run directory is incomplete", scenario_path.display())),
+    }
+}
+
+/// The signal that stopped the run, if one did (its number, from `control.stop`).
+pub fn signal_of(summary: &RunSummary, control: &RunControl) -> Option<i32> {
+    summary.signal.as_ref().and(control.stop.as_ref()).and_then(StopRequest::requested)
+}
+
+/// `runs/<name>-<UTC time>`, the name reduced to one path component, with `-2`, `-3`, ...
+/// added when a run of the same name started in the same second.
+pub fn default_out(name: &str) -> PathBuf {
+    let stem = format!("{}-{}", path_component(name), timestamp(std::time::SystemTime::now()));
+    let runs = PathBuf::from("runs");
+    (1..)
+        .map(|k| runs.join(if k == 1 { stem.clone() } else { format!("{stem}-{k}") }))
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| runs.join(stem))
+}
