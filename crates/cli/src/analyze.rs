@@ -33,9 +33,8 @@
 //! same, byte for byte, for the same input (`collisions.csv` in the order the collisions end,
 //! see [`analysis::posthoc`]).
 
-use crate::build::{ResolvedStage, build_hertz, build_lsd};
+use crate::build::ResolvedStage;
 use crate::output::atomic_write;
-use crate::scenario::ModelKind;
 use analysis::EnergySample;
 use analysis::coordination::{
     CoordinationOptions, CoordinationStatistics, PeriodicXY, coordination_numbers, for_each_pair_within,
@@ -51,6 +50,7 @@ use analysis::stats::RunningStats;
 use analysis::steady_state::{SteadyStateCriterion, steady_state_onset};
 use analysis::theory::{RegimeTheory, log_space};
 use dem_core::Vec3;
+use dem_scenario::registry::Registry;
 use dem_scenario::tables::{
     COLLISIONS_HEADER, DILUTE_PHI, DISTRIBUTION_BINS, DISTRIBUTION_RANGE, collision_row, distributions_csv,
     profiles_csv,
@@ -429,12 +429,9 @@ fn setup_from_scenario(path: &Path) -> Result<Setup, String> {
             meta.len()
         ));
     }
+    let registry = Registry::builtin();
     let (s, source) = crate::load_scenario(Some(path), None, &[]).map_err(|e| e.to_string())?;
-    let (contact_time, stages) = match s.contact.model {
-        ModelKind::Lsd => build_lsd(&s, &source).map(|b| (b.contact_time, b.stages)),
-        ModelKind::HertzMindlin => build_hertz(&s, &source).map(|b| (b.contact_time, b.stages)),
-    }
-    .map_err(|e| e.to_string())?;
+    let (contact_time, stages) = registry.build_stages(&s, &source).map_err(|e| e.to_string())?;
     // A stage run `until_steady` lasted as long as the run's summary.json says.
     let mut stages = stages;
     let mut notes = Vec::new();
@@ -468,13 +465,13 @@ fn setup_from_scenario(path: &Path) -> Result<Setup, String> {
     if s.base.kappa.is_some_and(|k| k != s.contact.kappa) || s.base.mu.is_some_and(|m| m != s.contact.mu) {
         notes.push("the base's kappa or mu differ from the particles': psi1, psi2, X of base collisions use the particles' values".into());
     }
-    let kn = match s.contact.model {
-        ModelKind::Lsd => Some(s.contact.kn),
-        ModelKind::HertzMindlin => {
-            notes.push("Hertz-Mindlin scenario: no contact part in the stress (kinetic only)".into());
-            None
-        }
-    };
+    let kn = registry.linear_stiffness(&s);
+    if kn.is_none() {
+        notes.push(format!(
+            "contact.model = \"{}\" has no linear normal spring: no contact part in the stress (kinetic only)",
+            s.contact.model
+        ));
+    }
     let (amplitude, frequency, phase) = match s.base_wall_motion() {
         dem_core::WallMotion::Fixed => (0.0, 0.0, 0.0),
         dem_core::WallMotion::Sinusoidal { amplitude, frequency, phase } => (amplitude, frequency, phase),

@@ -21,5 +21,5 @@ pub mod study;
 
 pub use dem_scenario::{
     LoadError, build, checkpoint, driver, limits, load_motions_and_walls, load_scenario, motion_spec, output, progress,
-    run, rundir, scenario, signals, start, tables, validate, walls_spec,
+    registry, run, rundir, scenario, signals, start, tables, validate, walls_spec,
 };

@@ -21,6 +21,7 @@ use dem_cli::signals::{self, StopRequest};
 use dem_core::Vec3;
 use dem_scenario::driver::{self, Fresh, default_out, signal_of};
 use dem_scenario::progress::{Progress, Quiet};
+use dem_scenario::registry::Registry;
 use dem_scenario::run::{RunControl, RunSummary};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -447,7 +448,7 @@ fn run(args: RunArgs, stop: &StopRequest) -> Result<Option<i32>, String> {
     };
     if let Some(dir) = &args.resume {
         let mut display = progress(args.quiet);
-        let summary = driver::resume(dir, args.threads, control.clone(), display.as_mut(), &mut dem_core::NoObserver)
+        let summary = driver::resume(&Registry::builtin(), dir, args.threads, control.clone(), display.as_mut(), None)
             .map_err(|e| e.to_string())?;
         report_done(&summary, dir, args.quiet);
         return Ok(signal_of(&summary, &control));
@@ -461,7 +462,7 @@ fn run(args: RunArgs, stop: &StopRequest) -> Result<Option<i32>, String> {
     let out = args.out.clone().unwrap_or_else(|| default_out(&scenario.name));
     let mut display = progress(args.quiet);
     let fresh = Fresh { out: out.clone(), overwrite: args.overwrite, control };
-    let summary = driver::run_fresh(&scenario, &source, &fresh, display.as_mut(), &mut dem_core::NoObserver)
+    let summary = driver::run_fresh(&Registry::builtin(), &scenario, &source, &fresh, display.as_mut(), None)
         .map_err(|e| e.to_string())?;
     report_done(&summary, &out, args.quiet);
     Ok(signal_of(&summary, &fresh.control))

@@ -12,9 +12,8 @@
 //! The case count is 2000 by default (a few seconds); set `DEM_FUZZ_CASES` for longer runs, e.g.
 //! `DEM_FUZZ_CASES=200000 cargo test --release -p dem-cli --test fuzz_scenario`.
 
-use dem_cli::build::{build_hertz, build_lsd};
 use dem_cli::limits::estimate;
-use dem_cli::scenario::{DEFAULT_PRESET, ModelKind, PAPER_PRESET, parse_scenario};
+use dem_cli::scenario::{DEFAULT_PRESET, PAPER_PRESET, parse_scenario};
 use dem_cli::validate::validate;
 use proptest::prelude::*;
 
@@ -177,14 +176,9 @@ fn exercise(text: &str, overrides: &[String]) {
     }
     // Building places the particles and may still refuse (for example a bed that does not fit
     // under the lid); it must not panic. What it builds plans the steps the estimate counted.
-    let planned = match scenario.contact.model {
-        ModelKind::Lsd => {
-            build_lsd(&scenario, SOURCE).map(|b| b.stages.iter().map(|s| s.max_steps as f64).sum::<f64>())
-        }
-        ModelKind::HertzMindlin => {
-            build_hertz(&scenario, SOURCE).map(|b| b.stages.iter().map(|s| s.max_steps as f64).sum::<f64>())
-        }
-    };
+    let planned = dem_cli::registry::Registry::builtin()
+        .build_stages(&scenario, SOURCE)
+        .map(|(_, stages)| stages.iter().map(|s| s.max_steps as f64).sum::<f64>());
     if let Ok(planned) = planned {
         assert_eq!(Some(planned), e.planned_steps(), "the built stages plan other steps than the estimate: {e}");
     }

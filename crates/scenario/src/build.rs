@@ -59,8 +59,12 @@ pub struct Built<M: ContactModel, I: Integrator = VelocityVerlet> {
     pub wall_names: Vec<String>,
     /// The stages.
     pub stages: Vec<ResolvedStage>,
-    /// Name of the particle contact model (`lsd`, `hertz-mindlin`), as checkpoints record it.
+    /// Name of the particle contact model (`lsd`, `hertz-mindlin`, or a registered law's), as
+    /// checkpoints record it.
     pub model_name: &'static str,
+    /// κ = k_t/k_n of the in-run collision quantities ψ₁, ψ₂, X
+    /// ([`crate::registry::ScenarioModel::stiffness_ratio`]).
+    pub stiffness_ratio: f64,
 }
 
 fn damping_of(restitution: Option<f64>, damping: Option<f64>, gamma_n: Option<f64>) -> NormalDamping {
@@ -185,7 +189,8 @@ fn smooth_law(s: &Scenario, spec: &WallSpec) -> Result<SmoothLinear, contact_mod
     SmoothLinear::smooth(spec.kn.unwrap_or(s.contact.kn), damping)
 }
 
-fn model_error(source: &str, e: contact_models::ParameterError) -> ScenarioError {
+/// A law's parameter error as a scenario error.
+pub(crate) fn model_error(source: &str, e: contact_models::ParameterError) -> ScenarioError {
     ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() }
 }
 
@@ -194,23 +199,12 @@ fn wall_model_error(source: &str, index: usize, e: contact_models::ParameterErro
     ScenarioError::Inconsistent { source_name: source.into(), message: format!("{}: {e}", WallSpec::key(index)) }
 }
 
-/// The contact laws of a scenario: the particle pairs', the base's, the lid's and each
-/// `[[walls]]` entry's.
-pub struct Laws<M> {
-    /// Particle pairs.
-    pub particle: M,
-    /// The base (the particles' law type, with its overrides).
-    pub base: M,
-    /// The lid.
-    pub lid: WallLaw<M>,
-    /// The `[[walls]]`, in order.
-    pub walls: Vec<WallLaw<M>>,
-}
+pub use crate::registry::Laws;
 
 /// The laws of the `[[walls]]` entries, in order: `particle_law` of an entry with `law =
 /// "particle"` (the particles' law type with the entry's overrides), the smooth law of one with
 /// `law = "smooth"`; an error names the entry.
-fn wall_laws<M>(
+pub fn wall_laws<M>(
     s: &Scenario,
     source: &str,
     particle_law: impl Fn(&WallSpec) -> Result<M, contact_models::ParameterError>,
@@ -222,7 +216,8 @@ fn wall_laws<M>(
     s.walls.iter().enumerate().map(|(k, spec)| law(spec).map_err(|e| wall_model_error(source, k, e))).collect()
 }
 
-fn lsd_models(s: &Scenario, source: &str) -> Result<Laws<LinearSpringDashpot>, ScenarioError> {
+/// The LSD laws of the pairs, the base, the lid and the walls.
+pub(crate) fn lsd_models(s: &Scenario, source: &str) -> Result<Laws<LinearSpringDashpot>, ScenarioError> {
     let particle = particle_lsd(s).build().map_err(|e| model_error(source, e))?;
     let base = base_lsd(s).build().map_err(|e| model_error(source, e))?;
     let lid = WallLaw::Smooth(lid_law(s).map_err(|e| model_error(source, e))?);
@@ -242,21 +237,16 @@ pub fn build_lsd_with<I: Integrator>(
     source: &str,
     integrator: I,
 ) -> Result<Built<LinearSpringDashpot, I>, ScenarioError> {
-    assemble(s, source, "lsd", lsd_models(s, source)?, 0.0, integrator)
+    crate::registry::build_model::<crate::registry::Lsd, I>(s, source, integrator)
 }
 
 /// The contact time t_c that the stages' time steps are fractions of (τ), as the built engine
 /// has it ([`Built::contact_time`]), without building it: the shortest of the pair, base and lid
 /// contact times at the smallest particle mass. An error for a contact law that cannot be built
 /// or has no finite contact time (overdamped).
+/// The built-in laws only: [`crate::registry::Registry::contact_time`] for others.
 pub fn contact_time(s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
-    match s.contact.model {
-        crate::scenario::ModelKind::Lsd => checked_contact_time(s, source, &lsd_models(s, source)?, 0.0),
-        crate::scenario::ModelKind::HertzMindlin => {
-            let (models, impact_speed) = hertz_models(s, source)?;
-            checked_contact_time(s, source, &models, impact_speed)
-        }
-    }
+    crate::registry::Registry::builtin().contact_time(s, source)
 }
 
 /// The base's vibration period (τ), infinite if it does not vibrate.
@@ -299,7 +289,7 @@ fn contact_time_of<M: ContactModel>(s: &Scenario, laws: &Laws<M>, impact_speed: 
     laws.walls.iter().fold(pairs_and_plates, |t, law| t.min(law.contact_time(m_min, r_min, impact_speed)))
 }
 
-fn checked_contact_time<M: ContactModel>(
+pub(crate) fn checked_contact_time<M: ContactModel>(
     s: &Scenario,
     source: &str,
     models: &Laws<M>,
@@ -345,13 +335,11 @@ pub fn build_hertz_with<I: Integrator>(
     source: &str,
     integrator: I,
 ) -> Result<Built<HertzMindlin, I>, ScenarioError> {
-    let (models, impact_speed) = hertz_models(s, source)?;
-    assemble(s, source, "hertz-mindlin", models, impact_speed, integrator)
+    crate::registry::build_model::<crate::registry::HertzMindlinModel, I>(s, source, integrator)
 }
 
-/// The Hertz–Mindlin laws of the pairs, the base and the lid, and the impact speed of their
-/// contact times.
-fn hertz_models(s: &Scenario, source: &str) -> Result<(Laws<HertzMindlin>, f64), ScenarioError> {
+/// The Hertz–Mindlin laws of the pairs, the base, the lid and the walls.
+pub(crate) fn hertz_models(s: &Scenario, source: &str) -> Result<Laws<HertzMindlin>, ScenarioError> {
     let c = &s.contact;
     let b = &s.base;
     let e = c.restitution.unwrap_or(0.95);
@@ -368,11 +356,8 @@ fn hertz_models(s: &Scenario, source: &str) -> Result<(Laws<HertzMindlin>, f64),
         let wall_material = material(spec.young.or(c.young), spec.poisson.or(c.poisson));
         hertz_parameters(s, wall_material, spec.restitution.unwrap_or(e), spec.mu.unwrap_or(c.mu)).build()
     })?;
-    let u_b = s.base_wall_motion().peak_velocity();
-    let impact_speed = if u_b > 0.0 { 2.0 * u_b } else { 1.0 };
     // The Hertz lid: frictionless and elastic, of the particles' material.
-    let laws = Laws { particle: model, base: base_model, lid: WallLaw::Model(lid_model), walls };
-    Ok((laws, impact_speed))
+    Ok(Laws { particle: model, base: base_model, lid: WallLaw::Model(lid_model), walls })
 }
 
 /// A bed that does not fit below the lid, blamed on the key at fault: a `layer_spacing` raised
@@ -412,14 +397,17 @@ fn placement_error(s: &Scenario, source: &str, bed: &LatticeBed, e: PlacementErr
     ScenarioError::Inconsistent { source_name: source.into(), message: format!("particles.count = {}: {e}", p.count) }
 }
 
-/// Assembles walls, particles and stages for any contact law.
-/// `models`: the particle, base and lid contact laws.
-fn assemble<M: ContactModel, I: Integrator>(
+/// Assembles walls, particles and stages for any contact law: `models` are the particle, base,
+/// lid and walls' laws, `model_name` the law's name in checkpoints, `impact_speed` the speed at
+/// which its contact time is evaluated (√(g d)), `stiffness_ratio` the κ of the in-run
+/// collision quantities.
+pub(crate) fn assemble<M: ContactModel, I: Integrator>(
     s: &Scenario,
     source: &str,
     model_name: &'static str,
     models: Laws<M>,
     impact_speed: f64,
+    stiffness_ratio: f64,
     integrator: I,
 ) -> Result<Built<M, I>, ScenarioError> {
     let contact_time = checked_contact_time(s, source, &models, impact_speed)?;
@@ -608,6 +596,7 @@ fn assemble<M: ContactModel, I: Integrator>(
         wall_names: walls_names,
         stages,
         model_name,
+        stiffness_ratio,
     })
 }
 

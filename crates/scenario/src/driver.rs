@@ -1,24 +1,25 @@
 //! The run driver: a validated scenario to a finished (or stopped) run directory, as `dem run`
-//! does it. [`run_fresh`] builds the engine for the scenario's contact model and integration
-//! scheme (each combination monomorphised: no dynamic dispatch below this level), prepares
+//! does it. [`run_fresh`] builds the engine for the scenario's contact model (found by name in
+//! a [`Registry`]) and integration scheme (each combination monomorphised: no dynamic
+//! dispatch below this level), prepares
 //! and locks the output directory and runs; [`resume`] continues a run directory from its
 //! latest checkpoint after checking that the checkpoint, the directory's identity and its
 //! `scenario.toml` belong together.
 
-use crate::build::{Built, build_hertz_with, build_lsd_with};
-use crate::checkpoint::{CheckpointHead, CheckpointIntegrator, decode, decode_head, read_latest};
+use crate::build::Built;
+use crate::checkpoint::{CheckpointHead, CheckpointIntegrator, decode_head, read_latest};
 use crate::output::{atomic_write, timestamp};
 use crate::progress::Progress;
+use crate::registry::{Registry, RunObserver};
 use crate::run::{RunControl, RunError, RunSummary, execute_with};
 use crate::rundir::{
     DirLock, IDENTITY_FILE, RUN_LOCK_FILE, RunIdentity, path_component, prepare_fresh, scenario_differences,
     scenario_hash,
 };
-use crate::scenario::{ModelKind, Scenario, Scheme, parse_scenario};
+use crate::scenario::{Scenario, Scheme, parse_scenario};
 use crate::signals::StopRequest;
 use contact_models::ContactModel;
 use dem_core::ContactObserver;
-use integrators::{Gear, VelocityVerlet};
 use std::path::{Path, PathBuf};
 
 /// Why a run did not start, or stopped on an error.
@@ -49,55 +50,30 @@ pub struct Fresh {
     pub control: RunControl,
 }
 
-/// Builds the engine of `$scenario` for contact model `$model` (a `ModelKind`) and integration
-/// scheme `$scheme` (a `Scheme`), each combination monomorphised, and evaluates `$body` with it
-/// bound to `$built`; the build's error returns `DriverError::Refused`.
-macro_rules! with_engine {
-    ($scenario:expr, $source:expr, $model:expr, $scheme:expr, |$built:ident| $body:expr) => {
-        match ($model, $scheme) {
-            (ModelKind::Lsd, Scheme::VelocityVerlet) => {
-                let $built = build_lsd_with($scenario, $source, VelocityVerlet).map_err(refused)?;
-                $body
-            }
-            (ModelKind::Lsd, Scheme::Gear) => {
-                let $built = build_lsd_with($scenario, $source, Gear::default()).map_err(refused)?;
-                $body
-            }
-            (ModelKind::HertzMindlin, Scheme::VelocityVerlet) => {
-                let $built = build_hertz_with($scenario, $source, VelocityVerlet).map_err(refused)?;
-                $body
-            }
-            (ModelKind::HertzMindlin, Scheme::Gear) => {
-                let $built = build_hertz_with($scenario, $source, Gear::default()).map_err(refused)?;
-                $body
-            }
-        }
-    };
-}
-
 fn refused(e: impl std::fmt::Display) -> DriverError {
     DriverError::Refused(e.to_string())
 }
 
-/// Runs the validated `scenario` (from `source`, for messages) into `fresh.out`: builds the
-/// engine, then (only then, so that a scenario refused while placing its particles leaves
-/// nothing behind) creates and locks the directory, writes the resolved `scenario.toml` and
-/// runs every stage ([`crate::run::execute_with`]), with `observer` watching every contact.
-pub fn run_fresh<O: ContactObserver>(
+/// Runs the validated `scenario` (from `source`, for messages) into `fresh.out` with the law
+/// of `registry` that its `contact.model` names: builds the engine, then (only then, so that a
+/// scenario refused while placing its particles leaves nothing behind) creates and locks the
+/// directory, writes the resolved `scenario.toml` and runs every stage
+/// ([`crate::run::execute_with`]), with `observer` watching every contact. A program that
+/// knows its law's type can call [`crate::registry::run_model`] instead (no dynamic call per
+/// observed event).
+pub fn run_fresh(
+    registry: &Registry,
     scenario: &Scenario,
     source: &str,
     fresh: &Fresh,
     progress: &mut dyn Progress,
-    observer: &mut O,
+    observer: Option<&mut dyn RunObserver>,
 ) -> Result<RunSummary, DriverError> {
-    let out = fresh.out.as_path();
-    with_engine!(scenario, source, scenario.contact.model, scenario.integrator.scheme, |built| {
-        start_run(built, scenario, fresh, progress, observer)?
-    })
-    .map_err(|source| DriverError::Failed { source, out: out.to_path_buf() })
+    registry.run_fresh(scenario, source, fresh, progress, observer)
 }
 
-fn start_run<M: ContactModel, I: CheckpointIntegrator, O: ContactObserver>(
+/// Creates and locks `fresh.out`, writes the resolved scenario and runs `built`.
+pub(crate) fn start_run<M: ContactModel, I: CheckpointIntegrator, O: ContactObserver>(
     mut built: Built<M, I>,
     scenario: &Scenario,
     fresh: &Fresh,
@@ -118,24 +94,26 @@ where
         built.stages.len(),
         built.stages.iter().map(|s| s.steps).sum::<u64>(),
         out.display(),
-        crate::limits::estimate(scenario)
+        crate::limits::estimate_at(scenario, Some(built.contact_time))
     ));
     Ok(execute_with(&mut built, scenario, out, progress, &fresh.control, observer))
 }
 
 /// Continues the run in `dir` from its latest checkpoint (falling back to the one before it if
 /// the latest is damaged, with a note), on `threads` threads (default: those the run had),
-/// with `control`'s stop settings (its `resume` fields are filled here).
+/// with `control`'s stop settings (its `resume` fields are filled here), with the law of
+/// `registry` that the checkpoint names.
 ///
 /// Refused when the checkpoint belongs to another run (copied in), when the directory's
-/// `scenario.toml` was changed since the run started, or when the checkpoint's contact model or
-/// integrator is not one this build knows.
-pub fn resume<O: ContactObserver>(
+/// `scenario.toml` was changed since the run started, or when the checkpoint's contact model
+/// is not registered or its integrator not known.
+pub fn resume(
+    registry: &Registry,
     dir: &Path,
     threads: Option<usize>,
     control: RunControl,
     progress: &mut dyn Progress,
-    observer: &mut O,
+    observer: Option<&mut dyn RunObserver>,
 ) -> Result<RunSummary, DriverError> {
     if !dir.is_dir() {
         return Err(DriverError::Refused(format!("--resume {}: no such directory", dir.display())));
@@ -151,8 +129,13 @@ pub fn resume<O: ContactObserver>(
     let source = format!("the scenario in checkpoint {}", path.display());
     let mut scenario = parse_scenario(&head.scenario, &source, &[]).map_err(refused)?;
     scenario.resolve();
+    if !registry.contains(&head.model) {
+        // Named before the scenario's own checks, which would only say that its model is unknown.
+        return registry.resume(&head.model, &scenario, &source, dir, (&bytes, &path), &control, progress, observer);
+    }
+    registry.resolve(&mut scenario, &source).map_err(refused)?;
     crate::load_motions_and_walls(&mut scenario, None, &source).map_err(refused)?;
-    crate::validate::validate(&scenario, &source).map_err(refused)?;
+    crate::validate::validate_with(registry, &scenario, &source).map_err(refused)?;
     let control = RunControl {
         threads,
         resume: Some(head.position.clone()),
@@ -168,13 +151,8 @@ pub fn resume<O: ContactObserver>(
         head.position.stage,
         head.dem_version
     ));
-    let model = match head.model.as_str() {
-        "lsd" => ModelKind::Lsd,
-        "hertz-mindlin" => ModelKind::HertzMindlin,
-        other => return Err(DriverError::Refused(format!("{}: unknown contact model '{other}'", path.display()))),
-    };
-    let scheme = match Scheme::from_name(&head.integrator) {
-        Some(scheme) if scheme == scenario.integrator.scheme => scheme,
+    match Scheme::from_name(&head.integrator) {
+        Some(scheme) if scheme == scenario.integrator.scheme => {}
         Some(scheme) => {
             return Err(DriverError::Refused(format!(
                 "{}: the checkpoint's integrator '{}' differs from its scenario's integrator.scheme = \"{}\"",
@@ -191,27 +169,8 @@ pub fn resume<O: ContactObserver>(
                 Scheme::NAMES.join(", ")
             )));
         }
-    };
-    with_engine!(&scenario, &source, model, scheme, |built| {
-        let mut built = restored(built, &bytes, &path)?;
-        execute_with(&mut built, &scenario, dir, progress, &control, observer)
-    })
-    .map_err(|source| DriverError::Failed { source, out: dir.to_path_buf() })
-}
-
-/// `built` with the state of the checkpoint in `bytes`.
-fn restored<M: ContactModel, I: CheckpointIntegrator>(
-    mut built: Built<M, I>,
-    bytes: &[u8],
-    path: &Path,
-) -> Result<Built<M, I>, DriverError>
-where
-    M::History: serde::de::DeserializeOwned,
-{
-    let (_, state) =
-        decode::<M::History, I::BodyState, contact_models::WallLawHistory<M::History>>(bytes, path).map_err(refused)?;
-    built.simulation.restore(state).map_err(|e| DriverError::Refused(format!("{}: {e}", path.display())))?;
-    Ok(built)
+    }
+    registry.resume(&head.model, &scenario, &source, dir, (&bytes, &path), &control, progress, observer)
 }
 
 /// Refuses a checkpoint that does not belong to the run in `dir` (another run's, copied in), or

@@ -9,12 +9,15 @@
 //! Run a built-in scenario, or a file, in a few lines:
 //!
 //! ```no_run
-//! use dem_scenario::{load_scenario, driver::{Fresh, run_fresh}, progress::LinesProgress};
+//! use dem_scenario::{load_scenario_with, driver::{Fresh, run_fresh}, progress::LinesProgress};
+//! use dem_scenario::registry::Registry;
 //!
-//! let (scenario, source) = load_scenario(None, Some("default"), &["stages.0.steps=1000".into()])?;
+//! let registry = Registry::builtin(); // and .register::<YourLaw>() (module `registry`)
+//! let overrides = ["stages.0.steps=1000".to_string()];
+//! let (scenario, source) = load_scenario_with(&registry, None, Some("default"), &overrides)?;
 //! let mut progress = LinesProgress::default();
 //! let fresh = Fresh { out: "runs/example".into(), overwrite: true, ..Fresh::default() };
-//! let summary = run_fresh(&scenario, &source, &fresh, &mut progress, &mut dem_core::NoObserver)?;
+//! let summary = run_fresh(&registry, &scenario, &source, &fresh, &mut progress, None)?;
 //! println!("{} steps, {}", summary.steps, summary.status);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -38,6 +41,7 @@ pub mod limits;
 pub mod motion_spec;
 pub mod output;
 pub mod progress;
+pub mod registry;
 pub mod run;
 pub mod rundir;
 pub mod scenario;
@@ -50,10 +54,21 @@ pub mod walls_spec;
 use scenario::{Scenario, ScenarioError, parse_scenario, preset_text};
 use std::path::Path;
 
-/// Loads a scenario from `file` or the built-in `preset` (default: `default`), applies
-/// `overrides`, fills the defaults and validates it. Returns the scenario and the name of its
-/// source for messages.
+/// Loads a scenario of a built-in contact law from `file` or the built-in `preset` (default:
+/// `default`), applies `overrides`, fills the defaults and validates it. Returns the scenario
+/// and the name of its source for messages.
 pub fn load_scenario(
+    file: Option<&Path>,
+    preset: Option<&str>,
+    overrides: &[String],
+) -> Result<(Scenario, String), LoadError> {
+    load_scenario_with(&registry::Registry::builtin(), file, preset, overrides)
+}
+
+/// [`load_scenario`] for a scenario whose contact law is one of `registry`'s (its
+/// `[contact.parameters]` resolved and checked by that law).
+pub fn load_scenario_with(
+    registry: &registry::Registry,
     file: Option<&Path>,
     preset: Option<&str>,
     overrides: &[String],
@@ -73,9 +88,10 @@ pub fn load_scenario(
     };
     let mut scenario = parse_scenario(&text, &source, overrides)?;
     scenario.resolve();
+    registry.resolve(&mut scenario, &source)?;
     start::load(&mut scenario, file.and_then(Path::parent), &source)?;
     load_motions_and_walls(&mut scenario, file.and_then(Path::parent), &source)?;
-    validate::validate(&scenario, &source)?;
+    validate::validate_with(registry, &scenario, &source)?;
     Ok((scenario, source))
 }
 

@@ -20,7 +20,7 @@
 //! scenario (`run`, `run --resume`, `study`, `analyze`, `bench`) refuses it in well under a
 //! second.
 
-use crate::build::{base_period, contact_time, planned_stage_steps};
+use crate::build::{base_period, planned_stage_steps};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::validate::{max_diameter, number};
 use analysis::posthoc::Wall;
@@ -231,9 +231,20 @@ fn dense_neighbours(cutoff: f64, d: f64) -> f64 {
     12.0 + DENSEST_PACKING * 8.0 * ((cutoff / d).powi(3) - 1.0).max(0.0)
 }
 
-/// The resources `s` (resolved and validated up to its limits) plans to use. Allocates nothing
-/// that grows with the scenario.
+/// The resources `s` (resolved and validated up to its limits, of a built-in contact law)
+/// plans to use. Allocates nothing that grows with the scenario.
 pub fn estimate(s: &Scenario) -> ResourceEstimate {
+    estimate_with(&crate::registry::Registry::builtin(), s)
+}
+
+/// [`estimate`] for a scenario whose contact law is one of `registry`'s.
+pub fn estimate_with(registry: &crate::registry::Registry, s: &Scenario) -> ResourceEstimate {
+    estimate_at(s, registry.contact_time(s, "").ok())
+}
+
+/// [`estimate`] with the contact time `contact_time` (τ; `None`: unknown, and the planned
+/// steps with it).
+pub fn estimate_at(s: &Scenario, contact_time: Option<f64>) -> ResourceEstimate {
     let n = s.particles.count as f64;
     let d = s.particles.diameter;
     let d_max = max_diameter(s);
@@ -255,7 +266,6 @@ pub fn estimate(s: &Scenario) -> ResourceEstimate {
     let pairs_per_particle = 0.5 * dense_neighbours(cutoff, d);
     let pair_list_bytes = n * pairs_per_particle * (2.0 * pair + 16.0 + 2.0 * history);
 
-    let contact_time = contact_time(s, "").ok();
     let period = base_period(s);
     let stage_steps: Option<Vec<f64>> = contact_time
         .map(|t_c| s.stages.iter().map(|st| planned_stage_steps(st, period, t_c / st.dt_over_tc)).collect());

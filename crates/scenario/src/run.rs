@@ -349,10 +349,7 @@ impl Tracking {
             ),
             _ => {
                 let c = &scenario.contact;
-                let kappa = match (c.model, c.poisson) {
-                    (crate::scenario::ModelKind::HertzMindlin, Some(nu)) => 2.0 * (1.0 - nu) / (2.0 - nu),
-                    _ => c.kappa,
-                };
+                let kappa = built.stiffness_ratio;
                 let m_pair =
                     0.5 * scenario.particles.density * std::f64::consts::PI * scenario.particles.diameter.powi(3) / 6.0;
                 let e = match (c.restitution, c.damping) {

@@ -289,17 +289,6 @@ impl Default for BoxSize {
     }
 }
 
-/// Contact model family.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum ModelKind {
-    /// Linear spring–dashpot with Coulomb-truncated tangential spring.
-    #[default]
-    Lsd,
-    /// Hertz normal force with Mindlin tangential stiffness (needs `young` and `poisson`).
-    HertzMindlin,
-}
-
 /// Order of the tangential update.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -326,8 +315,10 @@ pub enum FirstIncrement {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Contact {
-    /// Model family.
-    pub model: ModelKind,
+    /// The contact law, by its registered name: `lsd` (linear spring–dashpot with a
+    /// Coulomb-truncated tangential spring), `hertz-mindlin` (needs `young` and `poisson`), or
+    /// a law an outside crate registers (module [`crate::registry`]).
+    pub model: String,
     /// Normal stiffness k_n (m g/d).
     pub kn: f64,
     /// Target normal restitution e_n ∈ (0, 1]; the dashpot uses each contact's effective mass.
@@ -355,12 +346,17 @@ pub struct Contact {
     pub young: Option<f64>,
     /// Poisson ratio of the particles for `hertz-mindlin`.
     pub poisson: Option<f64>,
+    /// The parameters of a registered law that reads its own table, `[contact.parameters]`
+    /// ([`crate::registry::ScenarioModel::Parameters`]); empty for the built-in laws, which
+    /// read the keys above. Printed only when not empty.
+    #[serde(skip_serializing_if = "toml::Table::is_empty")]
+    pub parameters: toml::Table,
 }
 
 impl Default for Contact {
     fn default() -> Self {
         Self {
-            model: ModelKind::Lsd,
+            model: "lsd".into(),
             kn: 1.0e8,
             restitution: None,
             damping: None,
@@ -373,6 +369,7 @@ impl Default for Contact {
             first_increment: FirstIncrement::Full,
             young: None,
             poisson: None,
+            parameters: toml::Table::new(),
         }
     }
 }
@@ -675,6 +672,18 @@ pub enum ScenarioError {
         /// What is wrong.
         message: String,
     },
+    /// A name (of a contact model) that nothing is registered under.
+    #[error("{source_name}: {key} = \"{value}\" is not registered: allowed {allowed}")]
+    Unknown {
+        /// File name or preset.
+        source_name: String,
+        /// Dotted key.
+        key: String,
+        /// The name given.
+        value: String,
+        /// The registered names (and the closest, if one is close).
+        allowed: String,
+    },
     /// Unknown preset.
     #[error("unknown preset '{0}': available presets are {presets}", presets = PRESETS.join(", "))]
     UnknownPreset(String),
@@ -856,30 +865,20 @@ fn with_suggestion(message: &str) -> String {
         return message.to_string();
     }
     let given = quoted[0];
-    let best = quoted[1..].iter().map(|c| (edit_distance(given, c), *c)).min_by_key(|(d, _)| *d);
-    match best {
-        Some((d, candidate)) if d <= 2 && d < given.len() => {
+    match closest_name(given, &quoted[1..]) {
+        Some(candidate) => {
             let rest = message.trim_end().strip_prefix(first_line).unwrap_or("");
             format!("{first_line} (did you mean `{candidate}`?){rest}")
         }
-        _ => message.to_string(),
+        None => message.to_string(),
     }
 }
 
-/// Levenshtein distance between `a` and `b` (characters).
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut diagonal = row[0];
-        row[0] = i + 1;
-        for (j, cb) in b.iter().enumerate() {
-            let substitution = diagonal + usize::from(ca != *cb);
-            diagonal = row[j + 1];
-            row[j + 1] = substitution.min(row[j] + 1).min(diagonal + 1);
-        }
-    }
-    row[b.len()]
+/// The name of `candidates` closest to `given`, if within two edits (and fewer edits than
+/// `given` has characters), for "did you mean" suggestions.
+pub(crate) fn closest_name<'a>(given: &str, candidates: &[&'a str]) -> Option<&'a str> {
+    let best = candidates.iter().map(|c| (strsim::levenshtein(given, c), *c)).min_by_key(|(d, _)| *d);
+    best.filter(|(d, _)| *d <= 2 && *d < given.chars().count()).map(|(_, c)| c)
 }
 
 /// Applies `section.key=value` to a TOML table. The value is parsed as TOML (a number, a
@@ -1001,7 +1000,7 @@ impl Scenario {
         b.kn.get_or_insert(c.kn);
         b.kappa.get_or_insert(c.kappa);
         b.mu.get_or_insert(c.mu);
-        if c.model == ModelKind::HertzMindlin {
+        if c.model == <crate::registry::HertzMindlinModel as crate::registry::ScenarioModel>::NAME {
             if let Some(y) = c.young {
                 b.young.get_or_insert(y);
             }

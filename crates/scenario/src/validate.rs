@@ -27,12 +27,27 @@ pub fn number(value: f64) -> String {
     }
 }
 
-struct Checker<'a> {
+/// Range checks whose errors name the scenario's source, the key, the value and what is
+/// allowed ([`ScenarioError::OutOfRange`]), or say what is inconsistent; for a registered
+/// law's own checks ([`crate::registry::ScenarioModel::validate`]) too.
+#[derive(Clone, Copy, Debug)]
+pub struct Checker<'a> {
     source: &'a str,
 }
 
-impl Checker<'_> {
-    fn range(&self, key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), ScenarioError> {
+impl<'a> Checker<'a> {
+    /// Checks of a scenario read from `source` (a file name or `preset 'NAME'`).
+    pub fn new(source: &'a str) -> Self {
+        Self { source }
+    }
+
+    /// The scenario's source, for messages.
+    pub fn source(&self) -> &'a str {
+        self.source
+    }
+
+    /// `Ok` if `ok` and `value` is finite, else the error for `key` with `allowed` (words).
+    pub fn range(&self, key: &str, value: f64, ok: bool, allowed: &str) -> Result<(), ScenarioError> {
         if ok && value.is_finite() {
             Ok(())
         } else {
@@ -45,15 +60,18 @@ impl Checker<'_> {
         }
     }
 
-    fn positive(&self, key: &str, value: f64) -> Result<(), ScenarioError> {
+    /// `value` > 0 and finite.
+    pub fn positive(&self, key: &str, value: f64) -> Result<(), ScenarioError> {
         self.range(key, value, value > 0.0, "> 0")
     }
 
-    fn non_negative(&self, key: &str, value: f64) -> Result<(), ScenarioError> {
+    /// `value` >= 0 and finite.
+    pub fn non_negative(&self, key: &str, value: f64) -> Result<(), ScenarioError> {
         self.range(key, value, value >= 0.0, ">= 0")
     }
 
-    fn inconsistent(&self, message: String) -> ScenarioError {
+    /// An error for values that are each in range but do not fit together.
+    pub fn inconsistent(&self, message: String) -> ScenarioError {
         ScenarioError::Inconsistent { source_name: self.source.into(), message }
     }
 
@@ -97,9 +115,9 @@ pub fn min_diameter(s: &Scenario) -> f64 {
 /// The `[[walls]]` entries beyond what loading them checked (their geometry and files): unique
 /// names, the contact keys each law uses (an override the law would ignore is refused, naming
 /// it), values in range; and a walled axis must have walls to close it.
-fn validate_walls(s: &Scenario, ck: &Checker<'_>) -> Result<(), ScenarioError> {
+fn validate_walls(s: &Scenario, ck: &Checker<'_>, registry: &crate::registry::Registry) -> Result<(), ScenarioError> {
     use crate::walls_spec::{WallLawKind, WallSpec};
-    let hertz = s.contact.model == crate::scenario::ModelKind::HertzMindlin;
+    let read = registry.wall_keys(s, ck.source)?;
     for (k, w) in s.walls.iter().enumerate() {
         let key = WallSpec::key(k);
         if let Some(first) = s.walls[..k].iter().position(|other| other.name == w.name) {
@@ -109,26 +127,29 @@ fn validate_walls(s: &Scenario, ck: &Checker<'_>) -> Result<(), ScenarioError> {
                 WallSpec::key(first)
             )));
         }
-        let unused: &[(&str, bool)] = match (w.law, hertz) {
-            (WallLawKind::Smooth, _) => &[
-                ("kappa", w.kappa.is_some()),
-                ("mu", w.mu.is_some()),
-                ("young", w.young.is_some()),
-                ("poisson", w.poisson.is_some()),
-            ],
-            (WallLawKind::Particle, true) => &[
-                ("kn", w.kn.is_some()),
-                ("kappa", w.kappa.is_some()),
-                ("damping", w.damping.is_some()),
-                ("gamma_n", w.gamma_n.is_some()),
-            ],
-            (WallLawKind::Particle, false) => &[("young", w.young.is_some()), ("poisson", w.poisson.is_some())],
-        };
-        if let Some((field, _)) = unused.iter().find(|(_, given)| *given) {
-            let law = match (w.law, hertz) {
-                (WallLawKind::Smooth, _) => "law = \"smooth\" (a frictionless spring-dashpot: kn and its damping only)",
-                (WallLawKind::Particle, true) => "a hertz-mindlin wall (young, poisson, restitution, mu)",
-                (WallLawKind::Particle, false) => "an lsd wall (kn, restitution/damping/gamma_n, kappa, mu)",
+        let given = [
+            ("kn", w.kn.is_some()),
+            ("restitution", w.restitution.is_some()),
+            ("damping", w.damping.is_some()),
+            ("gamma_n", w.gamma_n.is_some()),
+            ("kappa", w.kappa.is_some()),
+            ("mu", w.mu.is_some()),
+            ("young", w.young.is_some()),
+            ("poisson", w.poisson.is_some()),
+        ];
+        // A smooth wall reads its stiffness and damping; a wall of the particles' law the keys
+        // that law names.
+        let smooth: &[&str] = &["kn", "restitution", "damping", "gamma_n"];
+        let keys = if w.law == WallLawKind::Smooth { smooth } else { read };
+        if let Some((field, _)) = given.iter().find(|(field, given)| *given && !keys.contains(field)) {
+            let law = match w.law {
+                WallLawKind::Smooth => {
+                    "law = \"smooth\" (a frictionless spring-dashpot: kn and its damping only)".to_string()
+                }
+                WallLawKind::Particle if read.is_empty() => {
+                    format!("a {} wall (contact.model = \"{}\" reads no wall keys)", s.contact.model, s.contact.model)
+                }
+                WallLawKind::Particle => format!("a {} wall ({})", s.contact.model, read.join(", ")),
             };
             return Err(ck.inconsistent(format!("{key}.{field} is not used by {law}: remove it")));
         }
@@ -162,8 +183,15 @@ fn validate_walls(s: &Scenario, ck: &Checker<'_>) -> Result<(), ScenarioError> {
     Ok(())
 }
 
-/// Checks a resolved scenario (see [`Scenario::resolve`]). `source` names the file or preset.
+/// Checks a resolved scenario of a built-in contact law (see [`Scenario::resolve`]). `source`
+/// names the file or preset.
 pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
+    validate_with(&crate::registry::Registry::builtin(), s, source)
+}
+
+/// [`validate`] for a scenario whose contact law is one of `registry`'s: its name, and its
+/// own checks ([`crate::registry::ScenarioModel::validate`]).
+pub fn validate_with(registry: &crate::registry::Registry, s: &Scenario, source: &str) -> Result<(), ScenarioError> {
     let ck = Checker { source };
     let p = &s.particles;
     if !(1..=MAX_PARTICLES).contains(&p.count) {
@@ -240,29 +268,9 @@ pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
     ck.non_negative("contact.mu", c.mu)?;
     ck.non_negative("contact.tangential_damping", c.tangential_damping)?;
     ck.non_negative("contact.rolling_friction", c.rolling_friction)?;
-    if c.model == crate::scenario::ModelKind::HertzMindlin {
-        let (Some(young), Some(poisson)) = (c.young, c.poisson) else {
-            return Err(ck.inconsistent(
-                "contact.model = \"hertz-mindlin\" needs contact.young (Young's modulus, m g/d^2) and contact.poisson"
-                    .into(),
-            ));
-        };
-        ck.positive("contact.young", young)?;
-        ck.range("contact.poisson", poisson, poisson > -1.0 && poisson <= 0.5, "-1 < nu <= 0.5")?;
-        if c.damping.is_some() || c.gamma_n.is_some() || s.base.damping.is_some() || s.base.gamma_n.is_some() {
-            return Err(ck.inconsistent(
-                "hertz-mindlin's dashpots follow from the restitution: give contact.restitution (and base.restitution), not damping or gamma_n".into(),
-            ));
-        }
-        if let Some(y) = s.base.young {
-            ck.positive("base.young", y)?;
-        }
-        if let Some(nu) = s.base.poisson {
-            ck.range("base.poisson", nu, nu > -1.0 && nu <= 0.5, "-1 < nu <= 0.5")?;
-        }
-    }
+    registry.validate(s, &ck)?;
 
-    validate_walls(s, &ck)?;
+    validate_walls(s, &ck, registry)?;
 
     let b = &s.base;
     ck.range("base.height", b.height, true, "a finite height")?;
@@ -434,7 +442,7 @@ pub fn validate(s: &Scenario, source: &str) -> Result<(), ScenarioError> {
         limits.total_steps >= 1.0 && limits.total_steps <= crate::limits::MAX_TOTAL_STEPS,
         &format!("1 to {:e} steps", crate::limits::MAX_TOTAL_STEPS),
     )?;
-    crate::limits::check(s, &crate::limits::estimate(s), source)
+    crate::limits::check(s, &crate::limits::estimate_with(registry, s), source)
 }
 
 #[cfg(test)]

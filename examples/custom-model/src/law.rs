@@ -1,14 +1,15 @@
 //! A contact law written outside the engine's crates: linear spring–dashpot normal force,
 //! an incremental tangential spring with Coulomb truncation kept in a history type of our own
-//! (no serde: this program never checkpoints), and a *viscous* rolling couple
+//! (serde-serialisable, so that runs of scenario files with it checkpoint and resume), and a
+//! *viscous* rolling couple
 //! `C = −η_r ω_r`, a law the built-in models do not have.
 
 use contact_models::{ContactForce, ContactModel, ContactState, Vec3};
 
-/// The per-contact memory: the tangential spring's displacement (length). Deliberately
-/// without `Serialize`/`Deserialize`: the engine needs only `Copy + Default + Debug +
-/// PartialEq + Send + Sync`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// The per-contact memory: the tangential spring's displacement (length). The engine needs
+/// only `Copy + Default + Debug + PartialEq + Send + Sync`; `Serialize`/`Deserialize` are for
+/// the checkpoints of scenario runs (module `scenario`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ShearSpring {
     /// Spring displacement `ξ` (length), kept in the tangent plane.
     pub displacement: Vec3,

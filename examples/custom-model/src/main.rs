@@ -1,12 +1,15 @@
 //! A downstream program using the engine as a library with a contact law of its own
 //! ([`law::ViscousRollingLaw`]): it checks that the law's rolling couple stops a rolling
-//! sphere at the distance the rigid-body equations predict, then drives a small vibrated bed
-//! with it. Exits with a failure status if a check fails (`.ci/run` runs it).
+//! sphere at the distance the rigid-body equations predict, drives a small vibrated bed with
+//! it, then registers it for scenario files (module [`scenario`]: its own parameters in
+//! `[contact.parameters]`) and runs `bed.toml` whole and stopped and resumed, comparing the
+//! outputs. Exits with a failure status if a check fails (`.ci/run` runs it).
 //!
 //! Reduced units: lengths in particle diameters d, masses in particle masses m, times in
 //! √(d/g), so g = 1.
 
 mod law;
+mod scenario;
 
 use contact_models::ContactModel;
 use dem_core::{Particle, PeriodicBox, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
@@ -22,6 +25,9 @@ fn main() -> ExitCode {
         failures.push(e);
     }
     if let Err(e) = vibrated_bed() {
+        failures.push(e);
+    }
+    if let Err(e) = scenario::scenario_run_stops_and_resumes() {
         failures.push(e);
     }
     if failures.is_empty() {

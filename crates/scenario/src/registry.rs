@@ -1,0 +1,625 @@
+//! The model registry: the contact laws that scenario files can name.
+//!
+//! A contact law becomes usable in scenario files by implementing [`ScenarioModel`] for a
+//! marker type: its name (`contact.model = "NAME"`), its own parameter table
+//! (`[contact.parameters]`, deserialised into [`ScenarioModel::Parameters`] with unknown keys
+//! refused), how to build its laws for the pairs, the base, the lid and the `[[walls]]`, what
+//! its stage time steps are fractions of (the laws' [`ContactModel::contact_time`] at
+//! [`ScenarioModel::impact_speed`]), and its checkpoint identity (the name, recorded in every
+//! checkpoint, so that `--resume` finds the law again). [`Registry::register`] adds it; the
+//! built-in `lsd` and `hertz-mindlin` ([`Lsd`], [`HertzMindlinModel`]) are registered the same
+//! way by [`Registry::builtin`].
+//!
+//! Dispatch by name happens once per run, here: each registered law is wrapped in a
+//! monomorphised entry, so the step loop runs the law's own code with no dynamic dispatch.
+//!
+//! ```
+//! use dem_scenario::registry::{Laws, Registry, ScenarioModel};
+//! use dem_scenario::scenario::{Scenario, ScenarioError};
+//! use dem_scenario::validate::Checker;
+//!
+//! /// A linear spring-dashpot with its own stiffness key, `[contact.parameters] stiffness`.
+//! struct Stiff;
+//!
+//! #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+//! #[serde(deny_unknown_fields)]
+//! struct StiffParameters {
+//!     stiffness: f64,
+//! }
+//!
+//! impl Default for StiffParameters {
+//!     fn default() -> Self {
+//!         Self { stiffness: 2.0e8 }
+//!     }
+//! }
+//!
+//! impl ScenarioModel for Stiff {
+//!     const NAME: &'static str = "stiff";
+//!     type Model = contact_models::LinearSpringDashpot;
+//!     type Parameters = StiffParameters;
+//!
+//!     fn validate(_: &Scenario, p: &StiffParameters, check: &Checker<'_>) -> Result<(), ScenarioError> {
+//!         check.positive("contact.parameters.stiffness", p.stiffness)
+//!     }
+//!
+//!     fn laws(s: &Scenario, p: &StiffParameters, source: &str) -> Result<Laws<Self::Model>, ScenarioError> {
+//!         let mut lsd = dem_scenario::build::particle_lsd(s);
+//!         lsd.normal_stiffness = p.stiffness;
+//!         let law = lsd.build().map_err(|e| ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() })?;
+//!         Laws::uniform(s, source, law)
+//!     }
+//! }
+//!
+//! let mut registry = Registry::builtin();
+//! registry.register::<Stiff>();
+//! let overrides = ["contact.model=\"stiff\"".to_string(), "contact.parameters.stiffness=3e8".into()];
+//! let (scenario, _) = dem_scenario::load_scenario_with(&registry, None, Some("default"), &overrides).unwrap();
+//! assert_eq!(scenario.contact.model, "stiff");
+//! assert_eq!(registry.names(), ["lsd", "hertz-mindlin", "stiff"]);
+//! ```
+
+use crate::build::{Built, ResolvedStage, assemble, lid_law, wall_laws};
+use crate::checkpoint::{CheckpointIntegrator, decode};
+use crate::driver::{DriverError, Fresh, start_run};
+use crate::progress::Progress;
+use crate::run::{RunControl, RunSummary, execute_with};
+use crate::scenario::{Scenario, ScenarioError, Scheme};
+use crate::validate::Checker;
+use contact_models::{ContactModel, WallLaw};
+use dem_core::{ContactEvent, ContactObserver, ForceEvent, NoObserver};
+use integrators::{Gear, Integrator, VelocityVerlet};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use std::fmt::Debug;
+use std::marker::PhantomData;
+use std::path::Path;
+
+/// A contact law that scenario files can name. Implemented for a marker type (no value is
+/// ever made of it); see the module example.
+pub trait ScenarioModel: 'static {
+    /// The name in `contact.model`, and the law's identity in checkpoints (a checkpoint of
+    /// this law resumes only with a law registered under the same name).
+    const NAME: &'static str;
+    /// The `[base]` and `[[walls]]` contact keys (`kn`, `restitution`, `damping`, `gamma_n`,
+    /// `kappa`, `mu`, `young`, `poisson`) that this law's walls read; a wall of `law =
+    /// "particle"` that gives another is refused, naming it. Default: none.
+    const WALL_KEYS: &'static [&'static str] = &[];
+    /// The law the engine runs, for the pairs and (as [`WallLaw::Model`]) the walls. Its
+    /// history is checkpointed, so it must be serde-serialisable.
+    type Model: ContactModel<History: Serialize + DeserializeOwned>;
+    /// The law's own parameters, read from `[contact.parameters]`: give the struct
+    /// `#[serde(deny_unknown_fields)]` so that a misspelt key is refused, and defaults for
+    /// what may be left out. The resolved scenario (`scenario.toml`) prints them in full.
+    type Parameters: Serialize + DeserializeOwned + Default + Clone + Debug;
+
+    /// Checks the parameters (and any scenario keys the law reads) after the defaults are
+    /// filled, with errors that name the key, the value and the allowed range. Default: no
+    /// check beyond deserialisation.
+    fn validate(
+        _scenario: &Scenario,
+        _parameters: &Self::Parameters,
+        _check: &Checker<'_>,
+    ) -> Result<(), ScenarioError> {
+        Ok(())
+    }
+
+    /// The laws of the pairs, the base, the lid and each `[[walls]]` entry (see
+    /// [`Laws::uniform`] for one law everywhere).
+    fn laws(
+        scenario: &Scenario,
+        parameters: &Self::Parameters,
+        source: &str,
+    ) -> Result<Laws<Self::Model>, ScenarioError>;
+
+    /// The approach speed at which the stages' contact time is evaluated (√(g d); laws whose
+    /// contact time depends on it, as Hertz's does). Default 0.
+    fn impact_speed(_scenario: &Scenario, _parameters: &Self::Parameters) -> f64 {
+        0.0
+    }
+
+    /// The ratio κ of tangential to normal stiffness that the in-run collision quantities ψ₁,
+    /// ψ₂ and X use. Default `contact.kappa`.
+    fn stiffness_ratio(scenario: &Scenario, _parameters: &Self::Parameters) -> f64 {
+        scenario.contact.kappa
+    }
+
+    /// The normal stiffness k_n (m g/d) if the normal force is the linear `k_n δ` (`dem
+    /// analyze` then adds the contact part to the stress profiles); default `None`.
+    fn linear_stiffness(_scenario: &Scenario, _parameters: &Self::Parameters) -> Option<f64> {
+        None
+    }
+}
+
+/// The contact laws of a scenario: the particle pairs', the base's, the lid's and each
+/// `[[walls]]` entry's.
+pub struct Laws<M> {
+    /// Particle pairs.
+    pub particle: M,
+    /// The base (the particles' law type, with its overrides).
+    pub base: M,
+    /// The lid.
+    pub lid: WallLaw<M>,
+    /// The `[[walls]]`, in order.
+    pub walls: Vec<WallLaw<M>>,
+}
+
+impl<M: ContactModel> Laws<M> {
+    /// `law` for the pairs, the base and every `[[walls]]` entry of `law = "particle"`; the
+    /// project's smooth elastic lid (`lid.kn`, default `contact.kn`); the smooth law of each
+    /// entry of `law = "smooth"`. Such a law reads no wall keys (leave
+    /// [`ScenarioModel::WALL_KEYS`] empty).
+    pub fn uniform(scenario: &Scenario, source: &str, law: M) -> Result<Self, ScenarioError> {
+        let lid = lid_law(scenario).map_err(|e| crate::build::model_error(source, e))?;
+        let walls = wall_laws(scenario, source, |_| Ok(law.clone()))?;
+        Ok(Self { base: law.clone(), particle: law, lid: WallLaw::Smooth(lid), walls })
+    }
+}
+
+/// The parameters of a law that takes all it needs from `[contact]` itself (the built-in
+/// laws): `[contact.parameters]` must then be absent or empty.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoParameters {}
+
+/// An observer of the contacts of a run, for runs dispatched by name (object-safe: any
+/// [`ContactObserver`] is one). Each event is a dynamic call; a law run through the generic
+/// [`run_model`] with a concrete observer has none.
+pub trait RunObserver {
+    /// Whether force events are wanted (a call per contact per step).
+    fn wants_forces(&self) -> bool;
+    /// A contact began.
+    fn contact_begin(&mut self, event: &ContactEvent);
+    /// A contact ended.
+    fn contact_end(&mut self, event: &ContactEvent);
+    /// The force of a contact in progress.
+    fn contact_force(&mut self, event: &ForceEvent);
+}
+
+impl<O: ContactObserver> RunObserver for O {
+    fn wants_forces(&self) -> bool {
+        ContactObserver::wants_forces(self)
+    }
+    fn contact_begin(&mut self, event: &ContactEvent) {
+        ContactObserver::contact_begin(self, event);
+    }
+    fn contact_end(&mut self, event: &ContactEvent) {
+        ContactObserver::contact_end(self, event);
+    }
+    fn contact_force(&mut self, event: &ForceEvent) {
+        ContactObserver::contact_force(self, event);
+    }
+}
+
+/// A [`RunObserver`] as the engine's [`ContactObserver`].
+struct Forward<'a>(&'a mut dyn RunObserver);
+
+impl ContactObserver for Forward<'_> {
+    fn wants_forces(&self) -> bool {
+        self.0.wants_forces()
+    }
+    fn contact_begin(&mut self, event: &ContactEvent) {
+        self.0.contact_begin(event);
+    }
+    fn contact_end(&mut self, event: &ContactEvent) {
+        self.0.contact_end(event);
+    }
+    fn contact_force(&mut self, event: &ForceEvent) {
+        self.0.contact_force(event);
+    }
+}
+
+/// What the registry knows of a law, behind its name (one monomorphised implementation per
+/// registered law: [`Entry`]).
+trait Registered: Send + Sync {
+    fn name(&self) -> &'static str;
+    fn wall_keys(&self) -> &'static [&'static str];
+    fn resolve(&self, s: &mut Scenario, source: &str) -> Result<(), ScenarioError>;
+    fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError>;
+    fn contact_time(&self, s: &Scenario, source: &str) -> Result<f64, ScenarioError>;
+    fn build_stages(&self, s: &Scenario, source: &str) -> Result<(f64, Vec<ResolvedStage>), ScenarioError>;
+    fn stiffness_ratio(&self, s: &Scenario) -> f64;
+    fn linear_stiffness(&self, s: &Scenario) -> Option<f64>;
+    fn run_fresh(
+        &self,
+        s: &Scenario,
+        source: &str,
+        fresh: &Fresh,
+        progress: &mut dyn Progress,
+        observer: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError>;
+    #[allow(clippy::too_many_arguments)]
+    fn resume(
+        &self,
+        s: &Scenario,
+        source: &str,
+        dir: &Path,
+        checkpoint: (&[u8], &Path),
+        control: &RunControl,
+        progress: &mut dyn Progress,
+        observer: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError>;
+}
+
+struct Entry<E>(PhantomData<fn() -> E>);
+
+/// The parameters of `E` from the scenario's `[contact.parameters]`.
+pub fn parameters_of<E: ScenarioModel>(s: &Scenario, source: &str) -> Result<E::Parameters, ScenarioError> {
+    E::Parameters::deserialize(toml::Value::Table(s.contact.parameters.clone())).map_err(|e| ScenarioError::Parse {
+        source_name: source.into(),
+        message: format!("contact.parameters (of contact.model = \"{}\"): {}", E::NAME, e.to_string().trim_end()),
+    })
+}
+
+use serde::Deserialize as _;
+
+/// Builds the engine of law `E` with integrator `I` for `s`.
+pub fn build_model<E: ScenarioModel, I: Integrator>(
+    s: &Scenario,
+    source: &str,
+    integrator: I,
+) -> Result<Built<E::Model, I>, ScenarioError> {
+    let p = parameters_of::<E>(s, source)?;
+    assemble(s, source, E::NAME, E::laws(s, &p, source)?, E::impact_speed(s, &p), E::stiffness_ratio(s, &p), integrator)
+}
+
+/// Evaluates `$body` with `$I` the integrator type of `$scheme` and `$integrator` its value.
+macro_rules! with_scheme {
+    ($scheme:expr, |$integrator:ident: $I:ident| $body:expr) => {
+        match $scheme {
+            Scheme::VelocityVerlet => {
+                type $I = VelocityVerlet;
+                let $integrator = VelocityVerlet;
+                $body
+            }
+            Scheme::Gear => {
+                type $I = Gear;
+                let $integrator = Gear::default();
+                $body
+            }
+        }
+    };
+}
+
+/// Runs the validated `s` with law `E` (statically: `observer`'s events are direct calls),
+/// as [`crate::driver::run_fresh`] does for a law found by name.
+pub fn run_model<E: ScenarioModel, O: ContactObserver>(
+    s: &Scenario,
+    source: &str,
+    fresh: &Fresh,
+    progress: &mut dyn Progress,
+    observer: &mut O,
+) -> Result<RunSummary, DriverError> {
+    with_scheme!(s.integrator.scheme, |integrator: I| {
+        let built = build_model::<E, I>(s, source, integrator).map_err(|e| DriverError::Refused(e.to_string()))?;
+        start_run(built, s, fresh, progress, observer)?
+    })
+    .map_err(|source| DriverError::Failed { source, out: fresh.out.clone() })
+}
+
+fn resume_model<E: ScenarioModel, O: ContactObserver>(
+    s: &Scenario,
+    source: &str,
+    dir: &Path,
+    (bytes, path): (&[u8], &Path),
+    control: &RunControl,
+    progress: &mut dyn Progress,
+    observer: &mut O,
+) -> Result<RunSummary, DriverError> {
+    with_scheme!(s.integrator.scheme, |integrator: I| {
+        let mut built = build_model::<E, I>(s, source, integrator).map_err(|e| DriverError::Refused(e.to_string()))?;
+        restore(&mut built, bytes, path)?;
+        execute_with(&mut built, s, dir, progress, control, observer)
+    })
+    .map_err(|source| DriverError::Failed { source, out: dir.to_path_buf() })
+}
+
+/// `built` given the state of the checkpoint in `bytes` (read from `path`).
+fn restore<M: ContactModel<History: DeserializeOwned>, I: CheckpointIntegrator>(
+    built: &mut Built<M, I>,
+    bytes: &[u8],
+    path: &Path,
+) -> Result<(), DriverError> {
+    let (_, state) = decode::<M::History, I::BodyState, contact_models::WallLawHistory<M::History>>(bytes, path)
+        .map_err(|e| DriverError::Refused(e.to_string()))?;
+    built.simulation.restore(state).map_err(|e| DriverError::Refused(format!("{}: {e}", path.display())))
+}
+
+impl<E: ScenarioModel> Registered for Entry<E> {
+    fn name(&self) -> &'static str {
+        E::NAME
+    }
+
+    fn wall_keys(&self) -> &'static [&'static str] {
+        E::WALL_KEYS
+    }
+
+    fn resolve(&self, s: &mut Scenario, source: &str) -> Result<(), ScenarioError> {
+        let p = parameters_of::<E>(s, source)?;
+        s.contact.parameters = toml::Table::try_from(&p).map_err(|e| ScenarioError::Parse {
+            source_name: source.into(),
+            message: format!("contact.parameters of '{}' cannot be written back as TOML: {e}", E::NAME),
+        })?;
+        Ok(())
+    }
+
+    fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError> {
+        E::validate(s, &parameters_of::<E>(s, check.source())?, check)
+    }
+
+    fn contact_time(&self, s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
+        let p = parameters_of::<E>(s, source)?;
+        crate::build::checked_contact_time(s, source, &E::laws(s, &p, source)?, E::impact_speed(s, &p))
+    }
+
+    fn build_stages(&self, s: &Scenario, source: &str) -> Result<(f64, Vec<ResolvedStage>), ScenarioError> {
+        build_model::<E, VelocityVerlet>(s, source, VelocityVerlet).map(|b| (b.contact_time, b.stages))
+    }
+
+    fn stiffness_ratio(&self, s: &Scenario) -> f64 {
+        parameters_of::<E>(s, "").map_or(s.contact.kappa, |p| E::stiffness_ratio(s, &p))
+    }
+
+    fn linear_stiffness(&self, s: &Scenario) -> Option<f64> {
+        parameters_of::<E>(s, "").ok().and_then(|p| E::linear_stiffness(s, &p))
+    }
+
+    fn run_fresh(
+        &self,
+        s: &Scenario,
+        source: &str,
+        fresh: &Fresh,
+        progress: &mut dyn Progress,
+        observer: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError> {
+        match observer {
+            None => run_model::<E, _>(s, source, fresh, progress, &mut NoObserver),
+            Some(o) => run_model::<E, _>(s, source, fresh, progress, &mut Forward(o)),
+        }
+    }
+
+    fn resume(
+        &self,
+        s: &Scenario,
+        source: &str,
+        dir: &Path,
+        checkpoint: (&[u8], &Path),
+        control: &RunControl,
+        progress: &mut dyn Progress,
+        observer: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError> {
+        match observer {
+            None => resume_model::<E, _>(s, source, dir, checkpoint, control, progress, &mut NoObserver),
+            Some(o) => resume_model::<E, _>(s, source, dir, checkpoint, control, progress, &mut Forward(o)),
+        }
+    }
+}
+
+/// The contact laws that scenario files may name, by name.
+pub struct Registry {
+    entries: Vec<Box<dyn Registered>>,
+}
+
+impl std::fmt::Debug for Registry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Registry").field("models", &self.names()).finish()
+    }
+}
+
+impl Default for Registry {
+    fn default() -> Self {
+        Self::builtin()
+    }
+}
+
+impl Registry {
+    /// The built-in laws: `lsd` and `hertz-mindlin`.
+    pub fn builtin() -> Self {
+        let mut r = Self { entries: Vec::new() };
+        r.register::<Lsd>();
+        r.register::<HertzMindlinModel>();
+        r
+    }
+
+    /// Adds law `E` under [`ScenarioModel::NAME`], replacing a law registered under the same
+    /// name before (so an outside crate may also replace a built-in law).
+    pub fn register<E: ScenarioModel>(&mut self) -> &mut Self {
+        self.entries.retain(|e| e.name() != E::NAME);
+        self.entries.push(Box::new(Entry::<E>(PhantomData)));
+        self
+    }
+
+    /// The registered names, in the order they were registered.
+    pub fn names(&self) -> Vec<&'static str> {
+        self.entries.iter().map(|e| e.name()).collect()
+    }
+
+    fn get(&self, name: &str) -> Option<&dyn Registered> {
+        self.entries.iter().find(|e| e.name() == name).map(|e| e.as_ref())
+    }
+
+    /// The law of `s`'s `contact.model`, or an error naming the key, the value, the
+    /// registered names and the closest of them.
+    fn entry(&self, s: &Scenario, source: &str) -> Result<&dyn Registered, ScenarioError> {
+        self.get(&s.contact.model).ok_or_else(|| self.unknown(&s.contact.model, source))
+    }
+
+    fn unknown(&self, name: &str, source: &str) -> ScenarioError {
+        let names = self.names();
+        let closest = crate::scenario::closest_name(name, &names);
+        ScenarioError::Unknown {
+            source_name: source.into(),
+            key: "contact.model".into(),
+            value: name.into(),
+            allowed: format!(
+                "one of the registered models {}{}",
+                names.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", "),
+                closest.map(|c| format!(" (did you mean \"{c}\"?)")).unwrap_or_default()
+            ),
+        }
+    }
+
+    /// Whether `name` is registered.
+    pub fn contains(&self, name: &str) -> bool {
+        self.get(name).is_some()
+    }
+
+    /// Fills the defaults of `s`'s `[contact.parameters]` (its law's
+    /// [`ScenarioModel::Parameters`]), refusing an unknown model or unknown parameter keys.
+    pub fn resolve(&self, s: &mut Scenario, source: &str) -> Result<(), ScenarioError> {
+        self.entry(s, source)?.resolve(s, source)
+    }
+
+    /// The law's own checks ([`ScenarioModel::validate`]).
+    pub(crate) fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError> {
+        self.entry(s, check.source())?.validate(s, check)
+    }
+
+    /// The `[base]` / `[[walls]]` keys the law of `s` reads, and its name.
+    pub(crate) fn wall_keys(&self, s: &Scenario, source: &str) -> Result<&'static [&'static str], ScenarioError> {
+        Ok(self.entry(s, source)?.wall_keys())
+    }
+
+    /// The contact time t_c that the stages' time steps are fractions of (τ), without
+    /// building the engine (see [`crate::build::contact_time`]).
+    pub fn contact_time(&self, s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
+        self.entry(s, source)?.contact_time(s, source)
+    }
+
+    /// Builds the engine of `s` (placing its particles) and returns its contact time and
+    /// resolved stages.
+    pub fn build_stages(&self, s: &Scenario, source: &str) -> Result<(f64, Vec<ResolvedStage>), ScenarioError> {
+        self.entry(s, source)?.build_stages(s, source)
+    }
+
+    /// κ of the in-run collision quantities ([`ScenarioModel::stiffness_ratio`]).
+    pub fn stiffness_ratio(&self, s: &Scenario) -> f64 {
+        self.get(&s.contact.model).map_or(s.contact.kappa, |e| e.stiffness_ratio(s))
+    }
+
+    /// The linear normal stiffness of `s`'s law, if it has one ([`ScenarioModel::linear_stiffness`]).
+    pub fn linear_stiffness(&self, s: &Scenario) -> Option<f64> {
+        self.get(&s.contact.model).and_then(|e| e.linear_stiffness(s))
+    }
+
+    /// Runs `s` with the law it names (see [`crate::driver::run_fresh`]).
+    pub fn run_fresh(
+        &self,
+        s: &Scenario,
+        source: &str,
+        fresh: &Fresh,
+        progress: &mut dyn Progress,
+        observer: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError> {
+        let entry = self.entry(s, source).map_err(|e| DriverError::Refused(e.to_string()))?;
+        entry.run_fresh(s, source, fresh, progress, observer)
+    }
+
+    /// Continues a run of law `model` (the name its checkpoint records) from the checkpoint
+    /// `bytes` read from `path` (see [`crate::driver::resume`]).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn resume(
+        &self,
+        model: &str,
+        s: &Scenario,
+        source: &str,
+        dir: &Path,
+        checkpoint: (&[u8], &Path),
+        control: &RunControl,
+        progress: &mut dyn Progress,
+        observer: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError> {
+        let path = checkpoint.1;
+        let entry = self.get(model).ok_or_else(|| {
+            DriverError::Refused(format!(
+                "{}: the checkpoint's contact model '{model}' is not registered here (registered: {}); a program that registers it can resume this run",
+                path.display(),
+                self.names().join(", ")
+            ))
+        })?;
+        if model != s.contact.model {
+            return Err(DriverError::Refused(format!(
+                "{}: the checkpoint's contact model '{model}' differs from its scenario's contact.model = \"{}\"",
+                path.display(),
+                s.contact.model
+            )));
+        }
+        entry.resume(s, source, dir, checkpoint, control, progress, observer)
+    }
+}
+
+/// The built-in linear spring-dashpot (`contact.model = "lsd"`): every parameter in
+/// `[contact]` (`kn`, `restitution` or `damping` or `gamma_n`, `kappa`, `mu`, ...), the base's
+/// and walls' overrides in `[base]` and `[[walls]]`.
+#[derive(Clone, Copy, Debug)]
+pub struct Lsd;
+
+impl ScenarioModel for Lsd {
+    const NAME: &'static str = "lsd";
+    const WALL_KEYS: &'static [&'static str] = &["kn", "restitution", "damping", "gamma_n", "kappa", "mu"];
+    type Model = contact_models::LinearSpringDashpot;
+    type Parameters = NoParameters;
+
+    fn laws(s: &Scenario, _: &NoParameters, source: &str) -> Result<Laws<Self::Model>, ScenarioError> {
+        crate::build::lsd_models(s, source)
+    }
+
+    fn linear_stiffness(s: &Scenario, _: &NoParameters) -> Option<f64> {
+        Some(s.contact.kn)
+    }
+}
+
+/// The built-in Hertz–Mindlin law (`contact.model = "hertz-mindlin"`): `contact.young` and
+/// `contact.poisson` (required), `restitution`, `mu`; the base's material in `base.young` /
+/// `base.poisson` (default the particles').
+#[derive(Clone, Copy, Debug)]
+pub struct HertzMindlinModel;
+
+impl ScenarioModel for HertzMindlinModel {
+    const NAME: &'static str = "hertz-mindlin";
+    const WALL_KEYS: &'static [&'static str] = &["restitution", "mu", "young", "poisson"];
+    type Model = contact_models::HertzMindlin;
+    type Parameters = NoParameters;
+
+    fn validate(s: &Scenario, _: &NoParameters, ck: &Checker<'_>) -> Result<(), ScenarioError> {
+        let c = &s.contact;
+        let (Some(young), Some(poisson)) = (c.young, c.poisson) else {
+            return Err(ck.inconsistent(
+                "contact.model = \"hertz-mindlin\" needs contact.young (Young's modulus, m g/d^2) and contact.poisson"
+                    .into(),
+            ));
+        };
+        ck.positive("contact.young", young)?;
+        ck.range("contact.poisson", poisson, poisson > -1.0 && poisson <= 0.5, "-1 < nu <= 0.5")?;
+        if c.damping.is_some() || c.gamma_n.is_some() || s.base.damping.is_some() || s.base.gamma_n.is_some() {
+            return Err(ck.inconsistent(
+                "hertz-mindlin's dashpots follow from the restitution: give contact.restitution (and base.restitution), not damping or gamma_n".into(),
+            ));
+        }
+        if let Some(y) = s.base.young {
+            ck.positive("base.young", y)?;
+        }
+        if let Some(nu) = s.base.poisson {
+            ck.range("base.poisson", nu, nu > -1.0 && nu <= 0.5, "-1 < nu <= 0.5")?;
+        }
+        Ok(())
+    }
+
+    fn laws(s: &Scenario, _: &NoParameters, source: &str) -> Result<Laws<Self::Model>, ScenarioError> {
+        crate::build::hertz_models(s, source)
+    }
+
+    /// Twice the base's peak velocity (the largest relative speed a base impact gives; t_c
+    /// falls only as v^(-1/5)), or 1 √(g d) if the base does not move.
+    fn impact_speed(s: &Scenario, _: &NoParameters) -> f64 {
+        let u_b = s.base_wall_motion().peak_velocity();
+        if u_b > 0.0 { 2.0 * u_b } else { 1.0 }
+    }
+
+    /// Mindlin's `k_t/k_n = 2(1 − ν)/(2 − ν)` of the particles' material.
+    fn stiffness_ratio(s: &Scenario, _: &NoParameters) -> f64 {
+        match s.contact.poisson {
+            Some(nu) => 2.0 * (1.0 - nu) / (2.0 - nu),
+            None => s.contact.kappa,
+        }
+    }
+}

@@ -1,0 +1,193 @@
+//! The law of [`crate::law`] made usable in scenario files: registered under the name
+//! `viscous-rolling` with its own parameter table, then a scenario file (`bed.toml`) run
+//! whole, and run again stopped half-way and resumed from its checkpoint; the two run
+//! directories must hold the same outputs byte for byte.
+
+use crate::law::ViscousRollingLaw;
+use dem_core::{ContactEvent, ContactObserver};
+use dem_scenario::driver::{self, DriverError, Fresh};
+use dem_scenario::progress::Quiet;
+use dem_scenario::registry::{Laws, Registry, ScenarioModel};
+use dem_scenario::run::{RunControl, RunSummary};
+use dem_scenario::scenario::{Scenario, ScenarioError};
+use dem_scenario::validate::Checker;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The registration: `contact.model = "viscous-rolling"`, with `[contact.parameters]`.
+pub struct ViscousRolling;
+
+/// The law's own keys, `[contact.parameters]`; `kn`, `restitution`, `kappa` and `mu` come from
+/// `[contact]` as for the built-in laws.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ViscousRollingParameters {
+    /// Rolling viscosity η_r (m d² / τ): the couple is `−η_r ω_r`.
+    pub rolling_viscosity: f64,
+}
+
+impl Default for ViscousRollingParameters {
+    fn default() -> Self {
+        Self { rolling_viscosity: 1.0e-4 }
+    }
+}
+
+impl ScenarioModel for ViscousRolling {
+    const NAME: &'static str = "viscous-rolling";
+    type Model = ViscousRollingLaw;
+    type Parameters = ViscousRollingParameters;
+
+    fn validate(s: &Scenario, p: &ViscousRollingParameters, check: &Checker<'_>) -> Result<(), ScenarioError> {
+        check.non_negative("contact.parameters.rolling_viscosity", p.rolling_viscosity)?;
+        if s.contact.damping.is_some() || s.contact.gamma_n.is_some() {
+            return Err(check.inconsistent(
+                "viscous-rolling's dashpot follows from contact.restitution: give it, not damping or gamma_n".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    fn laws(
+        s: &Scenario,
+        p: &ViscousRollingParameters,
+        source: &str,
+    ) -> Result<Laws<ViscousRollingLaw>, ScenarioError> {
+        let c = &s.contact;
+        let law = ViscousRollingLaw::with_restitution(
+            c.kn,
+            c.restitution.unwrap_or(0.95),
+            c.kappa,
+            c.mu,
+            p.rolling_viscosity,
+        );
+        // This law everywhere but the lid, which is the project's smooth elastic one.
+        Laws::uniform(s, source, law)
+    }
+}
+
+/// Counts the contacts that began: an observer of our own, watching the scenario run.
+#[derive(Default)]
+struct ContactCounter {
+    begun: u64,
+}
+
+impl ContactObserver for ContactCounter {
+    fn contact_begin(&mut self, _event: &ContactEvent) {
+        self.begun += 1;
+    }
+    fn contact_end(&mut self, _event: &ContactEvent) {}
+}
+
+/// The scenario file next to this crate's manifest.
+fn bed_file() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("bed.toml")
+}
+
+/// Loads `bed.toml` with `overrides`; the error as text.
+fn load(registry: &Registry, overrides: &[&str]) -> Result<(Scenario, String), String> {
+    let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    dem_scenario::load_scenario_with(registry, Some(&bed_file()), None, &overrides).map_err(|e| e.to_string())
+}
+
+/// Every file under `dir` (relative paths) but the checkpoints (they hold wall times and the
+/// run's identity) and `summary.json` (timings).
+fn outputs(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    let mut found = Vec::new();
+    let mut pending = vec![dir.to_path_buf()];
+    while let Some(d) = pending.pop() {
+        for entry in std::fs::read_dir(&d).map_err(|e| format!("{}: {e}", d.display()))? {
+            let path = entry.map_err(|e| e.to_string())?.path();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if path.is_dir() {
+                pending.push(path);
+            } else if !name.starts_with("checkpoint") && name != "summary.json" {
+                found.push(path.strip_prefix(dir).map_err(|e| e.to_string())?.to_path_buf());
+            }
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
+fn expect_status(summary: &RunSummary, status: &str, what: &str) -> Result<(), String> {
+    if summary.status == status { Ok(()) } else { Err(format!("{what}: status {}, expected {status}", summary.status)) }
+}
+
+/// Registers the law, checks that its parameters are read and checked, then runs `bed.toml`
+/// whole and in two parts (stopped, resumed) and compares the two run directories.
+pub fn scenario_run_stops_and_resumes() -> Result<(), String> {
+    let mut registry = Registry::builtin();
+    registry.register::<ViscousRolling>();
+
+    // The parameter table is read (2e-4 in the file, not the default 1e-4)...
+    let (scenario, source) = load(&registry, &[])?;
+    let viscosity = scenario.contact.parameters.get("rolling_viscosity").and_then(|v| v.as_float());
+    if viscosity != Some(2.0e-4) {
+        return Err(format!("[contact.parameters] rolling_viscosity read as {viscosity:?}, expected 2e-4"));
+    }
+    // ...and checked, naming the key; a misspelt key is refused; without the registration
+    // the model's name is refused with the registered ones.
+    let refusals = [
+        (load(&registry, &["contact.parameters.rolling_viscosity=-1"]), "contact.parameters.rolling_viscosity = -1"),
+        (load(&registry, &["contact.parameters.rolling_viscosty=1"]), "unknown field `rolling_viscosty`"),
+        (load(&Registry::builtin(), &[]), "contact.model = \"viscous-rolling\" is not registered"),
+    ];
+    for (result, expected) in refusals {
+        match result {
+            Err(e) if e.contains(expected) => {}
+            Err(e) => return Err(format!("refused with '{e}', expected it to say '{expected}'")),
+            Ok(_) => return Err(format!("accepted a scenario that should be refused ('{expected}')")),
+        }
+    }
+
+    let root = std::env::temp_dir().join(format!("custom-model-scenario-{}", std::process::id()));
+    let (whole, parts) = (root.join("whole"), root.join("parts"));
+    let _ = std::fs::remove_dir_all(&root);
+    let failed = |e: DriverError| e.to_string();
+
+    let mut counter = ContactCounter::default();
+    let fresh = Fresh { out: whole.clone(), ..Fresh::default() };
+    let full =
+        driver::run_fresh(&registry, &scenario, &source, &fresh, &mut Quiet, Some(&mut counter)).map_err(failed)?;
+    expect_status(&full, "completed", "the whole run")?;
+    if counter.begun == 0 {
+        return Err("the observer saw no contact begin".into());
+    }
+
+    // Stopped at a step that is no multiple of the checkpoint or energy intervals.
+    let stop_at = full.steps * 3 / 7;
+    let control = RunControl { stop_after: Some(stop_at), ..RunControl::default() };
+    let first = Fresh { out: parts.clone(), control, ..Fresh::default() };
+    let part = driver::run_fresh(&registry, &scenario, &source, &first, &mut Quiet, None).map_err(failed)?;
+    expect_status(&part, "stopped", "the first part")?;
+    match driver::resume(&Registry::builtin(), &parts, None, RunControl::default(), &mut Quiet, None) {
+        Err(DriverError::Refused(e)) if e.contains("'viscous-rolling' is not registered") => {}
+        other => return Err(format!("a resume without the law's registration gave {other:?}")),
+    }
+    let rest = driver::resume(&registry, &parts, None, RunControl::default(), &mut Quiet, None).map_err(failed)?;
+    expect_status(&rest, "completed", "the resumed run")?;
+
+    let (a, b) = (outputs(&whole)?, outputs(&parts)?);
+    if a != b {
+        return Err(format!("the run directories hold different files: {a:?} and {b:?}"));
+    }
+    for file in &a {
+        let (x, y) = (std::fs::read(whole.join(file)), std::fs::read(parts.join(file)));
+        if x.map_err(|e| e.to_string())? != y.map_err(|e| e.to_string())? {
+            return Err(format!("{} differs between the whole run and the resumed one", file.display()));
+        }
+    }
+    let resolved = std::fs::read_to_string(whole.join("scenario.toml")).map_err(|e| e.to_string())?;
+    if !resolved.contains("[contact.parameters]") {
+        return Err("the resolved scenario.toml does not print [contact.parameters]".into());
+    }
+    println!(
+        "scenario: bed.toml with contact.model = \"viscous-rolling\" (rolling_viscosity 2e-4): {} steps, {} contacts \
+         begun; stopped at step {stop_at}, resumed: {} output files identical to the whole run's",
+        full.steps,
+        counter.begun,
+        a.len()
+    );
+    let _ = std::fs::remove_dir_all(&root);
+    Ok(())
+}
