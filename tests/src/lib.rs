@@ -11,13 +11,13 @@
 //! drive `dem_core::collision::collide` for the regime and time-step tests
 //! (`tests/tests/regimes.rs`, `tests/tests/dt_convergence.rs`; docs/physics.md §4–5).
 
-use contact_models::{
+use dem_contact::{
     CollisionBody, ContactModel, FirstIncrement, FrictionBound, LinearSpringDashpot, LsdParameters, NormalDamping,
     TangentialOrdering,
 };
 use dem_core::collision::{CollisionOptions, SoftCollision, Target, collide};
 use dem_core::{LatticeBed, Particle, PeriodicBox, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
-use integrators::VelocityVerlet;
+use dem_integrators::VelocityVerlet;
 use std::f64::consts::PI;
 
 /// The contact law used by every test.
@@ -111,7 +111,7 @@ pub fn sorted_by_id(particles: &[Particle]) -> Vec<Particle> {
 
 /// Stored pair history of the particles with global ids `a` and `b`, if the pair is in the
 /// neighbour list.
-pub fn pair_history(sim: &Sim, a: u64, b: u64) -> Option<<Model as contact_models::ContactModel>::History> {
+pub fn pair_history(sim: &Sim, a: u64, b: u64) -> Option<<Model as dem_contact::ContactModel>::History> {
     let particles = sim.particles();
     let list = sim.neighbours();
     let key = (a.min(b), a.max(b));

@@ -4,7 +4,7 @@
 //!
 //! Reference values are the closed forms of rigid-body mechanics, written out here.
 
-use contact_models::{ContactModel, SmoothLinear};
+use dem_contact::{ContactModel, SmoothLinear};
 use dem_core::{
     Boundary, Cylinder, MeshWall, Particle, PeriodicBox, Plane, PlaneWall, Simulation, TriangleMesh, Vec3, WallFacing,
     WallMotion,

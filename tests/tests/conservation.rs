@@ -7,7 +7,7 @@
 //! = (l_i + l_j − |x_j − x_i|) n̂ × F_t`: zero with Luding's lever arms `l = R − δ/2` (their sum
 //! is the centre distance), and exactly `δ n̂ × F_t` with LAMMPS's `l = R`.
 
-use contact_models::TangentialOrdering;
+use dem_contact::TangentialOrdering;
 use dem_core::{Particle, PeriodicBox, Vec3};
 use dem_tests::{lsd_parameters, simulation};
 use proptest::prelude::*;

@@ -7,10 +7,10 @@
 //! history type is stored and reset by the engine; the record has no serde derives (the
 //! engine needs none: only checkpoints would).
 
-use contact_models::{ContactForce, ContactModel, ContactState, Vec3};
+use dem_contact::{ContactForce, ContactModel, ContactState, Vec3};
 use dem_core::collision::{CollisionOptions, Target, collide};
 use dem_core::{Particle, PeriodicBox, PlaneWall, Simulation, WallFacing, WallMotion};
-use integrators::VelocityVerlet;
+use dem_integrators::VelocityVerlet;
 use std::f64::consts::PI;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -12,7 +12,7 @@
 //! erased and β converges fast there. Weighting the first increment by the overlapped fraction
 //! of the step removes the lead, leaving the smaller errors of the normal force's sampling.
 
-use contact_models::{FirstIncrement, LsdParameters};
+use dem_contact::{FirstIncrement, LsdParameters};
 use dem_tests::{OBLIQUE_IMPACT_SPEED, Partner, lsd_parameters, oblique_collision};
 use std::f64::consts::PI;
 

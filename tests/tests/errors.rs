@@ -6,7 +6,7 @@
 //! (no gravity, no contact) until the first step of contact, so where they are then follows
 //! from `x + v Δt` alone.
 
-use contact_models::{LinearSpringDashpot, LsdParameters};
+use dem_contact::{LinearSpringDashpot, LsdParameters};
 use dem_core::{
     Body, Particle, PeriodicBox, PlaneWall, SetupError, Simulation, SimulationError, Vec3, WallFacing, WallMotion,
 };
@@ -29,7 +29,7 @@ fn bed(
     particles: Vec<Particle>,
     dt: f64,
     threads: usize,
-) -> Simulation<LinearSpringDashpot, integrators::VelocityVerlet> {
+) -> Simulation<LinearSpringDashpot, dem_integrators::VelocityVerlet> {
     Simulation::builder(particles, PeriodicBox::new(20.0, 20.0), model())
         .wall(wall("lid", 50.0, WallFacing::Down))
         .wall(wall("base", 0.0, WallFacing::Up))

@@ -8,7 +8,7 @@
 //! around. Every particle has at most one pair contact, so the order in which pair forces are
 //! summed cannot change any bit, and runs can be compared bit for bit.
 
-use contact_models::ContactModel;
+use dem_contact::ContactModel;
 use dem_core::{Particle, PeriodicBox, Vec3, WallFacing};
 use dem_tests::{
     Model, Sim, lsd, lsd_contact_time, pair_history, particle_bits, simulation, sorted_by_id, static_wall, unit_sphere,

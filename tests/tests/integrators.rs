@@ -16,14 +16,14 @@
 //! 3. An elastic bed's energy drift per scheme, below a bound derived in the test.
 //! 4. Checkpoints (`Simulation::state`/`restore`) continue either scheme bit for bit.
 
-use contact_models::ContactModel;
+use dem_contact::ContactModel;
 use dem_core::collision::{CollisionOptions, Target, collide};
 use dem_core::observer::{ContactEvent, ContactObserver};
 use dem_core::{Particle, PeriodicBox, Simulation, Vec3, WallFacing};
+use dem_integrators::{Gear, GearState, Integrator, VelocityVerlet};
 use dem_tests::{
     MASS, Model, RADIUS, lsd, lsd_contact_time, lsd_damping_coefficient, particle_bits, static_wall, unit_sphere,
 };
-use integrators::{Gear, GearState, Integrator, VelocityVerlet};
 use std::f64::consts::PI;
 
 /// Stiffness of the resting-sphere oscillator (m g/d): equilibrium overlap 1e-3 d.

@@ -8,10 +8,10 @@
 //! `(2/7) m v₀²/2` that friction takes from a sphere set sliding without spin, and the work of
 //! a vibrating base on an elastic sphere resting on it.
 
-use contact_models::ContactModel;
+use dem_contact::ContactModel;
 use dem_core::{EnergyLedger, Particle, PeriodicBox, PlaneWall, Simulation, Vec3, WallFacing, WallMotion};
+use dem_integrators::VelocityVerlet;
 use dem_tests::{Model, ShakenBed, lsd_contact_time, lsd_parameters, particle_bits, static_wall, unit_sphere};
-use integrators::VelocityVerlet;
 use std::f64::consts::TAU;
 
 type Sim = Simulation<Model, VelocityVerlet>;
@@ -132,7 +132,7 @@ fn verlet_residual(particles: &[Particle], start: &[(Vec3, Vec3)], gravity: Vec3
 /// base, which rises as `0.05 sin(2π t)`; spheres 1 and 2 meet obliquely in flight. LSD with
 /// dashpots (e = 0.8), friction μ = 0.3 and κ = 2/7: every channel works. Stepped by
 /// `integrator` at t_c/`steps_per_contact`, the ledger on; returns the simulation and Δt.
-fn three_body_simulation<I: integrators::Integrator>(
+fn three_body_simulation<I: dem_integrators::Integrator>(
     integrator: I,
     steps_per_contact: f64,
 ) -> (Simulation<Model, I>, f64) {
@@ -210,7 +210,7 @@ fn the_books_close_as_dt_squared() {
 #[test]
 fn gear_books_close_to_its_order() {
     let run = |steps_per_contact: f64| {
-        let (mut sim, dt) = three_body_simulation(integrators::Gear::velocity_dependent(), steps_per_contact);
+        let (mut sim, dt) = three_body_simulation(dem_integrators::Gear::velocity_dependent(), steps_per_contact);
         let mut largest = 0.0f64;
         for _ in 0..(0.9 / dt) as usize {
             sim.step().expect("steps");
@@ -338,7 +338,7 @@ fn elastic_energy_is_read_from_the_contacts() {
         let p = sim.particles();
         let contact = dem_core::contact::pair_contact(&model, &p[0], &p[1], &Vec3::new(1.0 - overlap, 0.0, 0.0), 0.0)
             .expect("overlap");
-        let spring = contact_models::TangentialSpring { displacement: Vec3::new(0.0, 2.0e-4, 0.0), started: true };
+        let spring = dem_contact::TangentialSpring { displacement: Vec3::new(0.0, 2.0e-4, 0.0), started: true };
         (contact.state, spring)
     };
     let stored = model.elastic_energy(&state, &history).expect("LSD gives it");

@@ -5,8 +5,8 @@
 
 use dem_core::motion::{Motion, MotionBounds, TableEnd, TableMotion};
 use dem_core::{PeriodicBox, PlaneWall, Simulation, Vec3, WallFacing, WallMotion};
+use dem_integrators::VelocityVerlet;
 use dem_tests::{Model, lsd_contact_time, lsd_parameters, unit_sphere};
-use integrators::VelocityVerlet;
 use std::f64::consts::TAU;
 
 type Sim = Simulation<Model, VelocityVerlet>;

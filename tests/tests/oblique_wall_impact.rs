@@ -15,7 +15,7 @@
 //! `β`, and the tolerances of the `e_w = 0.9644` check below.
 //!
 //! The result is independent of the impact speed only if the wall contact's lever arm is the
-//! radius `R` ([`contact_models::ContactModel::wall_lever_arm`]). With the pair lever arm
+//! radius `R` ([`dem_contact::ContactModel::wall_lever_arm`]). With the pair lever arm
 //! `R − δ/2` the spin-up would fall short by the force-weighted mean of `δ/2R`, about 0.4 % at
 //! `v_n = 50` (peak overlap `5e-3 d`), and `β` by about 5e-3 more.
 

@@ -37,8 +37,8 @@
 //! 1.098, 1.117 for κ = 0.5, 0.75, 1); the intermediate / gross-sliding transition is at
 //! `2χ(1 + e) − e` corrected for the tensile tail and the initial stick (item 2) to 0.1 %.
 
-use contact_models::regime::{self, DEFAULT_MIN_PHASE_FRACTION, Phase};
-use contact_models::{
+use dem_contact::regime::{self, DEFAULT_MIN_PHASE_FRACTION, Phase};
+use dem_contact::{
     CollisionOperator, CollisionQuantities, HertzMindlin, HertzMindlinParameters, Regime, WaltonOperator,
 };
 use dem_core::collision::{SoftCollision, bisect_transition};

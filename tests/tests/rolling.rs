@@ -11,10 +11,10 @@
 //! that forgot to project the relative spin onto the tangent plane would brake the rolling
 //! by `ω_y/|ω|` only and brake the twist too, and fail every test here.
 
-use contact_models::{Composite, ContactModel, NoRolling};
+use dem_contact::{Composite, ContactModel, NoRolling};
 use dem_core::{LatticeBed, Particle, PeriodicBox, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
+use dem_integrators::VelocityVerlet;
 use dem_tests::{Model, lsd_contact_time, lsd_parameters, particle_bits, simulation, static_wall, unit_sphere};
-use integrators::VelocityVerlet;
 use std::f64::consts::PI;
 
 const KN: f64 = 1.0e6;

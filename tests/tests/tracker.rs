@@ -1,17 +1,17 @@
-//! The in-run collision tracker (`analysis::tracker`, fed by the engine's contact events)
+//! The in-run collision tracker (`dem_analysis::tracker`, fed by the engine's contact events)
 //! measures the same collision as the binary-collision driver (`dem_core::collision`): an
 //! oblique wall impact and an oblique pair impact, set up in a full `Simulation` exactly as
 //! the driver sets them up (no gravity, the same initial gap), give the same β, e_n, ψ₁ and
 //! regime. Also: a collision with a third body is flagged non-binary, and the observer does
 //! not change the trajectory.
 
-use analysis::posthoc::{Body, Wall};
-use analysis::tracker::{CollisionTracker, TrackerConfig};
-use contact_models::{ContactModel, Regime};
+use dem_analysis::posthoc::{Body, Wall};
+use dem_analysis::tracker::{CollisionTracker, TrackerConfig};
+use dem_contact::{ContactModel, Regime};
 use dem_core::collision::{CollisionOptions, Target, collide};
 use dem_core::{PeriodicBox, Vec3, WallFacing};
+use dem_integrators::VelocityVerlet;
 use dem_tests::{MASS, RADIUS, Sim, lsd, particle_bits, simulation, sorted_by_id, static_wall, unit_sphere};
-use integrators::VelocityVerlet;
 
 const KN: f64 = 1.0e8;
 const E: f64 = 0.95;

@@ -1,4 +1,4 @@
-//! The collision tracker's bounded force histories (`analysis::tracker`, issue 14):
+//! The collision tracker's bounded force histories (`dem_analysis::tracker`, issue 14):
 //! * the run-length-encoded history ([`ForceHistory`]) replays into the classifier with the
 //!   same phases, bit for bit, as the full per-step history, and so gives the same regime;
 //! * a contact that lasts more than `max_history_steps` (a sphere resting on the base for
@@ -7,12 +7,12 @@
 //!   `unclassified`, counted by `histories_dropped`, while the others are classified as
 //!   without the cap.
 
-use analysis::posthoc::{Body, Wall};
-use analysis::tracker::{
+use dem_analysis::posthoc::{Body, Wall};
+use dem_analysis::tracker::{
     CollisionTracker, ForceHistory, HistoryOutcome, TrackedCollision, TrackerConfig, max_history_steps_for,
 };
-use contact_models::ContactModel;
-use contact_models::regime::{classify, phases};
+use dem_contact::ContactModel;
+use dem_contact::regime::{classify, phases};
 use dem_core::{PeriodicBox, Vec3, WallFacing};
 use dem_tests::{MASS, RADIUS, lsd, simulation, static_wall, unit_sphere};
 use proptest::prelude::*;
@@ -41,7 +41,7 @@ fn history() -> impl Strategy<Value = Vec<(f64, bool)>> {
         .prop_map(|runs| runs.into_iter().flat_map(|(f, s, n)| std::iter::repeat_n((f, s), n)).collect())
 }
 
-/// `contact_models::regime::phases` as `(sliding, duration bits)`.
+/// `dem_contact::regime::phases` as `(sliding, duration bits)`.
 fn phase_bits(samples: impl IntoIterator<Item = (f64, bool)>, dt: f64) -> Vec<(bool, u64)> {
     phases(samples, dt).iter().map(|p| (p.sliding, p.duration.to_bits())).collect()
 }

@@ -8,10 +8,10 @@
 //! skipped, missed or evaluated twice shows as a different contact count at that step and a
 //! trajectory that departs by far more than the rounding of a different summation order.
 
-use contact_models::LsdParameters;
+use dem_contact::LsdParameters;
 use dem_core::{PeriodicBox, PlaneWall, Simulation, Vec3, WallFacing, WallMotion};
+use dem_integrators::VelocityVerlet;
 use dem_tests::{ShakenBed, Sim, particle_bits, sorted_by_id};
-use integrators::VelocityVerlet;
 
 /// A dense bed of 1201 spheres falling onto a shaken base in a 16 d × 16 d box
 /// (`dem_tests::ShakenBed`), with Verlet skin `skin` (d).

@@ -238,7 +238,7 @@ impl Columns {
 /// an error the iterator ends.
 ///
 /// ```
-/// use analysis::dump::{DumpReader, ReadOptions};
+/// use dem_analysis::dump::{DumpReader, ReadOptions};
 ///
 /// let text = "ITEM: TIMESTEP\n5\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp ff\n0 40\n0 40\n0 100\n\
 ///             ITEM: ATOMS id x y z vx vy vz omegax omegay omegaz\n3 1 2 3 0 0 -1 0 0 0\n";
@@ -285,7 +285,7 @@ pub enum LineError {
 /// bounded on any input (`/dev/zero`, a binary file, a sparse file without newlines).
 ///
 /// ```
-/// use analysis::dump::CappedLines;
+/// use dem_analysis::dump::CappedLines;
 ///
 /// let mut lines = CappedLines::new("a,b\r\n1,2\n".as_bytes());
 /// assert_eq!(lines.next_line().unwrap(), Some((1, "a,b")));

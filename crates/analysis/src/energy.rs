@@ -11,7 +11,7 @@ use serde::Serialize;
 /// Energies and centre of mass of the bed at one instant.
 ///
 /// ```
-/// use analysis::EnergySample;
+/// use dem_analysis::EnergySample;
 /// use dem_core::{Particle, Vec3};
 ///
 /// // Two unit spheres moving apart at ±1 along x, with the base's u_b = 2 as the scale.

@@ -36,3 +36,8 @@ pub mod theory;
 pub mod tracker;
 
 pub use energy::EnergySample;
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -15,7 +15,7 @@
 //! and break a line into pieces; parts of a series outside the axis ranges are clipped.
 //!
 //! ```
-//! use analysis::plot::{write_figure, Figure, Series};
+//! use dem_analysis::plot::{write_figure, Figure, Series};
 //!
 //! let figure = Figure {
 //!     title: "Tangential restitution".into(),
@@ -34,7 +34,7 @@
 //! match write_figure(&figure, &dir.join("beta_vs_x")) {
 //!     Ok((png, svg)) => assert!(png.exists() && svg.exists()),
 //!     // A machine without any TrueType font: nothing was written.
-//!     Err(analysis::plot::PlotError::NoFont { .. }) => {}
+//!     Err(dem_analysis::plot::PlotError::NoFont { .. }) => {}
 //!     Err(e) => panic!("{e}"),
 //! }
 //! std::fs::remove_dir_all(&dir).unwrap();

@@ -1,6 +1,6 @@
 //! Post-hoc detection of collisions in a sequence of saved frames (seed Appendix A;
 //! docs/physics.md §7.2), with the paper's quantities of each collision from
-//! [`contact_models::CollisionQuantities::measure`].
+//! [`dem_contact::CollisionQuantities::measure`].
 //!
 //! Conventions (docs/physics.md §7.1): for a pair, `i` is the particle with the smaller id, `j`
 //! the other, `r_ij = x_j − x_i` (minimum image in the periodic `x`, `y`), `r̂ = r_ij/|r_ij|`,
@@ -37,7 +37,7 @@
 //! `e_meas = −(v_ij*·r̂*)/(v_ij·r̂)` with the post-collision normal `r̂*`.
 
 use crate::coordination::{PeriodicXY, for_each_pair_within};
-use contact_models::{CollisionBody, CollisionQuantities};
+use dem_contact::{CollisionBody, CollisionQuantities};
 use dem_core::{Particle, Vec3};
 use std::collections::{HashMap, HashSet};
 

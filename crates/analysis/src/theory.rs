@@ -4,7 +4,7 @@
 //! All quantities are dimensionless: κ = k_t/k_n, `e` the nominal normal restitution.
 //!
 //! ```
-//! use analysis::theory::RegimeTheory;
+//! use dem_analysis::theory::RegimeTheory;
 //!
 //! let t = RegimeTheory { kappa: 0.75, e: 0.95 };
 //! assert!((t.chi() - 1.3125).abs() < 1e-15);

@@ -12,7 +12,7 @@
 //!   contact, and neither was in another contact when it began.
 //! * Regime (with [`TrackerConfig::force_history`]): the force history's stick/slip phases
 //!   while `f_n > 0`, phases of at most `min_phase_fraction` of the contact time merged
-//!   (`contact_models::regime::classify`); the contact time is the number of steps with
+//!   (`dem_contact::regime::classify`); the contact time is the number of steps with
 //!   overlap times Δt.
 //!
 //! * Force histories are kept run-length encoded ([`ForceHistory`]: one entry per stick or slip
@@ -36,12 +36,12 @@
 //! [`TrackerConfig::max_records`]) until [`CollisionTracker::take_records`].
 
 use crate::posthoc::{Body, CollisionRecord, Wall};
-use contact_models::ContactModel;
-use contact_models::regime::{DEFAULT_MIN_PHASE_FRACTION, classify};
-use contact_models::{CollisionBody, CollisionQuantities, Regime};
+use dem_contact::ContactModel;
+use dem_contact::regime::{DEFAULT_MIN_PHASE_FRACTION, classify};
+use dem_contact::{CollisionBody, CollisionQuantities, Regime};
 use dem_core::observer::{ContactEvent, ContactObserver, EventBody, ForceEvent, Partner, PartnerId};
 use dem_core::{Simulation, Vec3};
-use integrators::Integrator;
+use dem_integrators::Integrator;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -171,7 +171,7 @@ impl TrackerConfig {
 }
 
 /// A contact's force history, run-length encoded: the steps the classifier counts (those with
-/// `f_n > 0`, see `contact_models::regime::phases`: every step but those with `f_n <= 0`) as
+/// `f_n > 0`, see `dem_contact::regime::phases`: every step but those with `f_n <= 0`) as
 /// runs of equal sliding flag, one 8-byte entry per run (`count << 1 | sliding`), plus the
 /// number of steps with `f_n > 0` for the contact time. Memory is proportional to the changes
 /// between stick and slip, not to the steps.
@@ -229,7 +229,7 @@ impl ForceHistory {
     }
 
     /// The history replayed step by step as `(normal_force, sliding)` samples for
-    /// `contact_models::regime::classify`: `(1.0, sliding)` for each counted step (the
+    /// `dem_contact::regime::classify`: `(1.0, sliding)` for each counted step (the
     /// classifier reads only the sign of `f_n` and the flag), so its phases accumulate the
     /// same additions of `dt` as from the full history.
     pub fn samples(&self) -> Samples<'_> {
@@ -303,7 +303,7 @@ pub struct TrackedCollision {
 
 impl TrackedCollision {
     /// The name of the regime for CSV and JSON outputs: the classified regime's
-    /// (`contact_models::Regime::name`), `enduring` for a contact that outlasted the
+    /// (`dem_contact::Regime::name`), `enduring` for a contact that outlasted the
     /// force-history bound, else `unclassified`.
     pub fn regime_name(&self) -> &'static str {
         match (self.history, self.regime) {

@@ -24,31 +24,31 @@
 //! it (a file whose frames go back in time, or files that overlap in time) is refused.
 //!
 //! Resources are bounded before anything large is allocated: dumps, `energy.csv` and the run's
-//! other files are read line by line (lines of at most [`analysis::dump::MAX_LINE_BYTES`]),
+//! other files are read line by line (lines of at most [`dem_analysis::dump::MAX_LINE_BYTES`]),
 //! only regular files are read, and the profile's bins ([`MAX_PROFILE_BINS`]) and the time it
 //! takes ([`MAX_PROFILE_WORK`]), the per-block profiles kept for the errors
 //! ([`MAX_BLOCK_BIN_VALUES`]), the collision shell ([`MAX_EPSILON`]) and the overlapping pairs
 //! of a frame ([`MAX_OVERLAPS_PER_ATOM`]) are limited; an input past a limit is refused with a
 //! message that names the option or file, the value and the allowed range. Every output is the
 //! same, byte for byte, for the same input (`collisions.csv` in the order the collisions end,
-//! see [`analysis::posthoc`]).
+//! see [`dem_analysis::posthoc`]).
 
 use crate::build::ResolvedStage;
 use crate::output::atomic_write;
-use analysis::EnergySample;
-use analysis::coordination::{
+use dem_analysis::EnergySample;
+use dem_analysis::coordination::{
     CoordinationOptions, CoordinationStatistics, PeriodicXY, coordination_numbers, for_each_pair_within,
 };
-use analysis::distributions::VelocityDistributions;
-use analysis::dump::{CappedLines, short};
-use analysis::dump::{DumpReader, Frame, ReadOptions};
-use analysis::kinetic_energies::{height_averaged, height_where_dilute, number_weighted};
-use analysis::plot::{Figure, LegendPosition, Series, SeriesKind, write_figure};
-use analysis::posthoc::{Body, CollisionRecord, PosthocConfig, PosthocDetector, PosthocFrame};
-use analysis::profiles::{BaseState, ProfileAccumulator, ProfileBin, ProfileConfig, ProfileContact};
-use analysis::stats::RunningStats;
-use analysis::steady_state::{SteadyStateCriterion, steady_state_onset};
-use analysis::theory::{RegimeTheory, log_space};
+use dem_analysis::distributions::VelocityDistributions;
+use dem_analysis::dump::{CappedLines, short};
+use dem_analysis::dump::{DumpReader, Frame, ReadOptions};
+use dem_analysis::kinetic_energies::{height_averaged, height_where_dilute, number_weighted};
+use dem_analysis::plot::{Figure, LegendPosition, Series, SeriesKind, write_figure};
+use dem_analysis::posthoc::{Body, CollisionRecord, PosthocConfig, PosthocDetector, PosthocFrame};
+use dem_analysis::profiles::{BaseState, ProfileAccumulator, ProfileBin, ProfileConfig, ProfileContact};
+use dem_analysis::stats::RunningStats;
+use dem_analysis::steady_state::{SteadyStateCriterion, steady_state_onset};
+use dem_analysis::theory::{RegimeTheory, log_space};
 use dem_core::Vec3;
 use dem_scenario::registry::Registry;
 use dem_scenario::tables::{
@@ -588,7 +588,7 @@ impl BoxInfo {
 fn energy_onset(path: &Path) -> Result<(Option<u64>, usize), String> {
     let file = open_regular(path, "energy.csv")?;
     let mut lines = CappedLines::new(BufReader::new(file));
-    let at = |e: analysis::dump::LineError| format!("{}: {e}", path.display());
+    let at = |e: dem_analysis::dump::LineError| format!("{}: {e}", path.display());
     let header: Vec<String> =
         lines.next_line().map_err(at)?.map_or("", |(_, l)| l).split(',').map(str::to_string).collect();
     let col = |name: &str| {
@@ -1500,7 +1500,7 @@ fn profile_figures(bins: &[ProfileBin]) -> Vec<(Figure, &'static str)> {
 }
 
 fn distribution_figures(d: &VelocityDistributions) -> Vec<(Figure, &'static str)> {
-    let series = |hs: &[analysis::distributions::Histogram; 3], names: [&str; 3]| {
+    let series = |hs: &[dem_analysis::distributions::Histogram; 3], names: [&str; 3]| {
         hs.iter()
             .zip(names)
             .enumerate()
@@ -1661,7 +1661,7 @@ mod tests {
         let frame = |step| Frame {
             timestep: step,
             time: None,
-            bounds: analysis::dump::BoxBounds { lo: [0.0; 3], hi: [1.0; 3], periodic: [true, true, false] },
+            bounds: dem_analysis::dump::BoxBounds { lo: [0.0; 3], hi: [1.0; 3], periodic: [true, true, false] },
             particles: Vec::new(),
         };
         let p = Path::new("x");

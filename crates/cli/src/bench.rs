@@ -7,11 +7,11 @@
 
 use crate::build::build_lsd;
 use crate::load_scenario;
-use analysis::distributions::VelocityDistributions;
-use analysis::insitu::Sampler;
-use analysis::posthoc::Wall;
-use analysis::profiles::{BaseState, ContactAssignment, ProfileAccumulator, ProfileConfig};
-use analysis::tracker::{CollisionTracker, TrackerConfig};
+use dem_analysis::distributions::VelocityDistributions;
+use dem_analysis::insitu::Sampler;
+use dem_analysis::posthoc::Wall;
+use dem_analysis::profiles::{BaseState, ContactAssignment, ProfileAccumulator, ProfileConfig};
+use dem_analysis::tracker::{CollisionTracker, TrackerConfig};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -335,8 +335,8 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
 
 /// [`ThreadComparison`]: `rounds` rounds of `steps` steps on one thread, then two; leaves the
 /// simulation on `threads` threads.
-fn compare_threads<M: contact_models::ContactModel, B: dem_core::Boundary>(
-    sim: &mut dem_core::Simulation<M, integrators::VelocityVerlet, B>,
+fn compare_threads<M: dem_contact::ContactModel, B: dem_core::Boundary>(
+    sim: &mut dem_core::Simulation<M, dem_integrators::VelocityVerlet, B>,
     rounds: u64,
     steps: u64,
     threads: usize,

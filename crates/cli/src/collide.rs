@@ -2,11 +2,11 @@
 //! project's contact models, in reduced units (d = m = 1; the target is a unit sphere at rest
 //! or a static wall below the moving sphere).
 
-use contact_models::damping::restitution_from_coefficient;
-use contact_models::{ContactModel, FirstIncrement, LsdParameters, NormalDamping, Regime, TangentialOrdering};
+use dem_contact::damping::restitution_from_coefficient;
+use dem_contact::{ContactModel, FirstIncrement, LsdParameters, NormalDamping, Regime, TangentialOrdering};
 use dem_core::Vec3;
 use dem_core::collision::{CollisionOptions, ForceSample, SoftCollision, Target, collide};
-use integrators::{Gear, VelocityVerlet};
+use dem_integrators::{Gear, VelocityVerlet};
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -48,11 +48,11 @@ impl ModelChoice {
 #[derive(Clone, Debug)]
 pub enum BuiltModel {
     /// LSD.
-    Lsd(contact_models::LinearSpringDashpot),
+    Lsd(dem_contact::LinearSpringDashpot),
     /// Hertz–Mindlin.
-    HertzMindlin(contact_models::HertzMindlin),
+    HertzMindlin(dem_contact::HertzMindlin),
     /// Walton.
-    Walton(contact_models::WaltonOperator),
+    Walton(dem_contact::WaltonOperator),
 }
 
 /// What the moving sphere hits.
@@ -208,7 +208,7 @@ pub enum CollideError {
     Collision(#[from] dem_core::collision::CollisionError),
     /// The model rejected a parameter.
     #[error("{0}")]
-    Parameter(#[from] contact_models::ParameterError),
+    Parameter(#[from] dem_contact::ParameterError),
 }
 
 fn range(option: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<(), CollideError> {
@@ -304,11 +304,11 @@ impl ModelArgs {
         Ok(match self.model {
             ModelChoice::Lsd => BuiltModel::Lsd(self.lsd()?),
             ModelChoice::HertzMindlin => {
-                let material = contact_models::hertz::ElasticMaterial {
+                let material = dem_contact::hertz::ElasticMaterial {
                     youngs_modulus: self.young.unwrap_or(f64::NAN),
                     poisson_ratio: self.poisson.unwrap_or(f64::NAN),
                 };
-                let mut p = contact_models::HertzMindlinParameters::from_materials(
+                let mut p = dem_contact::HertzMindlinParameters::from_materials(
                     material,
                     material,
                     self.nominal_restitution(),
@@ -318,7 +318,7 @@ impl ModelArgs {
                 p.first_increment = self.first_increment();
                 BuiltModel::HertzMindlin(p.build()?)
             }
-            ModelChoice::Walton => BuiltModel::Walton(contact_models::WaltonOperator::new(
+            ModelChoice::Walton => BuiltModel::Walton(dem_contact::WaltonOperator::new(
                 self.nominal_restitution(),
                 self.beta0.unwrap_or(f64::NAN),
                 self.mu,
@@ -358,7 +358,7 @@ impl ModelArgs {
         }
     }
 
-    fn lsd(&self) -> Result<contact_models::LinearSpringDashpot, CollideError> {
+    fn lsd(&self) -> Result<dem_contact::LinearSpringDashpot, CollideError> {
         let damping = match self.damping {
             Some(c) => NormalDamping::Coefficient(c),
             None => NormalDamping::Restitution(self.en.unwrap_or(0.95)),
@@ -519,16 +519,16 @@ fn soft<M: ContactModel>(
 /// Applies Walton's operator to the collision `args` describes, as a [`SoftCollision`] with
 /// no duration and no history.
 fn hard(
-    operator: &contact_models::WaltonOperator,
+    operator: &dem_contact::WaltonOperator,
     args: &ModelArgs,
     velocity: Vec3,
     angular_velocity: Vec3,
 ) -> (SoftCollision, Regime) {
-    use contact_models::CollisionOperator;
-    let moving = contact_models::CollisionBody::solid_sphere(0.5, 1.0, velocity, angular_velocity);
+    use dem_contact::CollisionOperator;
+    let moving = dem_contact::CollisionBody::solid_sphere(0.5, 1.0, velocity, angular_velocity);
     let target = match args.target {
-        TargetChoice::Sphere => contact_models::CollisionBody::solid_sphere(0.5, 1.0, Vec3::zeros(), Vec3::zeros()),
-        TargetChoice::Wall => contact_models::CollisionBody::wall(Vec3::zeros()),
+        TargetChoice::Sphere => dem_contact::CollisionBody::solid_sphere(0.5, 1.0, Vec3::zeros(), Vec3::zeros()),
+        TargetChoice::Wall => dem_contact::CollisionBody::wall(Vec3::zeros()),
     };
     let normal = Vec3::new(0.0, 0.0, -1.0);
     let outcome = operator.collide(&moving, &target, &normal);
@@ -657,7 +657,7 @@ pub fn sweep_csv(rows: &[CollideReport], with_model: bool) -> String {
     s
 }
 
-use analysis::theory::{RegimeTheory as Theory, log_space};
+use dem_analysis::theory::{RegimeTheory as Theory, log_space};
 
 /// Draws `<stem>_beta_x` and `<stem>_psi2_psi1` (PNG and SVG) next to the sweep CSV `csv`, with
 /// Walton's sliding line, the Maw boundaries ψ₁ = 1 and ψ₁ = 4χ − 1, and for κ = 2/7 the
@@ -666,8 +666,8 @@ pub fn write_sweep_figures(
     rows: &[CollideReport],
     args: &ModelArgs,
     csv: &std::path::Path,
-) -> Result<Vec<std::path::PathBuf>, analysis::plot::PlotError> {
-    use analysis::plot::{Figure, LegendPosition, Series, write_figure};
+) -> Result<Vec<std::path::PathBuf>, dem_analysis::plot::PlotError> {
+    use dem_analysis::plot::{Figure, LegendPosition, Series, write_figure};
     let theory = Theory { kappa: args.kappa(), e: args.nominal_restitution() };
     let stem = csv.with_extension("");
     let stem_name = stem.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
@@ -936,8 +936,8 @@ pub fn write_convergence_figures(
     rows: &[ConvergenceRow],
     args: &ModelArgs,
     dir: &std::path::Path,
-) -> Result<Vec<std::path::PathBuf>, analysis::plot::PlotError> {
-    use analysis::plot::{Figure, LegendPosition, Series, write_figure};
+) -> Result<Vec<std::path::PathBuf>, dem_analysis::plot::PlotError> {
+    use dem_analysis::plot::{Figure, LegendPosition, Series, write_figure};
     let mut written = Vec::new();
     for (option, file) in [
         (FirstIncrementChoice::Full, "convergence_full"),

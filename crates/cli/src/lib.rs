@@ -23,3 +23,8 @@ pub use dem_scenario::{
     LoadError, build, checkpoint, driver, limits, load_motions_and_walls, load_scenario, motion_spec, output, progress,
     registry, run, rundir, scenario, signals, start, tables, validate, walls_spec,
 };
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -3,9 +3,9 @@
 //! an unknown scheme is refused naming the key, the value and the allowed values; `dem
 //! collide --integrator gear` runs.
 
-use contact_models::{ContactModel, LinearSpringDashpot};
 use dem_cli::checkpoint::{CHECKPOINT_FILE, decode, decode_head};
-use integrators::GearState;
+use dem_contact::{ContactModel, LinearSpringDashpot};
+use dem_integrators::GearState;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -64,7 +64,7 @@ every_minutes = 0.0
 fn state_bytes(dir: &Path) -> Vec<u8> {
     let path = dir.join(CHECKPOINT_FILE);
     let bytes = std::fs::read(&path).unwrap();
-    let (head, state) = decode::<History, GearState, contact_models::WallLawHistory<History>>(&bytes, &path).unwrap();
+    let (head, state) = decode::<History, GearState, dem_contact::WallLawHistory<History>>(&bytes, &path).unwrap();
     assert_eq!(head.integrator, "gear");
     assert_eq!(state.body_states.len(), state.particles.len());
     assert!(state.body_states.iter().any(|s| s.jerk != dem_core::Vec3::zeros()), "Gear's state was not saved");

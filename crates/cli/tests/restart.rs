@@ -2,8 +2,8 @@
 //! SIGKILL at arbitrary moments and resumed, ends in exactly the state and outputs of an
 //! uninterrupted run; damaged checkpoints are refused with a clear message.
 
-use contact_models::{ContactModel, LinearSpringDashpot};
 use dem_cli::checkpoint::{CHECKPOINT_FILE, PREVIOUS_CHECKPOINT_FILE, decode};
+use dem_contact::{ContactModel, LinearSpringDashpot};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
@@ -71,7 +71,7 @@ fn run_ok(cmd: &mut Command) -> Output {
 fn state_bytes(dir: &Path) -> Vec<u8> {
     let path = dir.join(CHECKPOINT_FILE);
     let bytes = std::fs::read(&path).unwrap();
-    let (head, state) = decode::<History, (), contact_models::WallLawHistory<History>>(&bytes, &path).unwrap();
+    let (head, state) = decode::<History, (), dem_contact::WallLawHistory<History>>(&bytes, &path).unwrap();
     assert_eq!(head.position.stage, 2, "the run in {} did not finish", dir.display());
     assert!(
         state.pair_histories.iter().any(|h| *h != History::default()),

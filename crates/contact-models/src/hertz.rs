@@ -23,7 +23,7 @@
 //! # Example
 //!
 //! ```
-//! use contact_models::{ContactModel, ContactState, ElasticMaterial, HertzMindlinParameters, Vec3};
+//! use dem_contact::{ContactModel, ContactState, ElasticMaterial, HertzMindlinParameters, Vec3};
 //!
 //! // 5 mm glass in reduced units (pressure unit m g / d² ≈ 64 Pa): E ≈ 63 GPa ≈ 1e9.
 //! let glass = ElasticMaterial { youngs_modulus: 1.0e9, poisson_ratio: 0.22 };

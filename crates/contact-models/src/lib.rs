@@ -29,7 +29,7 @@
 //! # Implementing a model
 //!
 //! ```
-//! use contact_models::{ContactForce, ContactModel, ContactState, Vec3};
+//! use dem_contact::{ContactForce, ContactModel, ContactState, Vec3};
 //!
 //! /// A frictionless linear spring, F_n = k δ, with a viscous resistance to relative rolling,
 //! /// C = −γ ω_r (ω_r: the relative spin less its twisting part). No history, so no serde.
@@ -316,3 +316,8 @@ pub enum ParameterError {
 pub(crate) fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<(), ParameterError> {
     if ok && value.is_finite() { Ok(()) } else { Err(ParameterError::OutOfRange { name, value, allowed }) }
 }
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

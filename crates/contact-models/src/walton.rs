@@ -58,7 +58,7 @@ pub const SOLID_SPHERE_MASS_RATIO: f64 = 3.5;
 /// `X = (7/2)(0.5)(1.95)(50/100) = 1.70625`, so `β = 0.70625`.
 ///
 /// ```
-/// use contact_models::{CollisionBody, CollisionOperator, Vec3, WaltonOperator};
+/// use dem_contact::{CollisionBody, CollisionOperator, Vec3, WaltonOperator};
 ///
 /// let walton = WaltonOperator::new(0.95, 1.0, 0.5).unwrap();
 /// let sphere = CollisionBody::solid_sphere(0.5, 1.0, Vec3::new(-100.0, 0.0, -50.0), Vec3::zeros());

@@ -75,7 +75,7 @@ fn dense() -> PaperBed {
         })
         .collect();
     let mut settled = PaperBed::builder(particles, *sim.domain(), *sim.model())
-        .integrator(integrators::VelocityVerlet)
+        .integrator(dem_integrators::VelocityVerlet)
         .walls(walls)
         .gravity(sim.gravity())
         .skin(0.1)

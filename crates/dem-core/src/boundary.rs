@@ -11,7 +11,7 @@
 
 use crate::Vec3;
 use crate::motion::Motion;
-use contact_models::ContactModel;
+use dem_contact::ContactModel;
 use parry3d_f64::shape::HalfSpace;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -201,7 +201,7 @@ pub struct Touch {
 /// contact law sees `m* = m`, `R* = R` and the slip of the particle against the wall's velocity.
 ///
 /// ```
-/// use contact_models::{ContactModel, SmoothLinear};
+/// use dem_contact::{ContactModel, SmoothLinear};
 /// use dem_core::{Boundary, Touch, Vec3, WallMotion, WallState};
 ///
 /// /// A sphere the particles stay outside of, fixed at the origin (radius in lengths).
@@ -387,7 +387,7 @@ mod tests {
     fn distance_matches_parry() {
         use parry3d_f64::query::PointQuery;
         for facing in [WallFacing::Up, WallFacing::Down] {
-            let model = contact_models::SmoothLinear::elastic(1e5).unwrap();
+            let model = dem_contact::SmoothLinear::elastic(1e5).unwrap();
             let wall = PlaneWall { name: "w".into(), height: 2.0, facing, motion: WallMotion::Fixed, model };
             let state = wall.state(0.0);
             let shape = wall.half_space();

@@ -1,6 +1,6 @@
 //! The isolated binary collision of a soft contact law: a moving sphere hits a sphere or a
-//! wall, integrated with a given integrator ([`VelocityVerlet`](integrators::VelocityVerlet)
-//! or [`Gear`](integrators::Gear)) and the project's contact kinematics until separation.
+//! wall, integrated with a given integrator ([`VelocityVerlet`](dem_integrators::VelocityVerlet)
+//! or [`Gear`](dem_integrators::Gear)) and the project's contact kinematics until separation.
 //!
 //! Geometry: the target (sphere centre or wall plane) is at the origin and the moving sphere
 //! starts above it, offset upstream by its tangential travel during the approach, so that
@@ -12,15 +12,15 @@
 //! overlap, not by counting steps (docs/physics.md §5.3).
 //!
 //! ```
-//! use contact_models::{LsdParameters, NormalDamping};
+//! use dem_contact::{LsdParameters, NormalDamping};
 //! use dem_core::collision::{collide, CollisionOptions, Target};
 //! use dem_core::Vec3;
-//! use integrators::VelocityVerlet;
+//! use dem_integrators::VelocityVerlet;
 //!
 //! let mut p = LsdParameters::paper();
 //! p.normal_damping = NormalDamping::Restitution(0.95);
 //! let model = p.build().unwrap();
-//! let t_c = contact_models::ContactModel::contact_time(&model, 1.0, 0.5, 0.0); // sphere–wall
+//! let t_c = dem_contact::ContactModel::contact_time(&model, 1.0, 0.5, 0.0); // sphere–wall
 //! let options = CollisionOptions::new(t_c / 200.0);
 //! let c = collide(&model, &VelocityVerlet, 0.5, 1.0, Vec3::new(0.0, 0.0, -0.01), Vec3::zeros(), Target::Wall, &options).unwrap();
 //! let q = c.quantities(0.75, 0.5, 0.95);
@@ -32,9 +32,9 @@ use crate::Vec3;
 use crate::boundary::Touch;
 use crate::contact::{pair_contact, pair_loads, wall_contact, wall_loads};
 use crate::particle::Particle;
-use contact_models::regime::{self, Regime};
-use contact_models::{CollisionBody, CollisionQuantities, ContactModel};
-use integrators::Integrator;
+use dem_contact::regime::{self, Regime};
+use dem_contact::{CollisionBody, CollisionQuantities, ContactModel};
+use dem_integrators::Integrator;
 
 /// What the moving sphere hits.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -246,7 +246,7 @@ pub fn collide<M: ContactModel, I: Integrator>(
     let wall_velocity = Vec3::zeros();
     let before = (body_of(&moving), partner.as_ref().map_or(CollisionBody::wall(Vec3::zeros()), body_of));
     let slip_before = {
-        let g = contact_models::collision::contact_velocity(&before.0, &before.1, &normal);
+        let g = dem_contact::collision::contact_velocity(&before.0, &before.1, &normal);
         g - g.dot(&normal) * normal
     };
     let slip_direction = if slip_before.norm() > 0.0 { slip_before / slip_before.norm() } else { Vec3::zeros() };
@@ -336,8 +336,8 @@ fn record(
     samples: &mut Vec<ForceSample>,
     options: &CollisionOptions,
     time: f64,
-    state: &contact_models::ContactState,
-    force: &contact_models::ContactForce,
+    state: &dem_contact::ContactState,
+    force: &dem_contact::ContactForce,
     slip_direction: &Vec3,
 ) {
     if !options.record_history {

@@ -5,7 +5,7 @@
 use crate::Vec3;
 use crate::boundary::Touch;
 use crate::particle::Particle;
-use contact_models::{ContactForce, ContactModel, ContactPartner, ContactState};
+use dem_contact::{ContactForce, ContactModel, ContactPartner, ContactState};
 
 /// A pair contact ready for the contact law: the state and the two lever arms (length).
 #[derive(Clone, Copy, Debug, PartialEq)]

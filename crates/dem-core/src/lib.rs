@@ -11,7 +11,7 @@
 //! no walls, gravity `(0, 0, −1)`, skin 0.1 × the largest diameter, `Δt = t_c/50`, one thread).
 //!
 //! ```
-//! use contact_models::LsdParameters;
+//! use dem_contact::LsdParameters;
 //! use dem_core::{Particle, PeriodicBox, Simulation, Vec3};
 //!
 //! let model = LsdParameters::paper().build().unwrap();
@@ -71,3 +71,8 @@ pub use state::{RestoreError, SimulationState};
 
 /// Three-vector of `f64` used at every API.
 pub type Vec3 = nalgebra::Vector3<f64>;
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

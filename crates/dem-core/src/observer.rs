@@ -9,7 +9,7 @@
 //! A contact *begins* at the first step whose force computation finds the bodies overlapping
 //! with a fresh contact history, and *ends* at the first step that finds them apart with a
 //! loaded one. Events therefore need a contact law that keeps a history
-//! ([`ContactModel::has_history`](contact_models::ContactModel::has_history)); with one that
+//! ([`ContactModel::has_history`](dem_contact::ContactModel::has_history)); with one that
 //! does not, no events are emitted.
 //!
 //! **Velocities in events.** Inside a step the engine holds the integrator's intermediate
@@ -17,7 +17,7 @@
 //! for Gear. The bodies of an event carry the full-step state that collision analysis wants
 //! (docs/physics.md §7.2): for a begin event, the state at the end of the last step *before* the
 //! bodies touched; for an end event, the state at the end of the first step *after* they
-//! separated. The integrator reconstructs both ([`integrators::Integrator::full_step`]),
+//! separated. The integrator reconstructs both ([`dem_integrators::Integrator::full_step`]),
 //! assuming for an end event that the body felt only gravity in that step (no other contact):
 //! exact, up to rounding, for the binary collisions of a dilute bed; a tracker that flags
 //! collisions with a third body as non-binary knows which records to trust.
@@ -188,13 +188,13 @@ impl ContactObserver for NoObserver {
 }
 
 /// Full-step state of a body from the state the engine holds inside step `n` (module docs),
-/// reconstructed by the integrator ([`integrators::Integrator::full_step`]): `before = true`
+/// reconstructed by the integrator ([`dem_integrators::Integrator::full_step`]): `before = true`
 /// gives the end of step `n − 1`, `false` the end of step `n` assuming only gravity acted.
 /// For velocity Verlet (half-step velocities held) that is `(x − v Δt, v − g Δt/2)` and
 /// `(x, v + g Δt/2)`; for Gear (predicted values held) the predictor run back by `Δt`, and
 /// the corrector for the force `m g`.
 #[inline]
-pub(crate) fn full_step_body<I: integrators::Integrator>(
+pub(crate) fn full_step_body<I: dem_integrators::Integrator>(
     integrator: &I,
     p: &crate::Particle,
     state: &I::BodyState,
@@ -202,9 +202,12 @@ pub(crate) fn full_step_body<I: integrators::Integrator>(
     dt: f64,
     before: bool,
 ) -> EventBody {
-    let held =
-        integrators::Kinematics { position: p.position, velocity: p.velocity, angular_velocity: p.angular_velocity };
-    let end = if before { integrators::StepEnd::Previous } else { integrators::StepEnd::Current };
+    let held = dem_integrators::Kinematics {
+        position: p.position,
+        velocity: p.velocity,
+        angular_velocity: p.angular_velocity,
+    };
+    let end = if before { dem_integrators::StepEnd::Previous } else { dem_integrators::StepEnd::Current };
     let full = integrator.full_step(&held, state, gravity, dt, end);
     EventBody {
         id: p.id,

@@ -87,8 +87,8 @@ impl Particle {
 
     /// The integrator's view of this particle.
     #[inline(always)]
-    pub fn body(&mut self) -> integrators::BodyMut<'_> {
-        integrators::BodyMut {
+    pub fn body(&mut self) -> dem_integrators::BodyMut<'_> {
+        dem_integrators::BodyMut {
             position: &mut self.position,
             velocity: &mut self.velocity,
             angular_velocity: &mut self.angular_velocity,

@@ -7,7 +7,7 @@
 use crate::Vec3;
 use crate::boundary::{Boundary, PlaneWall, Touch, WallMotion, WallState};
 use crate::mesh::TriangleMesh;
-use contact_models::ContactModel;
+use dem_contact::ContactModel;
 use std::sync::Arc;
 
 /// Errors in a boundary's geometry.
@@ -323,7 +323,7 @@ impl<L> AnyWall<L> {
 mod tests {
     use super::*;
     use crate::boundary::WallFacing;
-    use contact_models::SmoothLinear;
+    use dem_contact::SmoothLinear;
 
     fn law() -> SmoothLinear {
         SmoothLinear::elastic(1e5).unwrap()

@@ -31,8 +31,8 @@ use crate::domain::PeriodicBox;
 use crate::neighbour::NeighbourList;
 use crate::particle::Particle;
 use crate::pool::StepPool;
-use contact_models::ContactModel;
-use integrators::Integrator;
+use dem_contact::ContactModel;
+use dem_integrators::Integrator;
 
 mod builder;
 mod errors;
@@ -81,9 +81,9 @@ pub struct StepStatistics {
 /// Built with [`Simulation::builder`] ([`SimulationBuilder`]: defaults for what is rarely set).
 ///
 /// ```
-/// use contact_models::LsdParameters;
+/// use dem_contact::LsdParameters;
 /// use dem_core::{Particle, PeriodicBox, PlaneWall, Simulation, Vec3, WallFacing, WallMotion};
-/// use integrators::VelocityVerlet;
+/// use dem_integrators::VelocityVerlet;
 ///
 /// let model = LsdParameters::paper().build().unwrap();
 /// let base = PlaneWall { name: "base".into(), height: 0.0, facing: WallFacing::Up,

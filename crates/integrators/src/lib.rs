@@ -16,7 +16,7 @@
 //! predictor–corrector (five values for translation, four for rotation).
 //!
 //! ```
-//! use integrators::{BodyMut, Integrator, VelocityVerlet, Vec3};
+//! use dem_integrators::{BodyMut, Integrator, VelocityVerlet, Vec3};
 //!
 //! // A unit mass falling under unit gravity from rest for 1 time unit: exact for Verlet.
 //! let (mut x, mut v, mut w) = (Vec3::zeros(), Vec3::zeros(), Vec3::zeros());
@@ -266,3 +266,8 @@ mod tests {
         assert!((w.y - 20.0).abs() < 1e-12);
     }
 }
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

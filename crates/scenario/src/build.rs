@@ -3,16 +3,16 @@
 use crate::scenario::{FirstIncrement, Scenario, ScenarioError, Tangential};
 use crate::validate::min_diameter;
 use crate::walls_spec::{WallKind, WallLawKind, WallSpec};
-use contact_models::{
+use dem_contact::{
     ContactModel, ElasticMaterial, FrictionBound, HertzMindlin, HertzMindlinParameters, LinearSpringDashpot,
     LsdParameters, NormalDamping, TangentialOrdering, tangential::FirstIncrement as ModelFirstIncrement,
 };
-use contact_models::{SmoothLinear, WallLaw};
+use dem_contact::{SmoothLinear, WallLaw};
 use dem_core::{
     AnyWall, Boundary, Cylinder, LatticeBed, MeshWall, PeriodicBox, PlacementError, Plane, PlaneWall, Rng, Simulation,
     Vec3, WallFacing, WallMotion,
 };
-use integrators::{Integrator, VelocityVerlet};
+use dem_integrators::{Integrator, VelocityVerlet};
 use std::f64::consts::PI;
 
 /// One stage with its time step and length resolved.
@@ -174,13 +174,13 @@ pub fn overridden_lsd(s: &Scenario, b: &ContactOverrides) -> LsdParameters {
 
 /// The lid's law: smooth (frictionless, no rolling friction) and elastic, of stiffness
 /// `lid.kn` (default `contact.kn`).
-pub fn lid_law(s: &Scenario) -> Result<SmoothLinear, contact_models::ParameterError> {
+pub fn lid_law(s: &Scenario) -> Result<SmoothLinear, dem_contact::ParameterError> {
     SmoothLinear::elastic(s.lid.kn.unwrap_or(s.contact.kn))
 }
 
 /// The smooth law of a `[[walls]]` entry: `kn` (default `contact.kn`) and its damping keys
 /// (default restitution 1, elastic).
-fn smooth_law(s: &Scenario, spec: &WallSpec) -> Result<SmoothLinear, contact_models::ParameterError> {
+fn smooth_law(s: &Scenario, spec: &WallSpec) -> Result<SmoothLinear, dem_contact::ParameterError> {
     let damping = if spec.restitution.is_some() || spec.damping.is_some() || spec.gamma_n.is_some() {
         damping_of(spec.restitution, spec.damping, spec.gamma_n)
     } else {
@@ -190,12 +190,12 @@ fn smooth_law(s: &Scenario, spec: &WallSpec) -> Result<SmoothLinear, contact_mod
 }
 
 /// A law's parameter error as a scenario error.
-pub(crate) fn model_error(source: &str, e: contact_models::ParameterError) -> ScenarioError {
+pub(crate) fn model_error(source: &str, e: dem_contact::ParameterError) -> ScenarioError {
     ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() }
 }
 
 /// A `[[walls]]` entry's law error, naming the entry.
-fn wall_model_error(source: &str, index: usize, e: contact_models::ParameterError) -> ScenarioError {
+fn wall_model_error(source: &str, index: usize, e: dem_contact::ParameterError) -> ScenarioError {
     ScenarioError::Inconsistent { source_name: source.into(), message: format!("{}: {e}", WallSpec::key(index)) }
 }
 
@@ -207,7 +207,7 @@ pub use crate::registry::Laws;
 pub fn wall_laws<M>(
     s: &Scenario,
     source: &str,
-    particle_law: impl Fn(&WallSpec) -> Result<M, contact_models::ParameterError>,
+    particle_law: impl Fn(&WallSpec) -> Result<M, dem_contact::ParameterError>,
 ) -> Result<Vec<WallLaw<M>>, ScenarioError> {
     let law = |spec: &WallSpec| match spec.law {
         WallLawKind::Particle => particle_law(spec).map(WallLaw::Model),

@@ -29,9 +29,9 @@ use std::path::{Path, PathBuf};
 
 /// An integrator whose per-body state a checkpoint can hold (serialisable); every scheme of
 /// the `dem` tool is one.
-pub trait CheckpointIntegrator: integrators::Integrator<BodyState: Serialize + DeserializeOwned> {}
+pub trait CheckpointIntegrator: dem_integrators::Integrator<BodyState: Serialize + DeserializeOwned> {}
 
-impl<I: integrators::Integrator<BodyState: Serialize + DeserializeOwned>> CheckpointIntegrator for I {}
+impl<I: dem_integrators::Integrator<BodyState: Serialize + DeserializeOwned>> CheckpointIntegrator for I {}
 
 /// File name of the latest checkpoint.
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
@@ -107,9 +107,9 @@ pub struct CheckpointHead {
     /// The run's position.
     pub position: RunPosition,
     /// The in-run collision tracker (its contacts in progress), if tracking.
-    pub tracker: Option<analysis::tracker::CollisionTracker>,
+    pub tracker: Option<dem_analysis::tracker::CollisionTracker>,
     /// The in-situ profile and distribution accumulators, if sampling.
-    pub sampler: Option<analysis::insitu::Sampler>,
+    pub sampler: Option<dem_analysis::insitu::Sampler>,
 }
 
 /// Why a checkpoint cannot be used.
@@ -288,7 +288,7 @@ mod tests {
     use super::*;
     use dem_core::{Particle, StepStatistics, Vec3};
 
-    fn sample() -> (CheckpointHead, SimulationState<[f64; 3], integrators::GearState>) {
+    fn sample() -> (CheckpointHead, SimulationState<[f64; 3], dem_integrators::GearState>) {
         let head = CheckpointHead {
             dem_version: "test".into(),
             identity: crate::rundir::RunIdentity::new("name = 'x'\n"),
@@ -322,14 +322,14 @@ mod tests {
             step: 17,
             neighbour_builds: 2,
             statistics: StepStatistics::default(),
-            body_states: vec![integrators::GearState {
+            body_states: vec![dem_integrators::GearState {
                 acceleration: Vec3::new(1.0 / 3.0, -0.0, 1e-300),
                 angular_snap: Vec3::new(f64::MAX, -7.0, 0.1),
                 ..Default::default()
             }],
             ledger: Some(dem_core::LedgerState {
                 blocks: [dem_core::LedgerBlock::default(); 2],
-                initial_elastic: Some(contact_models::ElasticEnergy { normal: 1.0 / 3.0, tangential: 1e-300 }),
+                initial_elastic: Some(dem_contact::ElasticEnergy { normal: 1.0 / 3.0, tangential: 1e-300 }),
                 initial_mechanical: -0.1 - 0.2,
             }),
         };
@@ -340,7 +340,7 @@ mod tests {
     fn round_trip_is_bit_exact() {
         let (head, state) = sample();
         let bytes = encode(&head, &state).unwrap();
-        let (h, s) = decode::<[f64; 3], integrators::GearState, [f64; 3]>(&bytes, Path::new("x")).unwrap();
+        let (h, s) = decode::<[f64; 3], dem_integrators::GearState, [f64; 3]>(&bytes, Path::new("x")).unwrap();
         assert_eq!(h.position, head.position);
         assert_eq!((h.model, h.scenario, h.integrator), (head.model, head.scenario, head.integrator));
         assert_eq!((h.identity, h.threads), (head.identity, head.threads));
@@ -357,7 +357,7 @@ mod tests {
         // Every truncation.
         for n in 0..bytes.len() {
             assert!(
-                decode::<[f64; 3], integrators::GearState, [f64; 3]>(&bytes[..n], path).is_err(),
+                decode::<[f64; 3], dem_integrators::GearState, [f64; 3]>(&bytes[..n], path).is_err(),
                 "truncated to {n} bytes"
             );
         }
@@ -365,19 +365,19 @@ mod tests {
         for k in HEADER_LEN..bytes.len() {
             let mut b = bytes.clone();
             b[k] ^= 0x10;
-            let e = decode::<[f64; 3], integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
+            let e = decode::<[f64; 3], dem_integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
             assert!(e.contains("checksum"), "{e}");
         }
         let mut b = bytes.clone();
         b[8] = 99;
-        let e = decode::<[f64; 3], integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
+        let e = decode::<[f64; 3], dem_integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
         assert!(e.contains("format version 99"), "{e}");
         // A file of the previous version (6: before each wall had its own law) is refused with
         // a message naming both versions.
         b[8..12].copy_from_slice(&6u32.to_le_bytes());
-        let e = decode::<[f64; 3], integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
+        let e = decode::<[f64; 3], dem_integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
         assert!(e.contains("format version 6") && e.contains("reads version 7"), "{e}");
-        let e = decode::<[f64; 3], integrators::GearState, [f64; 3]>(b"not a checkpoint at all, just text", path)
+        let e = decode::<[f64; 3], dem_integrators::GearState, [f64; 3]>(b"not a checkpoint at all, just text", path)
             .unwrap_err()
             .to_string();
         assert!(e.contains("header"), "{e}");

@@ -18,7 +18,7 @@ use crate::rundir::{
 };
 use crate::scenario::{Scenario, Scheme, parse_scenario};
 use crate::signals::StopRequest;
-use contact_models::ContactModel;
+use dem_contact::ContactModel;
 use dem_core::ContactObserver;
 use std::path::{Path, PathBuf};
 

@@ -133,3 +133,8 @@ pub enum LoadError {
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
 }
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -12,7 +12,7 @@
 //! estimated for the resting bed of 100 spheres, 56 MB of 130 MB for two cycles of the default
 //! preset, 652 MB of 3.96 GB for 102 400 spheres with collision tracking, 27 MB of 1.20 GB for a
 //! shortened paper preset (whose estimate is mostly the tracker's cap of
-//! [`analysis::tracker::DEFAULT_MAX_HISTORY_RUNS`] history entries, which a fluidised bed
+//! [`dem_analysis::tracker::DEFAULT_MAX_HISTORY_RUNS`] history entries, which a fluidised bed
 //! never nears).
 //! [`check`] refuses a scenario whose estimate exceeds `limits.memory_gb` or whose stages plan
 //! more than `limits.total_steps` steps, naming the estimate, its largest term and the keys that
@@ -23,8 +23,8 @@
 use crate::build::{base_period, planned_stage_steps};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::validate::{max_diameter, number};
-use analysis::posthoc::Wall;
-use analysis::tracker::{
+use dem_analysis::posthoc::Wall;
+use dem_analysis::tracker::{
     DEFAULT_HISTORY_CONTACT_TIMES, DEFAULT_MAX_HISTORY_RUNS, TrackerConfig, max_history_steps_for,
 };
 use std::fmt;
@@ -117,13 +117,13 @@ pub struct ResourceEstimate {
     /// wall contact each (0 without collision tracking).
     pub tracked_contacts: f64,
     /// Steps of force history a contact in progress keeps at most
-    /// ([`analysis::tracker::DEFAULT_HISTORY_CONTACT_TIMES`] contact times at the finest time
+    /// ([`dem_analysis::tracker::DEFAULT_HISTORY_CONTACT_TIMES`] contact times at the finest time
     /// step of the tracked stages, at most that stage's length; 0 without force histories).
-    /// All contacts together hold at most [`analysis::tracker::DEFAULT_MAX_HISTORY_RUNS`]
+    /// All contacts together hold at most [`dem_analysis::tracker::DEFAULT_MAX_HISTORY_RUNS`]
     /// entries.
     pub history_steps_per_contact: f64,
     /// The collision tracker: contacts in progress with their force histories, and the
-    /// completed records of a chunk ([`analysis::tracker::TrackerConfig::memory_bound_bytes`];
+    /// completed records of a chunk ([`dem_analysis::tracker::TrackerConfig::memory_bound_bytes`];
     /// bytes).
     pub tracker_bytes: f64,
     /// The part of `tracker_bytes` a checkpoint saves: the contacts in progress (bytes).
@@ -250,7 +250,7 @@ pub fn estimate_at(s: &Scenario, contact_time: Option<f64>) -> ResourceEstimate 
     let d_max = max_diameter(s);
     let skin = s.neighbour.skin;
     let record = size_of::<dem_core::Particle>() as f64;
-    let history = size_of::<contact_models::tangential::TangentialSpring>() as f64;
+    let history = size_of::<dem_contact::tangential::TangentialSpring>() as f64;
     let pair = size_of::<dem_core::Pair>() as f64;
     let walls = 2.0;
 

@@ -14,7 +14,7 @@
 //! sinusoid gives exactly the motion of `base.amplitude`, `frequency` and `phase`, bit for bit.
 
 use crate::scenario::ScenarioError;
-use analysis::dump::CappedLines;
+use dem_analysis::dump::CappedLines;
 use dem_core::motion::{Harmonic, Harmonics, Sinusoid, TableEnd, TableMotion};
 use dem_core::{Vec3, WallMotion};
 use serde::{Deserialize, Serialize};
@@ -150,7 +150,7 @@ fn read_table(path: &Path) -> Result<(Vec<f64>, Vec<f64>), String> {
     }
     let file = std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let mut lines = CappedLines::new(BufReader::new(file));
-    let at = |e: analysis::dump::LineError| format!("{}: {e}", path.display());
+    let at = |e: dem_analysis::dump::LineError| format!("{}: {e}", path.display());
     let header = lines.next_line().map_err(at)?.map(|(_, l)| l.trim().to_string()).unwrap_or_default();
     if header != "time,displacement" {
         return Err(format!(

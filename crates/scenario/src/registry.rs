@@ -35,7 +35,7 @@
 //!
 //! impl ScenarioModel for Stiff {
 //!     const NAME: &'static str = "stiff";
-//!     type Model = contact_models::LinearSpringDashpot;
+//!     type Model = dem_contact::LinearSpringDashpot;
 //!     type Parameters = StiffParameters;
 //!
 //!     fn validate(_: &Scenario, p: &StiffParameters, check: &Checker<'_>) -> Result<(), ScenarioError> {
@@ -65,9 +65,9 @@ use crate::progress::Progress;
 use crate::run::{RunControl, RunSummary, execute_with};
 use crate::scenario::{Scenario, ScenarioError, Scheme};
 use crate::validate::Checker;
-use contact_models::{ContactModel, WallLaw};
+use dem_contact::{ContactModel, WallLaw};
 use dem_core::{ContactEvent, ContactObserver, ForceEvent, NoObserver};
-use integrators::{Gear, Integrator, VelocityVerlet};
+use dem_integrators::{Gear, Integrator, VelocityVerlet};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::fmt::Debug;
@@ -319,7 +319,7 @@ fn restore<M: ContactModel<History: DeserializeOwned>, I: CheckpointIntegrator>(
     bytes: &[u8],
     path: &Path,
 ) -> Result<(), DriverError> {
-    let (_, state) = decode::<M::History, I::BodyState, contact_models::WallLawHistory<M::History>>(bytes, path)
+    let (_, state) = decode::<M::History, I::BodyState, dem_contact::WallLawHistory<M::History>>(bytes, path)
         .map_err(|e| DriverError::Refused(e.to_string()))?;
     built.simulation.restore(state).map_err(|e| DriverError::Refused(format!("{}: {e}", path.display())))
 }
@@ -556,7 +556,7 @@ pub struct Lsd;
 impl ScenarioModel for Lsd {
     const NAME: &'static str = "lsd";
     const WALL_KEYS: &'static [&'static str] = &["kn", "restitution", "damping", "gamma_n", "kappa", "mu"];
-    type Model = contact_models::LinearSpringDashpot;
+    type Model = dem_contact::LinearSpringDashpot;
     type Parameters = NoParameters;
 
     fn laws(s: &Scenario, _: &NoParameters, source: &str) -> Result<Laws<Self::Model>, ScenarioError> {
@@ -577,7 +577,7 @@ pub struct HertzMindlinModel;
 impl ScenarioModel for HertzMindlinModel {
     const NAME: &'static str = "hertz-mindlin";
     const WALL_KEYS: &'static [&'static str] = &["restitution", "mu", "young", "poisson"];
-    type Model = contact_models::HertzMindlin;
+    type Model = dem_contact::HertzMindlin;
     type Parameters = NoParameters;
 
     fn validate(s: &Scenario, _: &NoParameters, ck: &Checker<'_>) -> Result<(), ScenarioError> {

@@ -30,19 +30,19 @@ use crate::tables::{
     COLLISIONS_HEADER, DILUTE_PHI, DISTRIBUTION_BINS, DISTRIBUTION_RANGE, collision_row, distributions_csv,
     profiles_csv,
 };
-use analysis::EnergySample;
-use analysis::distributions::VelocityDistributions;
-use analysis::dump::{DumpBox, write_frame};
-use analysis::insitu::Sampler;
-use analysis::kinetic_energies;
-use analysis::posthoc::{Body, Wall};
-use analysis::profiles::{BaseState, ContactAssignment, ProfileAccumulator, ProfileConfig};
-use analysis::steady_state::{SteadyStateCriterion, steady_state_onset};
-use analysis::tracker::{
+use dem_analysis::EnergySample;
+use dem_analysis::distributions::VelocityDistributions;
+use dem_analysis::dump::{DumpBox, write_frame};
+use dem_analysis::insitu::Sampler;
+use dem_analysis::kinetic_energies;
+use dem_analysis::posthoc::{Body, Wall};
+use dem_analysis::profiles::{BaseState, ContactAssignment, ProfileAccumulator, ProfileConfig};
+use dem_analysis::steady_state::{SteadyStateCriterion, steady_state_onset};
+use dem_analysis::tracker::{
     CollisionTracker, DEFAULT_HISTORY_CONTACT_TIMES, HistoryOutcome, TrackerConfig, max_history_steps_for,
 };
-use contact_models::ContactModel;
-use contact_models::damping::restitution_from_coefficient;
+use dem_contact::ContactModel;
+use dem_contact::damping::restitution_from_coefficient;
 use dem_core::{ContactObserver, NoObserver};
 use dem_core::{SimulationError, Vec3};
 use serde::Serialize;

@@ -103,7 +103,7 @@ pub enum Scheme {
     #[default]
     VelocityVerlet,
     /// Gear's five-value predictor–corrector, with the coefficient for velocity-dependent
-    /// forces (`integrators::Gear`).
+    /// forces (`dem_integrators::Gear`).
     Gear,
 }
 
@@ -120,7 +120,7 @@ impl Scheme {
         }
     }
 
-    /// The name as scenarios and checkpoints spell it (`integrators::Integrator::name`).
+    /// The name as scenarios and checkpoints spell it (`dem_integrators::Integrator::name`).
     pub fn name(self) -> &'static str {
         match self {
             Scheme::VelocityVerlet => "velocity-verlet",
@@ -501,7 +501,7 @@ pub struct Stage {
     /// Snapshot interval for this stage (steps); default: output.dump_every.
     pub dump_every: Option<u64>,
     /// Go on past `steps`/`cycles` (then a minimum) until the energy series of this stage is
-    /// steady (`analysis::steady_state`, blocks of one base cycle of energy rows), at most to
+    /// steady (`dem_analysis::steady_state`, blocks of one base cycle of energy rows), at most to
     /// `max_steps`.
     #[serde(default)]
     pub until_steady: bool,

@@ -9,7 +9,7 @@
 //! refused when the simulation is built, as for any initial state.
 
 use crate::scenario::{Scenario, ScenarioError};
-use analysis::dump::{CappedLines, DumpReader, ReadOptions};
+use dem_analysis::dump::{CappedLines, DumpReader, ReadOptions};
 use dem_core::{Particle, Vec3};
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
@@ -125,7 +125,7 @@ fn open(path: &Path) -> Result<std::fs::File, String> {
 fn read_csv(path: &Path, density: f64) -> Result<Vec<Particle>, String> {
     let file = open(path)?;
     let mut lines = CappedLines::new(BufReader::new(file));
-    let at = |e: analysis::dump::LineError| format!("{}: {e}", path.display());
+    let at = |e: dem_analysis::dump::LineError| format!("{}: {e}", path.display());
     let header = lines.next_line().map_err(at)?.map(|(_, l)| l.trim().to_string()).unwrap_or_default();
     if header != START_COLUMNS {
         return Err(format!(

@@ -3,9 +3,9 @@
 //! written with Rust's shortest round-trip formatting (`{}` of an `f64`), so that a table read
 //! back gives the same `f64`s.
 
-use analysis::distributions::VelocityDistributions;
-use analysis::posthoc::{Body, CollisionRecord};
-use analysis::profiles::ProfileBin;
+use dem_analysis::distributions::VelocityDistributions;
+use dem_analysis::posthoc::{Body, CollisionRecord};
+use dem_analysis::profiles::ProfileBin;
 use std::fmt::Write as _;
 
 /// Volume fraction below which the bed counts as dilute, for the default `ke_height`.

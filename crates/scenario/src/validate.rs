@@ -449,7 +449,7 @@ pub fn validate_with(registry: &crate::registry::Registry, s: &Scenario, source:
 mod rolling_friction_key {
     use crate::build::{base_lsd, lid_law, particle_lsd};
     use crate::scenario::{PRESETS, parse_scenario, preset_text};
-    use contact_models::{ContactModel, ContactState, Vec3};
+    use dem_contact::{ContactModel, ContactState, Vec3};
 
     /// `[contact] rolling_friction`: 0 by default and then not printed (the presets' resolved
     /// scenario.toml is unchanged); a value given applies to the particles and the base but

@@ -1,6 +1,6 @@
 //! Boundaries in scenario files: `[[walls]]` entries besides the `[base]` and `[lid]`
 //! shorthands, and what they become in the engine ([`dem_core::AnyWall`] with a
-//! [`contact_models::WallLaw`]).
+//! [`dem_contact::WallLaw`]).
 //!
 //! ```toml
 //! [[walls]]

@@ -4,7 +4,7 @@
 //! *viscous* rolling couple
 //! `C = −η_r ω_r`, a law the built-in models do not have.
 
-use contact_models::{ContactForce, ContactModel, ContactState, Vec3};
+use dem_contact::{ContactForce, ContactModel, ContactState, Vec3};
 
 /// The per-contact memory: the tangential spring's displacement (length). The engine needs
 /// only `Copy + Default + Debug + PartialEq + Send + Sync`; `Serialize`/`Deserialize` are for

@@ -11,7 +11,7 @@
 mod law;
 mod scenario;
 
-use contact_models::ContactModel;
+use dem_contact::ContactModel;
 use dem_core::{Particle, PeriodicBox, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
 use law::ViscousRollingLaw;
 use std::process::ExitCode;

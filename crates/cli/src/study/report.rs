@@ -7,8 +7,8 @@
 use super::{DiskState, Point, Study, StudyState, disk_state, point_paths, read_json};
 use crate::collide::{CollideReport, ModelArgs};
 use crate::output::atomic_write;
-use analysis::plot::{Figure, LegendPosition, Series, SeriesKind, write_figure};
-use analysis::theory::{RegimeTheory, log_space};
+use dem_analysis::plot::{Figure, LegendPosition, Series, SeriesKind, write_figure};
+use dem_analysis::theory::{RegimeTheory, log_space};
 use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

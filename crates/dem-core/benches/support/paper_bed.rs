@@ -8,9 +8,9 @@
 //! `f = 100 Hz` for `d = 5 mm` (`Γ ≈ 60`); a frictionless elastic lid at 1000 d; gravity
 //! `(0, 0, −1)`; skin 0.1 d; `Δt = t_c/10` with the pair contact time `t_c`.
 
-use contact_models::{ContactModel, LinearSpringDashpot, LsdParameters, NormalDamping};
+use dem_contact::{ContactModel, LinearSpringDashpot, LsdParameters, NormalDamping};
 use dem_core::{LatticeBed, PeriodicBox, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
-use integrators::VelocityVerlet;
+use dem_integrators::VelocityVerlet;
 
 /// The simulation type of the paper bed.
 pub type PaperBed = Simulation<LinearSpringDashpot, VelocityVerlet>;

@@ -6,8 +6,8 @@ use crate::Vec3;
 use crate::boundary::{Boundary, PlaneWall};
 use crate::domain::PeriodicBox;
 use crate::particle::Particle;
-use contact_models::ContactModel;
-use integrators::{Integrator, VelocityVerlet};
+use dem_contact::ContactModel;
+use dem_integrators::{Integrator, VelocityVerlet};
 
 /// Default gravitational acceleration (length/time²): `(0, 0, −1)`, that is `g = 1` downwards
 /// in the reduced units of this project (lengths in particle diameters `d`, times in
@@ -52,7 +52,7 @@ pub const DEFAULT_SORT_INTERVAL: u64 = 20;
 /// derived from the particles.
 ///
 /// ```
-/// use contact_models::LsdParameters;
+/// use dem_contact::LsdParameters;
 /// use dem_core::{Particle, PeriodicBox, PlaneWall, Simulation, Vec3, WallFacing, WallMotion};
 ///
 /// let model = LsdParameters::paper().build().unwrap();
@@ -282,7 +282,7 @@ impl<M: ContactModel, I: Integrator, B: Boundary> SimulationBuilder<M, I, B> {
 mod tests {
     use super::*;
     use crate::boundary::{WallFacing, WallMotion};
-    use contact_models::{LinearSpringDashpot, LsdParameters, NormalDamping};
+    use dem_contact::{LinearSpringDashpot, LsdParameters, NormalDamping};
     use std::f64::consts::PI;
 
     fn sphere(id: u64, x: f64, radius: f64, mass: f64) -> Particle {

@@ -4,8 +4,8 @@ use super::Simulation;
 use super::pass::finite_sum;
 use crate::boundary::Boundary;
 use crate::neighbour::NeighbourError;
-use contact_models::ContactModel;
-use integrators::Integrator;
+use dem_contact::ContactModel;
+use dem_integrators::Integrator;
 
 /// Largest overlap, as a fraction of the smaller diameter, that a run tolerates before it is
 /// stopped as unstable (the time step is too large for the stiffness, or the state blew up).

@@ -4,8 +4,8 @@ use crate::Vec3;
 use crate::boundary::WallState;
 use crate::observer::{ContactEvent, ContactObserver, ForceEvent, Partner, PartnerId, full_step_body};
 use crate::particle::Particle;
-use contact_models::ContactForce;
-use integrators::Integrator;
+use dem_contact::ContactForce;
+use dem_integrators::Integrator;
 
 // Event emission, kept out of line so that the observer's code does not crowd the registers
 // of the loops it is called from (contacts begin and end rarely).

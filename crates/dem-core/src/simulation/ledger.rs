@@ -28,7 +28,7 @@
 //!   contact's power on the particle.
 //!
 //! Then, with `U_n` and `U_t` the energies stored in the normal and tangential springs of the
-//! contacts in progress ([`contact_models::ContactModel::elastic_energy`]),
+//! contacts in progress ([`dem_contact::ContactModel::elastic_energy`]),
 //! `dissipated_normal = −W_n − ΔU_n` and `dissipated_friction = −W_t − ΔU_t`, and the
 //! mechanical energy `E = KE + PE + U_n + U_t` obeys `ΔE = Σ_w W_w − D_n − D_t + O(Δt²)`
 //! (`tests/tests/ledger.rs` measures the residual at two time steps).
@@ -51,8 +51,8 @@ use crate::Vec3;
 use crate::boundary::Boundary;
 use crate::contact::{pair_contact, wall_contact};
 use crate::particle::Particle;
-use contact_models::{ContactForce, ContactModel, ElasticEnergy};
-use integrators::Integrator;
+use dem_contact::{ContactForce, ContactModel, ElasticEnergy};
+use dem_integrators::Integrator;
 use serde::{Deserialize, Serialize};
 
 /// The most walls the ledger books apart (one channel each).
@@ -141,7 +141,7 @@ pub struct EnergyLedger {
     /// Work of the tangential contact forces and couples (energy).
     pub tangential_work: f64,
     /// Energy in the springs of the contacts in progress now; `None` if the contact law does
-    /// not give it ([`contact_models::ContactModel::elastic_energy`]).
+    /// not give it ([`dem_contact::ContactModel::elastic_energy`]).
     pub elastic: Option<ElasticEnergy>,
     /// The same when the ledger started.
     pub initial_elastic: Option<ElasticEnergy>,

@@ -9,8 +9,8 @@ use crate::domain::PeriodicBox;
 use crate::neighbour::Pair;
 use crate::observer::{ContactObserver, PartnerId};
 use crate::particle::Particle;
-use contact_models::{ContactForce, ContactModel};
-use integrators::Integrator;
+use dem_contact::{ContactForce, ContactModel};
+use dem_integrators::Integrator;
 
 /// Contacts of a group of pairs and the first pair with the largest overlap (global indices).
 #[derive(Clone, Copy, Debug, Default)]

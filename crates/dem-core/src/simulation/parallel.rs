@@ -58,8 +58,8 @@ use crate::observer::NoObserver;
 use crate::particle::Particle;
 use crate::pool::{CacheLine, SPINS_BEFORE_YIELD};
 use crate::simulation::{MAX_OVERLAP_FRACTION, SimulationError};
-use contact_models::ContactModel;
-use integrators::Integrator;
+use dem_contact::ContactModel;
+use dem_integrators::Integrator;
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 
 /// A barrier for two threads that spins instead of sleeping, panics if the other side

@@ -11,8 +11,8 @@ use crate::domain::PeriodicBox;
 use crate::neighbour::{NeighbourList, Pair};
 use crate::observer::{ContactObserver, PartnerId};
 use crate::particle::Particle;
-use contact_models::ContactModel;
-use integrators::Integrator;
+use dem_contact::ContactModel;
+use dem_integrators::Integrator;
 
 /// Whether the particle's position, velocity and angular velocity are all finite, by one sum
 /// (any NaN or infinity makes it non-finite; a false alarm needs components near 1e308).

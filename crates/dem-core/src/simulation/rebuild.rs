@@ -9,8 +9,8 @@ use crate::boundary::Boundary;
 use crate::domain::PeriodicBox;
 use crate::neighbour::{Ahead, GridShape, SearchSplit, block_boundary};
 use crate::particle::Particle;
-use contact_models::ContactModel;
-use integrators::Integrator;
+use dem_contact::ContactModel;
+use dem_integrators::Integrator;
 
 impl<M: ContactModel, I: Integrator, B: Boundary> Simulation<M, I, B> {
     /// Checks the particles finite, wraps the positions into the box and rebuilds the

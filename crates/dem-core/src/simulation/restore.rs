@@ -5,8 +5,8 @@ use super::walls::WallHistory;
 use crate::boundary::Boundary;
 use crate::neighbour::Pair;
 use crate::state::{RestoreError, SimulationState};
-use contact_models::ContactModel;
-use integrators::Integrator;
+use dem_contact::ContactModel;
+use dem_integrators::Integrator;
 
 impl<M: ContactModel, I: Integrator, B: Boundary> Simulation<M, I, B> {
     /// A copy of the complete dynamic state, for a checkpoint (see [`crate::state`]).

@@ -11,8 +11,8 @@ use crate::Vec3;
 use crate::boundary::{Boundary, WallState};
 use crate::neighbour::block_boundary;
 use crate::observer::{ContactObserver, NoObserver};
-use contact_models::ContactModel;
-use integrators::Integrator;
+use dem_contact::ContactModel;
+use dem_integrators::Integrator;
 
 impl<M: ContactModel, I: Integrator, B: Boundary> Simulation<M, I, B> {
     /// Advances `steps` steps; stops at the first error (the state is then left as it was when

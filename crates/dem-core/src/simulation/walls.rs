@@ -6,7 +6,7 @@ pub(super) use crate::boundary::WallHistory;
 use crate::boundary::{Boundary, WallState};
 use crate::contact::{wall_contact, wall_loads};
 use crate::particle::Particle;
-use contact_models::{ContactForce, ContactModel};
+use dem_contact::{ContactForce, ContactModel};
 
 /// The [`Simulation::near_walls`](super::Simulation::near_walls) bits of a particle of radius
 /// `radius` at reference position `reference` whose history with wall `w` is `history(w)`: bit
