@@ -127,7 +127,12 @@ fn bad_motions_are_refused_with_what_is_wrong() {
             "motion = { kind = \"sinusoidal\", amplitude = 0.1, frequency = 1.0, direction = [0, 0, 0] }",
             "direction (0, 0, 0)",
         ),
-        ("motion = { kind = \"square\" }", "unknown variant `square`"),
+        (
+            "motion = { kind = \"square\" }",
+            "base.motion.kind = \"square\" is not registered: allowed one of \"fixed\", \"sinusoidal\", \"harmonics\", \"table\"",
+        ),
+        ("motion = { kind = \"tabel\", file = \"x.csv\" }", "(did you mean \"table\"?)"),
+        ("motion = { kind = \"sinusoidal\", amplitud = 0.1, frequency = 1.0 }", "unknown field `amplitud`"),
         ("motion = { kind = \"table\", file = \"jump.csv\" }", "more than the 0.05 (the overlap limit"),
     ];
     for (k, (base, expected)) in cases.into_iter().enumerate() {

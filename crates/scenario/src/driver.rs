@@ -134,7 +134,7 @@ pub fn resume(
         return registry.resume(&head.model, &scenario, &source, dir, (&bytes, &path), &control, progress, observer);
     }
     registry.resolve(&mut scenario, &source).map_err(refused)?;
-    crate::load_motions_and_walls(&mut scenario, None, &source).map_err(refused)?;
+    crate::load_motions_and_walls_with(registry, &mut scenario, None, &source).map_err(refused)?;
     crate::validate::validate_with(registry, &scenario, &source).map_err(refused)?;
     let control = RunControl {
         threads,

@@ -90,7 +90,7 @@ pub fn load_scenario_with(
     scenario.resolve();
     registry.resolve(&mut scenario, &source)?;
     start::load(&mut scenario, file.and_then(Path::parent), &source)?;
-    load_motions_and_walls(&mut scenario, file.and_then(Path::parent), &source)?;
+    load_motions_and_walls_with(registry, &mut scenario, file.and_then(Path::parent), &source)?;
     validate::validate_with(registry, &scenario, &source)?;
     Ok((scenario, source))
 }
@@ -98,19 +98,29 @@ pub fn load_scenario_with(
 /// Builds the base's `motion` and loads each `[[walls]]` entry (its motion, its mesh), with
 /// relative paths taken from `base_dir` (the scenario file's folder) and made absolute. A
 /// scenario read back from a checkpoint (its paths absolute already) goes through this too:
-/// without it, a resumed run would drive the base by the shorthand sinusoid.
+/// without it, a resumed run would drive the base by the shorthand sinusoid. Built-in motion
+/// kinds only: [`load_motions_and_walls_with`] for registered ones.
 pub fn load_motions_and_walls(
     scenario: &mut Scenario,
     base_dir: Option<&Path>,
     source: &str,
 ) -> Result<(), ScenarioError> {
+    load_motions_and_walls_with(&registry::Registry::builtin(), scenario, base_dir, source)
+}
+
+/// [`load_motions_and_walls`] with the motion kinds of `registry`.
+pub fn load_motions_and_walls_with(
+    registry: &registry::Registry,
+    scenario: &mut Scenario,
+    base_dir: Option<&Path>,
+    source: &str,
+) -> Result<(), ScenarioError> {
     if let Some(spec) = &mut scenario.base.motion {
-        spec.resolve_paths(base_dir);
-        scenario.base.built_motion = Some(spec.build("base.motion", source)?);
+        scenario.base.built_motion = Some(spec.load(registry, base_dir, "base.motion", source)?);
     }
     for (k, wall) in scenario.walls.iter_mut().enumerate() {
         wall.resolve_paths(base_dir);
-        wall.load(k, source)?;
+        wall.load_with(registry, base_dir, k, source)?;
     }
     Ok(())
 }

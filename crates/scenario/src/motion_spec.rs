@@ -12,6 +12,9 @@
 //!
 //! The z component of the direction moves the plane; x and y slide it in its plane. A vertical
 //! sinusoid gives exactly the motion of `base.amplitude`, `frequency` and `phase`, bit for bit.
+//!
+//! Any other `kind` is looked up among the motions an outside crate registered
+//! ([`crate::registry::ScenarioMotion`]): the table's other keys are that motion's parameters.
 
 use crate::scenario::ScenarioError;
 use dem_analysis::dump::CappedLines;
@@ -49,10 +52,65 @@ pub enum TableEndSpec {
     Repeat,
 }
 
-/// A motion as a scenario gives it (module docs).
+/// A motion as a scenario gives it (module docs): a built-in kind, or one a registry knows.
+#[derive(Clone, Debug, PartialEq)]
+pub enum MotionSpec {
+    /// One of the built-in kinds.
+    Builtin(BuiltinMotion),
+    /// A kind registered by an outside crate ([`crate::registry::ScenarioMotion`]).
+    Registered {
+        /// Its `kind`.
+        kind: String,
+        /// The table's other keys.
+        parameters: toml::Table,
+    },
+}
+
+/// The built-in kinds' names.
+pub const BUILTIN_KINDS: [&str; 4] = ["fixed", "sinusoidal", "harmonics", "table"];
+
+impl Serialize for MotionSpec {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        match self {
+            MotionSpec::Builtin(b) => b.serialize(serializer),
+            MotionSpec::Registered { kind, parameters } => {
+                let mut table = toml::Table::new();
+                table.insert("kind".into(), toml::Value::String(kind.clone()));
+                table.extend(parameters.iter().map(|(k, v)| (k.clone(), v.clone())));
+                table.serialize(serializer)
+            }
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for MotionSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error as _;
+        let mut table = toml::Table::deserialize(deserializer)?;
+        let kind = match table.get("kind") {
+            Some(toml::Value::String(kind)) => kind.clone(),
+            Some(other) => return Err(D::Error::custom(format!("kind = {other} is not a string"))),
+            None => return Err(D::Error::missing_field("kind")),
+        };
+        if BUILTIN_KINDS.contains(&kind.as_str()) {
+            BuiltinMotion::deserialize(toml::Value::Table(table)).map(MotionSpec::Builtin).map_err(D::Error::custom)
+        } else {
+            table.remove("kind");
+            Ok(MotionSpec::Registered { kind, parameters: table })
+        }
+    }
+}
+
+impl From<BuiltinMotion> for MotionSpec {
+    fn from(b: BuiltinMotion) -> Self {
+        MotionSpec::Builtin(b)
+    }
+}
+
+/// A built-in motion as a scenario gives it (module docs).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
-pub enum MotionSpec {
+pub enum BuiltinMotion {
     /// At rest.
     Fixed,
     /// `amplitude sin(2π frequency t + phase)` along `direction`.
@@ -91,9 +149,9 @@ pub enum MotionSpec {
 
 impl MotionSpec {
     /// Makes a table's file path absolute, relative to `base_dir` (the scenario file's folder)
-    /// when it is relative.
+    /// when it is relative (a registered motion's paths: [`MotionSpec::load`]).
     pub fn resolve_paths(&mut self, base_dir: Option<&Path>) {
-        if let MotionSpec::Table { file, .. } = self {
+        if let MotionSpec::Builtin(BuiltinMotion::Table { file, .. }) = self {
             let mut path = PathBuf::from(&*file);
             if path.is_relative()
                 && let Some(dir) = base_dir
@@ -104,13 +162,47 @@ impl MotionSpec {
         }
     }
 
-    /// The engine's wall motion; `key` names the scenario key in errors (`base.motion`).
+    /// The engine's wall motion of a built-in kind; `key` names the scenario key in errors
+    /// (`base.motion`). A registered kind needs its registry: [`MotionSpec::load`].
     pub fn build(&self, key: &str, source: &str) -> Result<WallMotion, ScenarioError> {
+        self.load_with(&crate::registry::Registry::builtin(), None, key, source)
+    }
+
+    /// Resolves the paths (relative to `base_dir`, the scenario file's folder, also those of a
+    /// registered motion, written back so that the resolved scenario can be run from anywhere)
+    /// and builds the engine's wall motion, a registered kind by `registry`.
+    pub fn load(
+        &mut self,
+        registry: &crate::registry::Registry,
+        base_dir: Option<&Path>,
+        key: &str,
+        source: &str,
+    ) -> Result<WallMotion, ScenarioError> {
+        self.resolve_paths(base_dir);
+        if let MotionSpec::Registered { kind, parameters } = self {
+            registry.resolve_motion(kind, parameters, base_dir, key, source)?;
+        }
+        self.load_with(registry, base_dir, key, source)
+    }
+
+    fn load_with(
+        &self,
+        registry: &crate::registry::Registry,
+        base_dir: Option<&Path>,
+        key: &str,
+        source: &str,
+    ) -> Result<WallMotion, ScenarioError> {
         let error = |message: String| ScenarioError::Inconsistent { source_name: source.into(), message };
         let motion_error = |e: dem_core::motion::MotionError| error(format!("{key}: {e}"));
-        Ok(match self {
-            MotionSpec::Fixed => WallMotion::Fixed,
-            &MotionSpec::Sinusoidal { amplitude, frequency, phase, direction } => {
+        let builtin = match self {
+            MotionSpec::Registered { kind, parameters } => {
+                return registry.build_motion(kind, parameters, base_dir, key, source);
+            }
+            MotionSpec::Builtin(b) => b,
+        };
+        Ok(match builtin {
+            BuiltinMotion::Fixed => WallMotion::Fixed,
+            &BuiltinMotion::Sinusoidal { amplitude, frequency, phase, direction } => {
                 if direction == up() {
                     // The engine's own vertical sinusoid: the same arithmetic as `base.amplitude`.
                     Sinusoid::new(Vec3::z(), amplitude, frequency, phase).map_err(motion_error)?;
@@ -121,14 +213,14 @@ impl MotionSpec {
                     )
                 }
             }
-            MotionSpec::Harmonics { terms, direction } => {
+            BuiltinMotion::Harmonics { terms, direction } => {
                 let terms = terms
                     .iter()
                     .map(|h| Harmonic { amplitude: h.amplitude, frequency: h.frequency, phase: h.phase })
                     .collect();
                 WallMotion::custom(Harmonics::new(Vec3::from(*direction), terms).map_err(motion_error)?)
             }
-            MotionSpec::Table { file, end, direction } => {
+            BuiltinMotion::Table { file, end, direction } => {
                 let (times, values) = read_table(Path::new(file)).map_err(|m| error(format!("{key}.file: {m}")))?;
                 let end = match end {
                     TableEndSpec::Hold => TableEnd::Hold,

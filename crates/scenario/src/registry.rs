@@ -394,14 +394,98 @@ impl<E: ScenarioModel> Registered for Entry<E> {
     }
 }
 
-/// The contact laws that scenario files may name, by name.
+/// A wall motion that scenario files can name: `motion = { kind = "KIND", ... }` in `[base]` or
+/// a `[[walls]]` entry, the table's other keys its parameters. Implemented for a marker type.
+///
+/// ```
+/// use dem_core::{Vec3, WallMotion, motion::Sinusoid};
+/// use dem_scenario::registry::{Registry, ScenarioMotion};
+///
+/// /// A vertical sinusoid given by its peak acceleration Γ g instead of its amplitude.
+/// struct ShakenBy;
+///
+/// #[derive(Debug, serde::Serialize, serde::Deserialize)]
+/// #[serde(deny_unknown_fields)]
+/// struct Shake {
+///     gamma: f64,
+///     frequency: f64,
+/// }
+///
+/// impl ScenarioMotion for ShakenBy {
+///     const KIND: &'static str = "shaken-by-gamma";
+///     type Parameters = Shake;
+///     fn build(p: &Shake, _base_dir: Option<&std::path::Path>) -> Result<WallMotion, String> {
+///         let amplitude = p.gamma / (std::f64::consts::TAU * p.frequency).powi(2); // g = 1
+///         let motion = Sinusoid::new(Vec3::z(), amplitude, p.frequency, 0.0).map_err(|e| e.to_string())?;
+///         Ok(WallMotion::custom(motion))
+///     }
+/// }
+///
+/// let mut registry = Registry::builtin();
+/// registry.register_motion::<ShakenBy>();
+/// let set = ["base.motion = { kind = \"shaken-by-gamma\", gamma = 60.0, frequency = 2.26 }".to_string()];
+/// let (scenario, _) = dem_scenario::load_scenario_with(&registry, None, Some("default"), &set).unwrap();
+/// let base = scenario.base.built_motion.unwrap();
+/// assert!((base.peak_velocity() - 60.0 / (std::f64::consts::TAU * 2.26)).abs() < 1e-12);
+/// ```
+pub trait ScenarioMotion: 'static {
+    /// The `kind` that names it (not one of the built-in kinds, which are looked up first).
+    const KIND: &'static str;
+    /// Its parameters: the motion table's keys other than `kind` (give the struct
+    /// `#[serde(deny_unknown_fields)]` so that a misspelt key is refused).
+    type Parameters: Serialize + DeserializeOwned + Debug;
+
+    /// Makes the parameters' file paths absolute, relative to `base_dir` (the scenario file's
+    /// folder, `None` when the scenario comes from a checkpoint, its paths resolved already).
+    /// Default: nothing to resolve.
+    fn resolve_paths(_parameters: &mut Self::Parameters, _base_dir: Option<&Path>) {}
+
+    /// The engine's motion (a [`dem_core::motion::Motion`] of one's own goes in as
+    /// `WallMotion::custom(..)`), or what is wrong with the parameters, naming them.
+    fn build(parameters: &Self::Parameters, base_dir: Option<&Path>) -> Result<dem_core::WallMotion, String>;
+}
+
+/// A registered motion behind its kind.
+trait RegisteredMotion: Send + Sync {
+    fn kind(&self) -> &'static str;
+    fn resolve(&self, parameters: &mut toml::Table, base_dir: Option<&Path>) -> Result<(), String>;
+    fn build(&self, parameters: &toml::Table, base_dir: Option<&Path>) -> Result<dem_core::WallMotion, String>;
+}
+
+struct MotionEntry<E>(PhantomData<fn() -> E>);
+
+impl<E: ScenarioMotion> MotionEntry<E> {
+    fn parameters(table: &toml::Table) -> Result<E::Parameters, String> {
+        E::Parameters::deserialize(toml::Value::Table(table.clone())).map_err(|e| e.to_string().trim_end().to_string())
+    }
+}
+
+impl<E: ScenarioMotion> RegisteredMotion for MotionEntry<E> {
+    fn kind(&self) -> &'static str {
+        E::KIND
+    }
+
+    fn resolve(&self, parameters: &mut toml::Table, base_dir: Option<&Path>) -> Result<(), String> {
+        let mut p = Self::parameters(parameters)?;
+        E::resolve_paths(&mut p, base_dir);
+        *parameters = toml::Table::try_from(&p).map_err(|e| e.to_string())?;
+        Ok(())
+    }
+
+    fn build(&self, parameters: &toml::Table, base_dir: Option<&Path>) -> Result<dem_core::WallMotion, String> {
+        E::build(&Self::parameters(parameters)?, base_dir)
+    }
+}
+
+/// The contact laws and wall motions that scenario files may name, by name.
 pub struct Registry {
     entries: Vec<Box<dyn Registered>>,
+    motions: Vec<Box<dyn RegisteredMotion>>,
 }
 
 impl std::fmt::Debug for Registry {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Registry").field("models", &self.names()).finish()
+        f.debug_struct("Registry").field("models", &self.names()).field("motions", &self.motion_kinds()).finish()
     }
 }
 
@@ -414,7 +498,7 @@ impl Default for Registry {
 impl Registry {
     /// The built-in laws: `lsd` and `hertz-mindlin`.
     pub fn builtin() -> Self {
-        let mut r = Self { entries: Vec::new() };
+        let mut r = Self { entries: Vec::new(), motions: Vec::new() };
         r.register::<Lsd>();
         r.register::<HertzMindlinModel>();
         r
@@ -426,6 +510,66 @@ impl Registry {
         self.entries.retain(|e| e.name() != E::NAME);
         self.entries.push(Box::new(Entry::<E>(PhantomData)));
         self
+    }
+
+    /// Adds motion `E` under [`ScenarioMotion::KIND`], replacing one registered under the
+    /// same kind before. A built-in kind (`fixed`, `sinusoidal`, `harmonics`, `table`) cannot
+    /// be replaced: it is looked up first.
+    pub fn register_motion<E: ScenarioMotion>(&mut self) -> &mut Self {
+        self.motions.retain(|m| m.kind() != E::KIND);
+        self.motions.push(Box::new(MotionEntry::<E>(PhantomData)));
+        self
+    }
+
+    /// The kinds of the registered motions (the built-in ones not included).
+    pub fn motion_kinds(&self) -> Vec<&'static str> {
+        self.motions.iter().map(|m| m.kind()).collect()
+    }
+
+    fn motion(&self, kind: &str, key: &str, source: &str) -> Result<&dyn RegisteredMotion, ScenarioError> {
+        self.motions.iter().find(|m| m.kind() == kind).map(|m| m.as_ref()).ok_or_else(|| {
+            let mut kinds: Vec<&str> = crate::motion_spec::BUILTIN_KINDS.to_vec();
+            kinds.extend(self.motion_kinds());
+            let closest = crate::scenario::closest_name(kind, &kinds);
+            ScenarioError::Unknown {
+                source_name: source.into(),
+                key: format!("{key}.kind"),
+                value: kind.into(),
+                allowed: format!(
+                    "one of {}{}",
+                    kinds.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", "),
+                    closest.map(|c| format!(" (did you mean \"{c}\"?)")).unwrap_or_default()
+                ),
+            }
+        })
+    }
+
+    /// Resolves the paths of a registered motion's `parameters` (module `motion_spec`).
+    pub(crate) fn resolve_motion(
+        &self,
+        kind: &str,
+        parameters: &mut toml::Table,
+        base_dir: Option<&Path>,
+        key: &str,
+        source: &str,
+    ) -> Result<(), ScenarioError> {
+        self.motion(kind, key, source)?
+            .resolve(parameters, base_dir)
+            .map_err(|m| ScenarioError::Parse { source_name: source.into(), message: format!("{key}: {m}") })
+    }
+
+    /// Builds a registered motion.
+    pub(crate) fn build_motion(
+        &self,
+        kind: &str,
+        parameters: &toml::Table,
+        base_dir: Option<&Path>,
+        key: &str,
+        source: &str,
+    ) -> Result<dem_core::WallMotion, ScenarioError> {
+        self.motion(kind, key, source)?
+            .build(parameters, base_dir)
+            .map_err(|m| ScenarioError::Inconsistent { source_name: source.into(), message: format!("{key}: {m}") })
     }
 
     /// The registered names, in the order they were registered.

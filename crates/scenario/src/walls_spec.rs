@@ -153,6 +153,18 @@ impl WallSpec {
     /// name the key (`walls.0.radius`), the value and what is allowed; an STL error names the
     /// file and the triangle.
     pub fn load(&mut self, index: usize, source: &str) -> Result<(), ScenarioError> {
+        self.load_with(&crate::registry::Registry::builtin(), None, index, source)
+    }
+
+    /// [`WallSpec::load`] with a motion of a kind `registry` knows, its relative paths taken
+    /// from `base_dir` (the scenario file's folder).
+    pub fn load_with(
+        &mut self,
+        registry: &crate::registry::Registry,
+        base_dir: Option<&std::path::Path>,
+        index: usize,
+        source: &str,
+    ) -> Result<(), ScenarioError> {
         let key = Self::key(index);
         let out_of_range = |field: &str, value: String, allowed: &str| ScenarioError::OutOfRange {
             source_name: source.into(),
@@ -231,8 +243,8 @@ impl WallSpec {
         if self.moves_with_base && self.motion.is_some() {
             return Err(inconsistent(format!("{key}: give motion or moves_with_base = true, not both")));
         }
-        self.built_motion = Some(match &self.motion {
-            Some(spec) => spec.build(&format!("{key}.motion"), source)?,
+        self.built_motion = Some(match &mut self.motion {
+            Some(spec) => spec.load(registry, base_dir, &format!("{key}.motion"), source)?,
             None => WallMotion::Fixed,
         });
         Ok(())

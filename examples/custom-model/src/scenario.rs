@@ -1,13 +1,16 @@
 //! The law of [`crate::law`] made usable in scenario files: registered under the name
-//! `viscous-rolling` with its own parameter table, then a scenario file (`bed.toml`) run
-//! whole, and run again stopped half-way and resumed from its checkpoint; the two run
-//! directories must hold the same outputs byte for byte.
+//! `viscous-rolling` with its own parameter table, and a base motion of our own
+//! (`ramped-sinusoid`, a shaking that starts gently); then a scenario file (`bed.toml`) that
+//! uses both, run whole, and run again stopped part-way and resumed from its checkpoint; the
+//! two run directories must hold the same outputs byte for byte.
 
 use crate::law::ViscousRollingLaw;
+use dem_core::motion::{Motion, MotionBounds};
 use dem_core::{ContactEvent, ContactObserver};
+use dem_core::{Vec3, WallMotion};
 use dem_scenario::driver::{self, DriverError, Fresh};
 use dem_scenario::progress::Quiet;
-use dem_scenario::registry::{Laws, Registry, ScenarioModel};
+use dem_scenario::registry::{Laws, Registry, ScenarioModel, ScenarioMotion};
 use dem_scenario::run::{RunControl, RunSummary};
 use dem_scenario::scenario::{Scenario, ScenarioError};
 use dem_scenario::validate::Checker;
@@ -65,6 +68,81 @@ impl ScenarioModel for ViscousRolling {
     }
 }
 
+/// A vertical shaking whose amplitude ramps up smoothly over `ramp` (τ):
+/// `z(t) = A s(u) sin(ω t)`, `u = min(t/ramp, 1)`, `s(u) = u²(3 − 2u)`, `ω = 2π f`, so that
+/// the base starts at rest with zero velocity and reaches `A sin(ω t)` at `t = ramp`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RampedSinusoid {
+    /// Amplitude A after the ramp (d).
+    pub amplitude: f64,
+    /// Frequency f (1/τ).
+    pub frequency: f64,
+    /// Ramp duration (τ).
+    pub ramp: f64,
+}
+
+impl RampedSinusoid {
+    /// `(s, ds/dt, d²s/dt²)` at `t`.
+    fn envelope(&self, t: f64) -> (f64, f64, f64) {
+        let u = (t / self.ramp).clamp(0.0, 1.0);
+        if u >= 1.0 {
+            return (1.0, 0.0, 0.0);
+        }
+        (u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u) / self.ramp, (6.0 - 12.0 * u) / (self.ramp * self.ramp))
+    }
+}
+
+impl Motion for RampedSinusoid {
+    fn displacement(&self, t: f64) -> Vec3 {
+        let (s, _, _) = self.envelope(t);
+        let w = std::f64::consts::TAU * self.frequency;
+        Vec3::z() * (self.amplitude * s * (w * t).sin())
+    }
+
+    fn velocity(&self, t: f64) -> Vec3 {
+        let (s, ds, _) = self.envelope(t);
+        let w = std::f64::consts::TAU * self.frequency;
+        Vec3::z() * (self.amplitude * (ds * (w * t).sin() + s * w * (w * t).cos()))
+    }
+
+    fn acceleration(&self, t: f64) -> Vec3 {
+        let (s, ds, dds) = self.envelope(t);
+        let w = std::f64::consts::TAU * self.frequency;
+        Vec3::z() * (self.amplitude * (dds * (w * t).sin() + 2.0 * ds * w * (w * t).cos() - s * w * w * (w * t).sin()))
+    }
+
+    fn bounds(&self) -> MotionBounds {
+        // |s| <= 1, |s'| <= 1.5/ramp, |s''| <= 6/ramp².
+        let w = std::f64::consts::TAU * self.frequency;
+        let a = self.amplitude;
+        MotionBounds {
+            displacement: a,
+            speed: a * (w + 1.5 / self.ramp),
+            acceleration: a * (6.0 / (self.ramp * self.ramp) + 3.0 * w / self.ramp + w * w),
+        }
+    }
+
+    /// The period of the drive once ramped up: stages given in cycles count its cycles.
+    fn period(&self) -> Option<f64> {
+        Some(1.0 / self.frequency)
+    }
+}
+
+impl ScenarioMotion for RampedSinusoid {
+    const KIND: &'static str = "ramped-sinusoid";
+    type Parameters = RampedSinusoid;
+
+    fn build(p: &RampedSinusoid, _base_dir: Option<&Path>) -> Result<WallMotion, String> {
+        for (name, value) in [("amplitude", p.amplitude), ("frequency", p.frequency), ("ramp", p.ramp)] {
+            if !(value > 0.0 && value.is_finite()) {
+                return Err(format!("{name} = {value} is out of range: allowed a finite value > 0"));
+            }
+        }
+        Ok(WallMotion::custom(p.clone()))
+    }
+}
+
 /// Counts the contacts that began: an observer of our own, watching the scenario run.
 #[derive(Default)]
 struct ContactCounter {
@@ -116,8 +194,24 @@ fn expect_status(summary: &RunSummary, status: &str, what: &str) -> Result<(), S
 /// Registers the law, checks that its parameters are read and checked, then runs `bed.toml`
 /// whole and in two parts (stopped, resumed) and compares the two run directories.
 pub fn scenario_run_stops_and_resumes() -> Result<(), String> {
+    // The motion's velocity and acceleration are the derivatives of its displacement (central
+    // differences, error O(h²)), during the ramp and after it, and within its bounds.
+    let drive = RampedSinusoid { amplitude: 0.3, frequency: 2.26, ramp: 0.885 };
+    let h = 1.0e-5;
+    for t in [0.1, 0.4, 0.8, 1.3] {
+        let dz = (drive.displacement(t + h).z - drive.displacement(t - h).z) / (2.0 * h);
+        let dv = (drive.velocity(t + h).z - drive.velocity(t - h).z) / (2.0 * h);
+        let (v, a, b) = (drive.velocity(t).z, drive.acceleration(t).z, drive.bounds());
+        if (dz - v).abs() > 1e-6 * b.speed || (dv - a).abs() > 1e-6 * b.acceleration {
+            return Err(format!("ramped-sinusoid at t = {t}: v = {v} vs dz/dt = {dz}, a = {a} vs dv/dt = {dv}"));
+        }
+        if v.abs() > b.speed || a.abs() > b.acceleration {
+            return Err(format!("ramped-sinusoid at t = {t}: v = {v}, a = {a} beyond the bounds {b:?}"));
+        }
+    }
+
     let mut registry = Registry::builtin();
-    registry.register::<ViscousRolling>();
+    registry.register::<ViscousRolling>().register_motion::<RampedSinusoid>();
 
     // The parameter table is read (2e-4 in the file, not the default 1e-4)...
     let (scenario, source) = load(&registry, &[])?;
@@ -130,6 +224,7 @@ pub fn scenario_run_stops_and_resumes() -> Result<(), String> {
     let refusals = [
         (load(&registry, &["contact.parameters.rolling_viscosity=-1"]), "contact.parameters.rolling_viscosity = -1"),
         (load(&registry, &["contact.parameters.rolling_viscosty=1"]), "unknown field `rolling_viscosty`"),
+        (load(&registry, &["base.motion.ramp=0"]), "base.motion: ramp = 0 is out of range"),
         (load(&Registry::builtin(), &[]), "contact.model = \"viscous-rolling\" is not registered"),
     ];
     for (result, expected) in refusals {
@@ -178,12 +273,20 @@ pub fn scenario_run_stops_and_resumes() -> Result<(), String> {
         }
     }
     let resolved = std::fs::read_to_string(whole.join("scenario.toml")).map_err(|e| e.to_string())?;
-    if !resolved.contains("[contact.parameters]") {
-        return Err("the resolved scenario.toml does not print [contact.parameters]".into());
+    if !resolved.contains("[contact.parameters]") || !resolved.contains("ramped-sinusoid") {
+        return Err("the resolved scenario.toml does not print [contact.parameters] and the base's motion".into());
+    }
+    // The base did follow our motion: at rest at t = 0, the ramp's amplitude by the end.
+    let base_z = |row: &str| row.split(',').nth(2).and_then(|c| c.parse::<f64>().ok());
+    let energy = std::fs::read_to_string(whole.join("energy.csv")).map_err(|e| e.to_string())?;
+    let first = energy.lines().find(|l| !l.starts_with('#') && !l.starts_with("step")).and_then(base_z);
+    if first != Some(0.0) {
+        return Err(format!("the first energy row's base_z is {first:?}, expected 0 (the ramp starts at rest)"));
     }
     println!(
-        "scenario: bed.toml with contact.model = \"viscous-rolling\" (rolling_viscosity 2e-4): {} steps, {} contacts \
-         begun; stopped at step {stop_at}, resumed: {} output files identical to the whole run's",
+        "scenario: bed.toml with contact.model = \"viscous-rolling\" (rolling_viscosity 2e-4) and a ramped-sinusoid \
+         base: {} steps, {} contacts begun; stopped at step {stop_at}, resumed: {} output files identical to the whole \
+         run's",
         full.steps,
         counter.begun,
         a.len()
