@@ -40,8 +40,8 @@ use dem_analysis::coordination::{
     CoordinationOptions, CoordinationStatistics, PeriodicXY, coordination_numbers, for_each_pair_within,
 };
 use dem_analysis::distributions::VelocityDistributions;
-use dem_analysis::dump::{CappedLines, short};
 use dem_analysis::dump::{DumpReader, Frame, ReadOptions};
+use dem_analysis::dump::{LineError, short};
 use dem_analysis::kinetic_energies::{height_averaged, height_where_dilute, number_weighted};
 use dem_analysis::plot::{Figure, LegendPosition, Series, SeriesKind, write_figure};
 use dem_analysis::posthoc::{Body, CollisionRecord, PosthocConfig, PosthocDetector, PosthocFrame};
@@ -50,6 +50,7 @@ use dem_analysis::stats::RunningStats;
 use dem_analysis::steady_state::{SteadyStateCriterion, steady_state_onset};
 use dem_analysis::theory::{RegimeTheory, log_space};
 use dem_core::Vec3;
+use dem_scenario::csv_lines::CsvLines;
 use dem_scenario::registry::Registry;
 use dem_scenario::tables::{
     COLLISIONS_HEADER, DILUTE_PHI, DISTRIBUTION_BINS, DISTRIBUTION_RANGE, collision_row, distributions_csv,
@@ -584,13 +585,13 @@ impl BoxInfo {
 ///
 /// Every row (blank lines aside) must have the header's columns (more only where the last
 /// column is `stage`, a name that may hold commas), a time step after the row before's and a
-/// finite `ke_trans`; a bad row is an error naming the file and the line.
+/// finite `ke_trans`; a bad row is an error naming the file and the line. Fields are never
+/// quoted ([`CsvLines`]): `"0.5"` is not a number.
 fn energy_onset(path: &Path) -> Result<(Option<u64>, usize), String> {
     let file = open_regular(path, "energy.csv")?;
-    let mut lines = CappedLines::new(BufReader::new(file));
-    let at = |e: dem_analysis::dump::LineError| format!("{}: {e}", path.display());
-    let header: Vec<String> =
-        lines.next_line().map_err(at)?.map_or("", |(_, l)| l).split(',').map(str::to_string).collect();
+    let mut lines = CsvLines::new(file);
+    let at = |e: LineError| format!("{}: {e}", path.display());
+    let header: Vec<String> = lines.header().map_err(at)?.unwrap_or_else(|| vec![String::new()]);
     let col = |name: &str| {
         header.iter().position(|h| h == name).ok_or_else(|| format!("{}: line 1: no `{name}` column", path.display()))
     };
@@ -598,11 +599,10 @@ fn energy_onset(path: &Path) -> Result<(Option<u64>, usize), String> {
     let open_last = header.last().is_some_and(|h| h == "stage");
     let mut steps: Vec<u64> = Vec::new();
     let mut ke = Vec::new();
-    while let Some((n, line)) = lines.next_line().map_err(at)? {
-        if line.trim().is_empty() {
+    while let Some((n, fields)) = lines.next_record().map_err(at)? {
+        if matches!(fields[..], [only] if only.trim().is_empty()) {
             continue;
         }
-        let fields: Vec<&str> = line.split(',').collect();
         if fields.len() < header.len() || (fields.len() > header.len() && !open_last) {
             return Err(format!(
                 "{}: line {n}: {} comma-separated fields, but the header (line 1) has {} columns",
@@ -1422,13 +1422,12 @@ fn in_run_regimes(path: &Path) -> Option<(RegimeFractions, usize)> {
     if !meta.is_file() {
         return None;
     }
-    let mut lines = CappedLines::new(BufReader::new(std::fs::File::open(path).ok()?));
-    let header: Vec<String> = lines.next_line().ok()??.1.split(',').map(str::to_string).collect();
+    let mut lines = CsvLines::new(std::fs::File::open(path).ok()?);
+    let header = lines.header().ok()??;
     let (binary, regime) = (header.iter().position(|h| h == "binary")?, header.iter().position(|h| h == "regime")?);
     let mut counts: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
     let mut n = 0;
-    while let Some((_, line)) = lines.next_line().ok()? {
-        let cells: Vec<&str> = line.split(',').collect();
+    while let Some((_, cells)) = lines.next_record().ok()? {
         if cells.get(binary) == Some(&"true") && cells.get(regime).is_some_and(|r| *r != "unclassified") {
             *counts.entry(cells[regime].to_string()).or_insert(0) += 1;
             n += 1;
@@ -1680,5 +1679,88 @@ mod tests {
         assert!((b.peak_velocity() - TAU).abs() < 1e-12);
         let still = BaseMotion { height: 2.0, amplitude: 0.0, frequency: 0.0, phase: 0.0 };
         assert_eq!(still.at(f64::NAN), (2.0, 0.0));
+    }
+
+    /// `text` written as `name` in a scratch folder of this test process.
+    fn side_file(name: &str, text: &[u8]) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("dem-analyze-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    /// Steps and `ke_trans` by the header's names, across blank lines and `\r\n`; a `stage`
+    /// last may hold more fields. Four rows are fewer than the 8 blocks a steady tail needs:
+    /// no onset.
+    #[test]
+    fn energy_onset_reads_the_columns_by_name() {
+        let text = "ke_trans,x,step,stage\r\n2,a,0,s\r\n\r\n  \n2,b,10,s,t\n2, c ,20, 30 \n2,d,30,s";
+        let path = side_file("energy-good.csv", text.as_bytes());
+        assert_eq!(energy_onset(&path).unwrap(), (None, 4));
+    }
+
+    /// A malformed energy.csv is refused with the file and the line (from 1, blank lines
+    /// counted).
+    #[test]
+    fn energy_onset_refuses_a_bad_row_with_its_file_and_line() {
+        let h = "step,time,ke_trans";
+        let cases: Vec<(String, &str)> = vec![
+            (
+                format!("{h}\n0,0,1\n\n10,0.1\n"),
+                "line 4: 2 comma-separated fields, but the header (line 1) has 3 columns",
+            ),
+            (format!("{h}\n0,0,1,9\n"), "line 2: 4 comma-separated fields, but the header (line 1) has 3 columns"),
+            (
+                format!("{h}\r\n0,0,1\r\n10,0.1,\"1\"\r\n"),
+                "line 3: column `ke_trans` holds `\"1\"`, not a finite number",
+            ),
+            (format!("{h}\n\"0\",0,1\n"), "line 2: column `step` holds `\"0\"`, not a time step"),
+            (format!("{h}\n0,0,\"1,5\"\n"), "line 2: 4 comma-separated fields"),
+            (format!("{h}\n0,0,abc\n"), "line 2: column `ke_trans` holds `abc`, not a finite number"),
+            (format!("{h}\n0,0,inf\n"), "line 2: column `ke_trans` holds `inf`, not a finite number"),
+            (format!("{h}\n-1,0,1\n"), "line 2: column `step` holds `-1`, not a time step"),
+            (format!("{h}\n5,0,1\n\n5,0,1\n"), "line 4: time step 5 is not after the step 5 of the row before"),
+            (format!("\n{h}\n0,0,1\n"), "line 1: no `step` column"),
+            ("step,time\n0,0\n".to_string(), "line 1: no `ke_trans` column"),
+            (String::new(), "line 1: no `step` column"),
+        ];
+        for (k, (text, expected)) in cases.iter().enumerate() {
+            let name = format!("energy-bad{k}.csv");
+            let path = side_file(&name, text.as_bytes());
+            let e = energy_onset(&path).unwrap_err();
+            assert!(e.contains(&name) && e.contains(expected), "case {k}: expected `{expected}` in `{e}`");
+        }
+        let mut binary = format!("{h}\n0,0,1\n1,0,").into_bytes();
+        binary.extend(b"\xff\n");
+        let e = energy_onset(&side_file("energy-binary.csv", &binary)).unwrap_err();
+        assert!(e.contains("energy-binary.csv: line 3: not UTF-8 text"), "{e}");
+        let mut long = format!("{h}\n0,0,1\n").into_bytes();
+        long.extend(std::iter::repeat_n(b'1', dem_analysis::dump::MAX_LINE_BYTES + 1));
+        let e = energy_onset(&side_file("energy-long.csv", &long)).unwrap_err();
+        assert!(e.contains("energy-long.csv: line 3: longer than 65536 bytes"), "{e}");
+    }
+
+    /// Fractions of the binary, classified collisions by regime (p and sqrt(p (1 - p) / n)),
+    /// the columns found by name; no fractions without any.
+    #[test]
+    fn in_run_regimes_counts_binary_classified_collisions() {
+        let text = "i,regime,binary\r\n0,slide,true\r\n1,roll,true\n\n2,slide,false\n3,unclassified,true\n\
+                    4,slide,true\n5,\"roll\",true\n6,roll\n7,slide,true";
+        let (fractions, n) = in_run_regimes(&side_file("collisions-good.csv", text.as_bytes())).unwrap();
+        assert_eq!(n, 5);
+        let expect = |p: f64| (p, (p * (1.0 - p) / 5.0).sqrt());
+        let want: RegimeFractions = [
+            ("slide".to_string(), expect(3.0 / 5.0)),
+            ("roll".to_string(), expect(1.0 / 5.0)),
+            ("\"roll\"".to_string(), expect(1.0 / 5.0)),
+        ]
+        .into_iter()
+        .collect();
+        assert_eq!(fractions, want);
+        assert!(in_run_regimes(&side_file("collisions-none.csv", b"i,regime,binary\n0,slide,false\n")).is_none());
+        assert!(in_run_regimes(&side_file("collisions-nocol.csv", b"i,binary\n0,true\n")).is_none());
+        assert!(in_run_regimes(&side_file("collisions-empty.csv", b"")).is_none());
+        assert!(in_run_regimes(&side_file("collisions-bin.csv", b"i,regime,binary\n0,slide,true\n\xff\n")).is_none());
     }
 }

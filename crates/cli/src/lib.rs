@@ -20,8 +20,8 @@ pub mod progress_bar;
 pub mod study;
 
 pub use dem_scenario::{
-    LoadError, build, checkpoint, driver, limits, load_motions_and_walls, load_scenario, motion_spec, output, progress,
-    registry, run, rundir, scenario, signals, start, tables, validate, walls_spec,
+    LoadError, build, checkpoint, csv_lines, driver, limits, load_motions_and_walls, load_scenario, motion_spec,
+    output, progress, registry, run, rundir, scenario, signals, start, tables, validate, walls_spec,
 };
 
 /// The examples of the crate's README.md, compiled and run as doctests.

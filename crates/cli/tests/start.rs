@@ -114,6 +114,16 @@ fn bad_start_files_are_refused_with_what_is_wrong() {
             "line 2: z `NaN` is not a finite number",
         ),
         (
+            "from = \"short.csv\"",
+            Some("id,radius,x,y,z,vx,vy,vz,omegax,omegay,omegaz\n7,0.5,1,1,2,0,0,0,0,0,0\n\n8,0.5,3,3,2,0,0,0,0,0\n"),
+            "short.csv: line 4: 10 fields, the header has 11",
+        ),
+        (
+            "from = \"quoted.csv\"",
+            Some("id,radius,x,y,z,vx,vy,vz,omegax,omegay,omegaz\n7,\"0.5\",1,1,2,0,0,0,0,0,0\n"),
+            "quoted.csv: line 2: radius `\"0.5\"` is not a finite number",
+        ),
+        (
             "from = \"below.csv\"",
             Some("id,radius,x,y,z,vx,vy,vz,omegax,omegay,omegaz\n7,0.5,1,1,2,0,0,0,0,0,0\n8,0.5,3,3,0.2,0,0,0,0,0,0\n"),
             "particle 8 at z = 0.2 (radius 0.5) is not inside the container",

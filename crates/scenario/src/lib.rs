@@ -36,6 +36,7 @@
 
 pub mod build;
 pub mod checkpoint;
+pub mod csv_lines;
 pub mod driver;
 pub mod limits;
 pub mod motion_spec;

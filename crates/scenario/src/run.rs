@@ -21,6 +21,7 @@ use crate::checkpoint::{
     CHECKPOINT_FILE, CheckpointHead, CheckpointIntegrator, CollisionTally, FAILED_CHECKPOINT_FILE,
     PREVIOUS_CHECKPOINT_FILE, RunPosition, encode, write_rotating,
 };
+use crate::csv_lines::CsvLines;
 use crate::output::{EnergyLog, OutputError, atomic_write};
 use crate::progress::{LinesProgress, Progress, Quiet};
 use crate::rundir::{DirWatch, RunIdentity};
@@ -745,21 +746,35 @@ where
 
 /// `ke_trans` of the rows of stage `name` in `energy.csv` (for resuming a stage run until
 /// steady). The columns are found by the header's names: the ledger's columns follow `stage`
-/// (stage names hold no comma: `validate`).
+/// (stage names hold no comma: `validate`). Rows without a number there are left out; a file
+/// that cannot be read ([`CsvLines`]: missing, not UTF-8 text, a line longer than
+/// [`dem_analysis::dump::MAX_LINE_BYTES`]) gives no row.
 fn stage_series(path: &Path, name: &str) -> Vec<f64> {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let column = |wanted: &str| header.iter().position(|h| *h == wanted);
+    let Ok(file) = std::fs::File::open(path) else {
+        return Vec::new();
+    };
+    let mut lines = CsvLines::new(file);
+    let Ok(Some(header)) = lines.header() else {
+        return Vec::new();
+    };
+    let column = |wanted: &str| header.iter().position(|h| h == wanted);
     let (Some(stage), Some(ke_trans)) = (column("stage"), column("ke_trans")) else {
         return Vec::new();
     };
-    lines
-        .filter_map(|l| {
-            let cells: Vec<&str> = l.split(',').collect();
-            (cells.get(stage) == Some(&name)).then(|| cells.get(ke_trans).and_then(|v| v.parse().ok())).flatten()
-        })
-        .collect()
+    let mut series = Vec::new();
+    loop {
+        match lines.next_record() {
+            Ok(Some((_, cells))) => {
+                if cells.get(stage) == Some(&name)
+                    && let Some(v) = cells.get(ke_trans).and_then(|v| v.parse().ok())
+                {
+                    series.push(v);
+                }
+            }
+            Ok(None) => return series,
+            Err(_) => return Vec::new(),
+        }
+    }
 }
 
 /// Writes `profiles.csv` and `distributions.csv` from the sampler; returns the summary.
@@ -1055,7 +1070,7 @@ fn write_dump<M: ContactModel, I: CheckpointIntegrator>(
 
 #[cfg(test)]
 mod tests {
-    use super::{EnergyGuard, mechanical_energy};
+    use super::{EnergyGuard, mechanical_energy, stage_series};
     use dem_core::{Particle, Vec3};
 
     /// E = ½ m v² + ½ I ω² + m g z, and the scale adds |m g z|, written out by hand.
@@ -1083,5 +1098,29 @@ mod tests {
         assert!((growth - 0.051).abs() < 1e-12, "{growth}");
         assert!(guard.check(f64::NAN).is_err());
         assert!(guard.check(f64::INFINITY).is_err());
+    }
+
+    /// The `ke_trans` of one stage's rows, the columns found by the header's names (the
+    /// ledger's after `stage`), across blank lines and `\r\n`; rows without a number there left
+    /// out; nothing from a file that is not text or lacks the columns.
+    #[test]
+    fn stage_series_reads_the_rows_of_one_stage() {
+        let dir = std::env::temp_dir().join(format!("dem-stage-series-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("energy.csv");
+        let text = "step,ke_trans,stage,work_base\r\n0,1.5,heat,0\r\n\r\n10,2.5,shake,0\n20,x,shake,0\n\
+                    30,0.125,shake\n40\n50,\"3\",shake,0\n55,5,\"shake\",0\n60,4,shake,1";
+        std::fs::write(&path, text).unwrap();
+        assert_eq!(stage_series(&path, "shake"), vec![2.5, 0.125, 4.0]);
+        assert_eq!(stage_series(&path, "heat"), vec![1.5]);
+        assert!(stage_series(&path, "cool").is_empty());
+        std::fs::write(&path, b"step,ke_trans,stage\n0,1,shake\n1,2,sh\xffake\n").unwrap();
+        assert!(stage_series(&path, "shake").is_empty(), "not UTF-8 text");
+        std::fs::write(&path, format!("step,ke_trans,stage\n0,1,shake\n1,2,shake{}\n", " ".repeat(70_000))).unwrap();
+        assert!(stage_series(&path, "shake").is_empty(), "a line past the limit");
+        std::fs::write(&path, "step,ke_trans\n0,1\n").unwrap();
+        assert!(stage_series(&path, "shake").is_empty(), "no stage column");
+        std::fs::remove_file(&path).unwrap();
+        assert!(stage_series(&path, "shake").is_empty(), "no file");
     }
 }

@@ -8,8 +8,9 @@
 //! lie inside the box between the base and the lid; overlaps beyond the engine's limit are
 //! refused when the simulation is built, as for any initial state.
 
+use crate::csv_lines::CsvLines;
 use crate::scenario::{Scenario, ScenarioError};
-use dem_analysis::dump::{CappedLines, DumpReader, ReadOptions};
+use dem_analysis::dump::{DumpReader, LineError, ReadOptions};
 use dem_core::{Particle, Vec3};
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
@@ -124,9 +125,9 @@ fn open(path: &Path) -> Result<std::fs::File, String> {
 /// The particles of a CSV start file ([`START_COLUMNS`], a header line first).
 fn read_csv(path: &Path, density: f64) -> Result<Vec<Particle>, String> {
     let file = open(path)?;
-    let mut lines = CappedLines::new(BufReader::new(file));
-    let at = |e: dem_analysis::dump::LineError| format!("{}: {e}", path.display());
-    let header = lines.next_line().map_err(at)?.map(|(_, l)| l.trim().to_string()).unwrap_or_default();
+    let mut lines = CsvLines::new(file);
+    let at = |e: LineError| format!("{}: {e}", path.display());
+    let header = lines.header().map_err(at)?.map(|h| h.join(",").trim().to_string()).unwrap_or_default();
     if header != START_COLUMNS {
         return Err(format!(
             "{}: line 1: the header is `{}`; a start file's header is `{START_COLUMNS}`",
@@ -135,11 +136,11 @@ fn read_csv(path: &Path, density: f64) -> Result<Vec<Particle>, String> {
         ));
     }
     let mut particles = Vec::new();
-    while let Some((line_number, line)) = lines.next_line().map_err(at)? {
-        if line.trim().is_empty() {
+    while let Some((line_number, fields)) = lines.next_record().map_err(at)? {
+        if is_blank(&fields) {
             continue;
         }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let fields: Vec<&str> = fields.into_iter().map(str::trim).collect();
         if fields.len() != 11 {
             return Err(format!("{}: line {line_number}: {} fields, the header has 11", path.display(), fields.len()));
         }
@@ -202,4 +203,64 @@ fn check_inside(particles: &[Particle], s: &Scenario, path: &Path) -> Result<(),
 fn excerpt(text: &str) -> String {
     let cut: String = text.chars().take(40).collect();
     if cut.len() < text.len() { format!("{cut}…") } else { cut }
+}
+
+/// Whether the `fields` of a line are a blank line (nothing but white space).
+fn is_blank(fields: &[&str]) -> bool {
+    matches!(fields, [only] if only.trim().is_empty())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    /// Writes `text` as a start file and reads it.
+    fn read_start(name: &str, text: &str) -> Result<Vec<Particle>, String> {
+        let dir = std::env::temp_dir().join(format!("dem-start-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let result = read_csv(&path, 2.0);
+        std::fs::remove_file(&path).unwrap();
+        result
+    }
+
+    #[test]
+    fn a_start_file_is_read_with_blank_lines_spaces_and_crlf() {
+        let text = format!("{START_COLUMNS} \r\n\r\n 4 , 0.5,1,2,3 ,-1,0,1,0.25,0,-2\r\n   \n9,0.25,5,5,5,0,0,0,0,0,0");
+        let p = read_start("good.csv", &text).unwrap();
+        assert_eq!(p.len(), 2);
+        assert_eq!((p[0].id, p[1].id), (4, 9));
+        assert_eq!(p[0].radius, 0.5);
+        assert_eq!(p[0].position, Vec3::new(1.0, 2.0, 3.0));
+        assert_eq!(p[0].velocity, Vec3::new(-1.0, 0.0, 1.0));
+        assert_eq!(p[0].angular_velocity, Vec3::new(0.25, 0.0, -2.0));
+        // m = ρ 4/3 π r³ with ρ = 2.
+        assert!((p[1].mass() - 2.0 * 4.0 / 3.0 * std::f64::consts::PI / 64.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_malformed_start_file_is_refused_with_its_file_and_line() {
+        let h = START_COLUMNS;
+        let cases = [
+            (
+                format!("{h}\n1,0.5,1,1,1,0,0,0,0,0,0\n\n2,0.5,1,1,1,0,0,0,0,0\n"),
+                "line 4: 10 fields, the header has 11",
+            ),
+            (format!("{h}\n1,0.5,1,1,1,0,0,0,0,0,0,0\n"), "line 2: 12 fields, the header has 11"),
+            (format!("{h}\n1,0.5,1,1,\"1\",0,0,0,0,0,0\n"), "line 2: z `\"1\"` is not a finite number"),
+            (format!("{h}\n1,0.5,1,1,\"1,5\",0,0,0,0,0\n"), "line 2: z `\"1` is not a finite number"),
+            (format!("{h}\n\n\n1,0.5,abc,1,1,0,0,0,0,0,0\n"), "line 4: x `abc` is not a finite number"),
+            (format!("{h}\n-1,0.5,1,1,1,0,0,0,0,0,0\n"), "line 2: id `-1` is not a non-negative integer"),
+            (format!("{h}\n1,0,1,1,1,0,0,0,0,0,0\n"), "line 2: radius 0 is not > 0"),
+            (format!("\n{h}\n1,0.5,1,1,1,0,0,0,0,0,0\n"), "line 1: the header is ``"),
+            (format!("\"{h}\"\n"), "line 1: the header is `\"id,radius"),
+            (format!("{h}\n\n"), "no particle (a header only)"),
+            (format!("{h}\n{}\n", "1".repeat(dem_analysis::dump::MAX_LINE_BYTES)), "line 2: longer than 65536 bytes"),
+        ];
+        for (k, (text, expected)) in cases.iter().enumerate() {
+            let name = format!("bad{k}.csv");
+            let e = read_start(&name, text).unwrap_err();
+            assert!(e.contains(&name) && e.contains(expected), "case {k}: expected `{expected}` in `{e}`");
+        }
+    }
 }

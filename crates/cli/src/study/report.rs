@@ -9,6 +9,7 @@ use crate::collide::{CollideReport, ModelArgs};
 use crate::output::atomic_write;
 use dem_analysis::plot::{Figure, LegendPosition, Series, SeriesKind, write_figure};
 use dem_analysis::theory::{RegimeTheory, log_space};
+use dem_scenario::csv_lines::CsvLines;
 use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -22,11 +23,18 @@ struct Csv {
 }
 
 impl Csv {
+    /// The header (line 1) and the rows (the lines after it, empty ones left out) of the file at
+    /// `path`, fields as written (no quoting); `None` if it is empty, unreadable, not UTF-8 text
+    /// or has a line longer than [`dem_analysis::dump::MAX_LINE_BYTES`].
     fn read(path: &Path) -> Option<Csv> {
-        let text = std::fs::read_to_string(path).ok()?;
-        let mut lines = text.lines();
-        let header = lines.next()?.split(',').map(str::to_string).collect();
-        let rows = lines.filter(|l| !l.is_empty()).map(|l| l.split(',').map(str::to_string).collect()).collect();
+        let mut lines = CsvLines::new(std::fs::File::open(path).ok()?);
+        let header = lines.header().ok()??;
+        let mut rows = Vec::new();
+        while let Some((_, fields)) = lines.next_record().ok()? {
+            if fields != [""] {
+                rows.push(fields.into_iter().map(str::to_string).collect());
+            }
+        }
         Some(Csv { header, rows })
     }
     fn idx(&self, name: &str) -> Option<usize> {
@@ -1139,4 +1147,48 @@ fn html(
     }
     let _ = writeln!(h, "</body></html>");
     h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Csv;
+    use std::path::PathBuf;
+
+    /// `text` written as `name` in a scratch folder of this test process.
+    fn file(name: &str, text: &[u8]) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("dem-report-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    /// Columns by the header's names; empty lines left out; a field that is missing, quoted or
+    /// not a number is NaN.
+    #[test]
+    fn columns_by_name_with_nan_where_there_is_no_number() {
+        let csv =
+            Csv::read(&file("good.csv", b"h,phi\r\n0.5,0.25\r\n\r\n1.5\n\n2.5,\"0.5\"\n3.5,x\n4.5,0.125")).unwrap();
+        assert_eq!(csv.header, ["h", "phi"]);
+        assert_eq!(csv.col("h").unwrap(), [0.5, 1.5, 2.5, 3.5, 4.5]);
+        let phi = csv.col("phi").unwrap();
+        assert_eq!((phi[0], phi[4]), (0.25, 0.125));
+        assert!(phi[1..4].iter().all(|v| v.is_nan()), "{phi:?}");
+        assert!(csv.col("n").is_none());
+        assert_eq!(csv.rows[2], ["2.5", "\"0.5\""]);
+    }
+
+    /// An empty file is none (the caller falls back to another); an empty line 1 is a header
+    /// without names; a file that is not text, or has a line past the limit, is none.
+    #[test]
+    fn empty_binary_and_endless_files() {
+        assert!(Csv::read(&file("empty.csv", b"")).is_none());
+        let blank = Csv::read(&file("blank.csv", b"\nh\n1\n")).unwrap();
+        assert_eq!(blank.header, [""]);
+        assert!(blank.col("h").is_none());
+        assert!(Csv::read(&file("binary.csv", b"h\n1\n\xff\n")).is_none());
+        let long = format!("h\n1\n{}\n", "2".repeat(dem_analysis::dump::MAX_LINE_BYTES));
+        assert!(Csv::read(&file("long.csv", long.as_bytes())).is_none());
+        assert!(Csv::read(std::path::Path::new("/nonexistent/dem/report.csv")).is_none());
+    }
 }
