@@ -61,6 +61,13 @@ impl Progress for TerminalProgress {
         }
     }
 
+    fn warning(&mut self, message: &str) {
+        match self {
+            Self::Bar(bar) => bar.println(message),
+            Self::Lines(lines) => lines.warning(message),
+        }
+    }
+
     fn advance(&mut self, done: u64, total: u64, stage: &str) {
         match self {
             Self::Bar(bar) => bar.set_position(done),

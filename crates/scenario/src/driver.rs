@@ -46,7 +46,8 @@ pub struct Fresh {
     pub out: PathBuf,
     /// Replace the run directory `out` (its outputs are deleted first).
     pub overwrite: bool,
-    /// Threads, a stop after a number of steps, a stop request (`resume` fields unused).
+    /// Threads, a stop after a number of steps, a stop request (its `resume` fields are
+    /// ignored: a fresh run starts at step 0).
     pub control: RunControl,
 }
 
@@ -96,7 +97,8 @@ where
         out.display(),
         crate::limits::estimate_at(scenario, Some(built.contact_time))
     ));
-    Ok(execute_with(&mut built, scenario, out, progress, &fresh.control, observer))
+    let control = RunControl { resume: None, resume_tracker: None, resume_sampler: None, ..fresh.control.clone() };
+    Ok(execute_with(&mut built, scenario, out, progress, &control, observer))
 }
 
 /// Continues the run in `dir` from its latest checkpoint (falling back to the one before it if
@@ -121,7 +123,7 @@ pub fn resume(
     let _lock = DirLock::acquire(dir, RUN_LOCK_FILE, "dem run").map_err(refused)?;
     let (bytes, path, skipped) = read_latest(dir).map_err(refused)?;
     if let Some(reason) = skipped {
-        progress.note(&format!("warning: {reason}; resuming from {}", path.display()));
+        progress.warning(&format!("warning: {reason}; resuming from {}", path.display()));
     }
     let head = decode_head(&bytes, &path).map_err(refused)?;
     check_identity(dir, &path, &head).map_err(DriverError::Refused)?;

@@ -90,8 +90,14 @@ pub fn load_scenario_with(
     let mut scenario = parse_scenario(&text, &source, overrides)?;
     scenario.resolve();
     registry.resolve(&mut scenario, &source)?;
-    start::load(&mut scenario, file.and_then(Path::parent), &source)?;
-    load_motions_and_walls_with(registry, &mut scenario, file.and_then(Path::parent), &source)?;
+    // Relative paths in the file are relative to its folder, absolute from here on (the folder
+    // of `bed.toml` is the empty path, the current directory).
+    let base_dir = file.map(|f| match f.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) => std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf()),
+        None => std::env::current_dir().unwrap_or_default(),
+    });
+    start::load(&mut scenario, base_dir.as_deref(), &source)?;
+    load_motions_and_walls_with(registry, &mut scenario, base_dir.as_deref(), &source)?;
     validate::validate_with(registry, &scenario, &source)?;
     Ok((scenario, source))
 }

@@ -12,8 +12,13 @@ pub trait Progress {
     fn start(&mut self, _total: u64, _done: u64, _every_s: f64) {}
     /// Stage `name` starts (or resumes) after `done` steps of the run.
     fn stage(&mut self, _name: &str, _done: u64) {}
-    /// A line for the user: something they should know (not an error).
+    /// A line for the user: something they should know (not an error); a quiet display drops it.
     fn note(&mut self, _message: &str) {}
+    /// A warning (something went wrong but the run goes on, such as a damaged checkpoint
+    /// skipped): printed to standard error by default, also by [`Quiet`].
+    fn warning(&mut self, message: &str) {
+        eprintln!("{message}");
+    }
     /// `done` steps of `total` are behind the run, in stage `stage`.
     fn advance(&mut self, _done: u64, _total: u64, _stage: &str) {}
     /// The run ends (completed, stopped or failed).

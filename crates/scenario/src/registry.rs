@@ -80,9 +80,11 @@ pub trait ScenarioModel: 'static {
     /// The name in `contact.model`, and the law's identity in checkpoints (a checkpoint of
     /// this law resumes only with a law registered under the same name).
     const NAME: &'static str;
-    /// The `[base]` and `[[walls]]` contact keys (`kn`, `restitution`, `damping`, `gamma_n`,
-    /// `kappa`, `mu`, `young`, `poisson`) that this law's walls read; a wall of `law =
-    /// "particle"` that gives another is refused, naming it. Default: none.
+    /// The `[[walls]]` contact keys (`kn`, `restitution`, `damping`, `gamma_n`, `kappa`, `mu`,
+    /// `young`, `poisson`) that this law's walls read; a wall of `law = "particle"` that gives
+    /// another is refused, naming it. Default: none. (The `[base]` keys are filled from
+    /// `[contact]` for every law and are the law's to read or ignore: [`Laws::uniform`]
+    /// ignores them.)
     const WALL_KEYS: &'static [&'static str] = &[];
     /// The law the engine runs, for the pairs and (as [`WallLaw::Model`]) the walls. Its
     /// history is checkpointed, so it must be serde-serialisable.
@@ -436,7 +438,8 @@ pub trait ScenarioMotion: 'static {
     type Parameters: Serialize + DeserializeOwned + Debug;
 
     /// Makes the parameters' file paths absolute, relative to `base_dir` (the scenario file's
-    /// folder, `None` when the scenario comes from a checkpoint, its paths resolved already).
+    /// folder, absolute; `None` for a preset, relative paths then being relative to the current
+    /// directory, and for a scenario read back from a checkpoint, its paths absolute already).
     /// Default: nothing to resolve.
     fn resolve_paths(_parameters: &mut Self::Parameters, _base_dir: Option<&Path>) {}
 
@@ -618,7 +621,7 @@ impl Registry {
         self.entry(s, check.source())?.validate(s, check)
     }
 
-    /// The `[base]` / `[[walls]]` keys the law of `s` reads, and its name.
+    /// The `[[walls]]` override keys the law of `s` reads.
     pub(crate) fn wall_keys(&self, s: &Scenario, source: &str) -> Result<&'static [&'static str], ScenarioError> {
         Ok(self.entry(s, source)?.wall_keys())
     }

@@ -129,7 +129,8 @@ fn mechanical_energy(particles: &[dem_core::Particle], g: Vec3) -> (f64, f64) {
 /// How progress is reported.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ProgressMode {
-    /// A bar on a terminal, plain lines otherwise.
+    /// Plain lines on standard error ([`crate::progress::LinesProgress`]; the `dem` binary's
+    /// bar is its own `Progress`, given to [`execute_with`]).
     Auto,
     /// Nothing.
     Quiet,
@@ -573,10 +574,14 @@ where
         progress.stage(&stage.name, built.simulation.step_count());
         let tracked = tracking.as_ref().is_some_and(|t| t.stages[k]);
         let available = built.simulation.stepping_threads();
-        stage_summaries[k].threads = Some(if tracked { 1 } else { available });
+        // Contact events come from one thread: an in-run tracker or an active observer of the
+        // caller's makes the stage step on one.
+        stage_summaries[k].threads = Some(if tracked || O::ACTIVE { 1 } else { available });
         if tracked && available > 1 {
             progress
                 .note(&format!("stage '{}' tracks collisions in-run ([analysis]): it steps on one thread", stage.name));
+        } else if O::ACTIVE && available > 1 {
+            progress.note(&format!("stage '{}' is watched by a contact observer: it steps on one thread", stage.name));
         }
         if tracked
             && !resumed_mid_stage
