@@ -360,10 +360,12 @@ fn near_wall_drift(out: &Path, skip: usize) -> (f64, f64) {
 /// The side-wall effect of the cylinder preset (base shaken inside a fixed cylinder): with the
 /// frictional side wall, the particles within 3 d of it drift down relative to the bed, beyond
 /// three standard errors; with a smooth elastic wall they do not, and the difference is beyond
-/// three combined errors. The two runs (1e6 steps to fluidise, then 40 base cycles sampled 100
-/// times, at t_c/10) go side by side, one per core (about 95 s here).
+/// three combined errors. The two runs (6e5 steps to fluidise, then 30 base cycles sampled
+/// every 8000 steps, at t_c/10) go side by side, one per core (93 s here; shortened from 1e6
+/// steps and 40 cycles to keep CI within its time).
 ///
-/// Measured, this test's runs: frictional −0.066 ± 0.008, smooth +0.074 ± 0.013 (√(g d)).
+/// Measured with 1e6 steps and 40 cycles: frictional −0.066 ± 0.008, smooth +0.074 ± 0.013
+/// (√(g d)); the shortened runs pass the same three criteria.
 /// Longer, 80 cycles after 1.5e6 steps (`dem run --preset cylinder`, outside the tests): near
 /// the wall −0.091 ± 0.008 and within R/2 of the axis +0.016 ± 0.008 (frictional); +0.056 ±
 /// 0.010 and −0.001 ± 0.011 (smooth); a frictional wall shaken with the base
@@ -377,12 +379,12 @@ fn cylinder_bed_shows_the_side_wall_effect() {
     let run = |name: &str, law: &str| {
         dem()
             .args(["run", "-q", "--preset", "cylinder", "--set", &format!("walls.0.law={law}")])
-            .args(["--set", "stages.0.steps=1000000", "--set", "stages.0.until_steady=false"])
+            .args(["--set", "stages.0.steps=600000", "--set", "stages.0.until_steady=false"])
             .args([
                 "--set",
                 "stages.1.dt_over_tc=10",
                 "--set",
-                "stages.1.cycles=40",
+                "stages.1.cycles=30",
                 "--set",
                 "stages.1.dump_every=8000",
             ])
