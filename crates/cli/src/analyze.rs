@@ -52,6 +52,7 @@ use dem_analysis::theory::{RegimeTheory, log_space};
 use dem_core::Vec3;
 use dem_scenario::csv_lines::CsvLines;
 use dem_scenario::registry::Registry;
+use dem_scenario::scenario::ScenarioError;
 use dem_scenario::tables::{
     COLLISIONS_HEADER, DILUTE_PHI, DISTRIBUTION_BINS, DISTRIBUTION_RANGE, collision_row, distributions_csv,
     profiles_csv,
@@ -419,6 +420,52 @@ fn resolve_setup(args: &AnalyzeArgs, input_is_dir: bool) -> Result<Setup, String
     })
 }
 
+/// The scenario at `path` read without building it (its law, a motion or a boundary kind is
+/// not one `dem` registers: `unknown` says which), with the contact time and the stages the
+/// run's `summary.json` recorded; the base's motion loaded if it is of a built-in kind.
+fn unregistered_setup(
+    path: &Path,
+    summary: Option<&Value>,
+    unknown: &ScenarioError,
+) -> Result<(dem_scenario::scenario::Scenario, String, f64, Vec<ResolvedStage>), String> {
+    let source = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {source}: {e}"))?;
+    let mut s = dem_scenario::scenario::parse_scenario(&text, &source, &[]).map_err(|e| e.to_string())?;
+    s.resolve();
+    if let Some(spec) = &mut s.base.motion {
+        let motion = spec
+            .load(&Registry::builtin(), path.parent(), "base.motion", &source)
+            .map_err(|e| format!("{e}: dem analyze follows only a fixed or sinusoidal base so far"))?;
+        s.base.built_motion = Some(motion);
+    }
+    let Some(summary) = summary else {
+        return Err(format!("{unknown}; without the run's summary.json next to it, its time steps are unknown"));
+    };
+    let contact_time = summary["contact_time"].as_f64().unwrap_or(f64::NAN);
+    let recorded = summary["stages"].as_array().map(Vec::as_slice).unwrap_or_default();
+    let mut stages = Vec::with_capacity(recorded.len());
+    for (k, st) in recorded.iter().enumerate() {
+        let (Some(name), Some(dt)) = (st["name"].as_str(), st["dt"].as_f64()) else {
+            return Err(format!("{unknown}; the run's summary.json has no name and dt for stage {k}"));
+        };
+        let steps = st["steps_done"].as_u64().or(st["steps"].as_u64()).unwrap_or(0);
+        stages.push(ResolvedStage {
+            name: name.to_string(),
+            dt,
+            steps,
+            energy_every: 0,
+            dump_every: 0,
+            until_steady: false,
+            max_steps: steps,
+            rows_per_cycle: 1,
+        });
+    }
+    if stages.is_empty() {
+        return Err(format!("{unknown}; the run's summary.json lists no stages"));
+    }
+    Ok((s, source, contact_time, stages))
+}
+
 fn setup_from_scenario(path: &Path) -> Result<Setup, String> {
     let meta = open_regular(path, "a scenario file")?
         .metadata()
@@ -431,13 +478,25 @@ fn setup_from_scenario(path: &Path) -> Result<Setup, String> {
         ));
     }
     let registry = Registry::builtin();
-    let (s, source) = crate::load_scenario(Some(path), None, &[]).map_err(|e| e.to_string())?;
-    let (contact_time, stages) = registry.build_stages(&s, &source).map_err(|e| e.to_string())?;
-    // A stage run `until_steady` lasted as long as the run's summary.json says.
-    let mut stages = stages;
-    let mut notes = Vec::new();
     let summary: Option<Value> =
         path.parent().and_then(|d| read_side_file(&d.join("summary.json"))).and_then(|t| serde_json::from_str(&t).ok());
+    let mut notes = Vec::new();
+    let (s, source, contact_time, stages) = match crate::load_scenario(Some(path), None, &[]) {
+        Ok((s, source)) => {
+            let (contact_time, stages) = registry.build_stages(&s, &source).map_err(|e| e.to_string())?;
+            (s, source, contact_time, stages)
+        }
+        // A run of a law, motion or boundary kind registered by another program: the scenario
+        // is read without building it, the stages as the run's summary.json recorded them.
+        Err(dem_scenario::LoadError::Scenario(e @ ScenarioError::Unknown { .. })) => {
+            let (s, source, contact_time, stages) = unregistered_setup(path, summary.as_ref(), &e)?;
+            notes.push(format!("{e}: the time steps are read from the run's summary.json"));
+            (s, source, contact_time, stages)
+        }
+        Err(e) => return Err(e.to_string()),
+    };
+    // A stage run `until_steady` lasted as long as the run's summary.json says.
+    let mut stages = stages;
     for (k, st) in stages.iter_mut().enumerate() {
         if st.until_steady {
             match summary.as_ref().and_then(|v| v["stages"][k]["steps_done"].as_u64()) {
@@ -466,10 +525,15 @@ fn setup_from_scenario(path: &Path) -> Result<Setup, String> {
     if s.base.kappa.is_some_and(|k| k != s.contact.kappa) || s.base.mu.is_some_and(|m| m != s.contact.mu) {
         notes.push("the base's kappa or mu differ from the particles': psi1, psi2, X of base collisions use the particles' values".into());
     }
-    let kn = registry.linear_stiffness(&s);
+    let kn = if registry.contains(&s.contact.model) { registry.linear_stiffness(&s) } else { None };
     if kn.is_none() {
+        let why = if registry.contains(&s.contact.model) {
+            "has no linear normal spring"
+        } else {
+            "is not one dem registers, its linear stiffness unknown"
+        };
         notes.push(format!(
-            "contact.model = \"{}\" has no linear normal spring: no contact part in the stress (kinetic only)",
+            "contact.model = \"{}\" {why}: no contact part in the stress (kinetic only)",
             s.contact.model
         ));
     }

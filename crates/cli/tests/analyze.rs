@@ -569,3 +569,88 @@ fn repeated_frames_are_left_out() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The built-in LSD registered by a program of its own under another name, `lsd-copy`: `dem`
+/// does not know it.
+struct LsdCopy;
+
+impl dem_scenario::registry::ScenarioModel for LsdCopy {
+    const NAME: &'static str = "lsd-copy";
+    const WALL_KEYS: &'static [&'static str] =
+        <dem_scenario::registry::Lsd as dem_scenario::registry::ScenarioModel>::WALL_KEYS;
+    type Model = dem_contact::LinearSpringDashpot;
+    type Parameters = dem_scenario::registry::NoParameters;
+
+    fn laws(
+        s: &dem_scenario::scenario::Scenario,
+        p: &Self::Parameters,
+        source: &str,
+    ) -> Result<dem_scenario::registry::Laws<Self::Model>, dem_scenario::scenario::ScenarioError> {
+        <dem_scenario::registry::Lsd as dem_scenario::registry::ScenarioModel>::laws(s, p, source)
+    }
+}
+
+/// A run of a law `dem` does not register (run by a program that does, through the scenario
+/// library) is analysed from its scenario.toml and the time steps its summary.json recorded:
+/// the same law under its built-in name, run by `dem`, gives the same frames and profiles byte
+/// for byte, and the analysis says where its time steps came from.
+#[test]
+fn a_run_of_an_unregistered_law_is_analysed_from_its_summary() {
+    let dir = scratch("unregistered");
+    let scenario = dir.join("two.toml");
+    let text = |model: &str| {
+        format!(
+            "name = \"two\"\n[particles]\ncount = 100\n[box]\nlx = 5.0\nly = 5.0\n[contact]\nmodel = \"{model}\"\n\
+             [base]\namplitude = 0.3\n[[stages]]\nname = \"a\"\ndt_over_tc = 10\nsteps = 300\n[[stages]]\nname = \"b\"\n\
+             dt_over_tc = 20\nsteps = 600\n[output]\nenergy_every = 30\ndump_every = 30\n"
+        )
+    };
+    std::fs::write(&scenario, text("lsd")).unwrap();
+    let builtin = dir.join("builtin");
+    let o = dem().args(["run", "--quiet"]).arg(&scenario).arg("--out").arg(&builtin).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let mut registry = dem_scenario::registry::Registry::builtin();
+    registry.register::<LsdCopy>();
+    let copy_file = dir.join("copy.toml");
+    std::fs::write(&copy_file, text("lsd-copy")).unwrap();
+    let (s, source) = dem_scenario::load_scenario_with(&registry, Some(&copy_file), None, &[]).unwrap();
+    let copy = dir.join("copy");
+    let fresh = dem_scenario::driver::Fresh { out: copy.clone(), ..Default::default() };
+    let summary =
+        dem_scenario::driver::run_fresh(&registry, &s, &source, &fresh, &mut dem_scenario::progress::Quiet, None)
+            .unwrap();
+    assert_eq!(summary.status, "completed");
+
+    let analyse = |run: &Path| {
+        let o = dem().args(["analyze", "--quiet"]).arg(run).output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        run.join("analysis")
+    };
+    let (a, b) = (analyse(&builtin), analyse(&copy));
+    let (x, y) = (std::fs::read(a.join("frames.csv")).unwrap(), std::fs::read(b.join("frames.csv")).unwrap());
+    assert!(x == y, "frames.csv differs between the built-in law's analysis and the copy's");
+    // The profiles too, but for the stresses: without the law's linear stiffness they are
+    // kinetic only (the analysis says so).
+    let ((ha, ra), (hb, rb)) = (parse_csv(&a.join("profiles.csv")), parse_csv(&b.join("profiles.csv")));
+    assert_eq!(ha, hb);
+    assert!(!ra.is_empty() && ra.len() == rb.len());
+    let stress = |name: &str| name.starts_with("sigma") || name.starts_with("p") && name != "phi" && name != "phi_err";
+    for (k, name) in ha.iter().enumerate().filter(|(_, n)| !stress(n)) {
+        for (row_a, row_b) in ra.iter().zip(&rb) {
+            assert_eq!(row_a[k], row_b[k], "profiles.csv column {name}");
+        }
+    }
+    let notes = std::fs::read_to_string(b.join("summary.json")).unwrap();
+    assert!(
+        notes.contains("contact.model = \\\"lsd-copy\\\" is not registered")
+            && notes.contains("time steps are read from the run's summary.json")
+            && notes.contains("no contact part in the stress"),
+        "{notes}"
+    );
+    // Without summary.json the time steps are unknown: refused, saying so.
+    std::fs::remove_file(copy.join("summary.json")).unwrap();
+    let o = dem().args(["analyze", "--quiet"]).arg(&copy).output().unwrap();
+    assert!(!o.status.success() && stderr(&o).contains("without the run's summary.json"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -62,7 +62,7 @@ pub use neighbour::{NeighbourList, Pair};
 pub use observer::{ContactEvent, ContactObserver, EventBody, ForceEvent, NoObserver, Partner, PartnerId};
 pub use particle::Particle;
 pub use rng::Rng;
-pub use shapes::{AnyWall, Cylinder, MeshWall, Plane, ShapeError};
+pub use shapes::{AnyWall, Cylinder, MeshWall, Plane, ShapeError, ShapeWall, WallShape};
 pub use simulation::{
     Body, EnergyLedger, LedgerBlock, LedgerChannels, LedgerState, MAX_LEDGER_WALLS, MAX_OVERLAP_FRACTION, SetupError,
     Simulation, SimulationBuilder, SimulationError, StepStatistics,

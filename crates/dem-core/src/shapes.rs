@@ -2,7 +2,9 @@
 //! vertical cylinder the particles fill, a triangle mesh ([`crate::mesh`]), and [`AnyWall`],
 //! the one type that holds any of them (a scenario's walls of several kinds).
 //!
-//! Each translates rigidly with its [`WallMotion`] and has its own contact law `L`.
+//! Each translates rigidly with its [`WallMotion`] and has its own contact law `L`. A geometry
+//! chosen at run time (a scenario's boundary kind registered by another crate) is a
+//! [`WallShape`] trait object inside a [`ShapeWall`], one of [`AnyWall`]'s variants.
 
 use crate::Vec3;
 use crate::boundary::{Boundary, PlaneWall, Touch, WallMotion, WallState};
@@ -246,10 +248,109 @@ impl<L: ContactModel> Boundary for MeshWall<L> {
     }
 }
 
-/// Any of the built-in boundaries, for a set of walls of several kinds (a scenario's): one
-/// branch per contact selects the shape, whose code is inlined. A program with walls of one
-/// kind uses that kind directly; one with a shape of its own implements [`Boundary`] (for its
-/// own enum, if it mixes kinds).
+/// The geometry of a boundary alone, without its law or motion: what a shape chosen at run time
+/// implements (a boundary kind an outside crate registers for scenario files). [`ShapeWall`]
+/// gives it a name, a motion and a law and makes it a [`Boundary`].
+///
+/// The methods mean what [`Boundary`]'s of the same names mean, at the reference placement
+/// displaced by `state.displacement`. A `ShapeWall` calls [`WallShape::touch`] through a
+/// pointer, once per particle within the proximity skin of the wall per step (the contact
+/// law stays inlined); a program that wants the shape inlined too implements [`Boundary`] for
+/// its own type.
+///
+/// ```
+/// use dem_core::{Touch, Vec3, WallShape, WallState};
+///
+/// /// A fixed sphere of radius `radius` (length) at `centre` that particles stay outside of.
+/// #[derive(Debug)]
+/// struct Boulder { centre: Vec3, radius: f64 }
+///
+/// impl WallShape for Boulder {
+///     fn touch(&self, state: &WallState, centre: &Vec3, radius: f64) -> Option<Touch> {
+///         let offset = centre - (self.centre + state.displacement);
+///         let distance = offset.norm();
+///         let overlap = radius - (distance - self.radius);
+///         (overlap > 0.0).then(|| Touch { normal: -offset / distance, overlap })
+///     }
+///     fn clearance(&self, point: &Vec3) -> f64 { (point - self.centre).norm() - self.radius }
+///     fn reference_height(&self) -> f64 { self.centre.z }
+/// }
+///
+/// let boulder = Boulder { centre: Vec3::new(0.0, 0.0, 1.0), radius: 2.0 };
+/// let touch = boulder.touch(&WallState::at_rest(1.0), &Vec3::new(0.0, 0.0, 3.4), 0.5).unwrap();
+/// assert!((touch.overlap - 0.1).abs() < 1e-12 && touch.normal == Vec3::new(0.0, 0.0, -1.0));
+/// ```
+pub trait WallShape: std::fmt::Debug + Send + Sync {
+    /// The contact of a sphere of radius `radius` (length) centred at `centre` with the shape
+    /// displaced by `state.displacement`, or `None` if they do not overlap ([`Boundary::touch`]).
+    fn touch(&self, state: &WallState, centre: &Vec3, radius: f64) -> Option<Touch>;
+
+    /// A lower bound on the distance (length) from the surface at the reference placement to
+    /// `point`, positive on the particles' side; never above the true distance
+    /// ([`Boundary::clearance`]).
+    fn clearance(&self, point: &Vec3) -> f64;
+
+    /// Whether a sphere of radius `radius` at `point` lies wholly on the particles' side at the
+    /// reference placement (placement checks; default from the clearance).
+    fn contains(&self, point: &Vec3, radius: f64) -> bool {
+        self.clearance(point) >= radius
+    }
+
+    /// Height (length) of the shape's reference point, reported as [`WallState::height`]
+    /// plus the vertical displacement; default 0.
+    fn reference_height(&self) -> f64 {
+        0.0
+    }
+}
+
+/// A [`WallShape`] chosen at run time with its name, motion and law: a [`Boundary`].
+#[derive(Clone, Debug)]
+pub struct ShapeWall<L> {
+    /// Name used in outputs and errors.
+    pub name: String,
+    /// The geometry (shared between clones).
+    pub shape: Arc<dyn WallShape>,
+    /// Motion of the shape.
+    pub motion: WallMotion,
+    /// Contact law between a particle (body i) and the shape (body j).
+    pub law: L,
+}
+
+impl<L: ContactModel> Boundary for ShapeWall<L> {
+    type Law = L;
+
+    stored_parts!();
+
+    #[inline]
+    fn state(&self, t: f64) -> WallState {
+        self.motion.state(self.shape.reference_height(), t)
+    }
+
+    #[inline]
+    fn touch(&self, state: &WallState, centre: &Vec3, radius: f64) -> Option<Touch> {
+        self.shape.touch(state, centre, radius)
+    }
+
+    #[inline]
+    fn clearance(&self, point: &Vec3) -> f64 {
+        self.shape.clearance(point)
+    }
+
+    fn contains(&self, point: &Vec3, radius: f64) -> bool {
+        self.shape.contains(point, radius)
+    }
+}
+
+#[inline(never)]
+fn shape_touch<L: ContactModel>(wall: &ShapeWall<L>, state: &WallState, centre: &Vec3, radius: f64) -> Option<Touch> {
+    wall.touch(state, centre, radius)
+}
+
+/// Any of the built-in boundaries or a shape chosen at run time, for a set of walls of several
+/// kinds (a scenario's): one branch per contact selects the shape, whose code is inlined for
+/// the built-in ones ([`AnyWall::Shape`] calls its [`WallShape`] through a pointer). A program
+/// with walls of one kind uses that kind directly; one with a shape of its own that wants it
+/// inlined implements [`Boundary`] (for its own enum, if it mixes kinds).
 #[derive(Clone, Debug)]
 pub enum AnyWall<L> {
     /// A horizontal plane (the paper bed's base and lid: the fastest test).
@@ -260,6 +361,8 @@ pub enum AnyWall<L> {
     Cylinder(Cylinder<L>),
     /// A triangle mesh.
     Mesh(MeshWall<L>),
+    /// A shape chosen at run time ([`WallShape`]).
+    Shape(ShapeWall<L>),
 }
 
 macro_rules! each_wall {
@@ -269,6 +372,7 @@ macro_rules! each_wall {
             AnyWall::Plane($w) => $body,
             AnyWall::Cylinder($w) => $body,
             AnyWall::Mesh($w) => $body,
+            AnyWall::Shape($w) => $body,
         }
     };
 }
@@ -296,7 +400,15 @@ impl<L: ContactModel> Boundary for AnyWall<L> {
 
     #[inline(always)]
     fn touch(&self, state: &WallState, centre: &Vec3, radius: f64) -> Option<Touch> {
-        each_wall!(self, w => w.touch(state, centre, radius))
+        match self {
+            AnyWall::Horizontal(w) => w.touch(state, centre, radius),
+            AnyWall::Plane(w) => w.touch(state, centre, radius),
+            AnyWall::Cylinder(w) => w.touch(state, centre, radius),
+            AnyWall::Mesh(w) => w.touch(state, centre, radius),
+            // Out of line: the dynamic call's code stays out of the force loop of the built-in
+            // shapes.
+            AnyWall::Shape(w) => shape_touch(w, state, centre, radius),
+        }
     }
 
     #[inline]
@@ -388,6 +500,55 @@ mod tests {
             assert!(touch.is_none());
         }
         assert!(Cylinder::new("c", Vec3::zeros(), 0.0, WallMotion::Fixed, law()).is_err());
+    }
+
+    /// A run-time shape inside [`AnyWall::Shape`]: an upward plane at height 1.5 written as a
+    /// [`WallShape`] touches, clears and moves exactly as the built-in [`Plane`] through the
+    /// same point (overlap R − (z − 1.5 − Δz) by hand).
+    #[test]
+    fn shape_wall_equals_the_builtin_plane() {
+        #[derive(Debug)]
+        struct Floor(f64);
+        impl WallShape for Floor {
+            fn touch(&self, state: &WallState, centre: &Vec3, radius: f64) -> Option<Touch> {
+                let overlap = radius - (centre.z - self.0 - state.displacement.z);
+                (overlap > 0.0).then(|| Touch { normal: -Vec3::z(), overlap })
+            }
+            fn clearance(&self, point: &Vec3) -> f64 {
+                point.z - self.0
+            }
+            fn reference_height(&self) -> f64 {
+                self.0
+            }
+        }
+        let shake = WallMotion::Sinusoidal { amplitude: 0.2, frequency: 0.5, phase: 0.0 };
+        let shape = AnyWall::Shape(ShapeWall {
+            name: "floor".into(),
+            shape: Arc::new(Floor(1.5)),
+            motion: shake.clone(),
+            law: law(),
+        });
+        let plane = AnyWall::Plane(Plane::new("p", Vec3::new(0.0, 0.0, 1.5), Vec3::z(), shake, law()).unwrap());
+        assert_eq!(shape.name(), "floor");
+        for t in [0.0, 0.5, 1.3] {
+            let (a, b) = (shape.state(t), plane.state(t));
+            assert_eq!((a.height, a.displacement, a.velocity), (b.height, b.displacement, b.velocity));
+            let dz = 0.2 * (std::f64::consts::TAU * 0.5 * t).sin();
+            for z in [1.7, 1.95, 2.3] {
+                let c = Vec3::new(0.3, 0.1, z);
+                let expected = 0.5 - (z - 1.5 - dz);
+                match (shape.touch(&a, &c, 0.5), plane.touch(&b, &c, 0.5)) {
+                    (Some(p), Some(q)) => {
+                        assert!((p.overlap - expected).abs() < 1e-12 && (q.overlap - expected).abs() < 1e-12);
+                        assert_eq!(p.normal, -Vec3::z());
+                    }
+                    (None, None) => assert!(expected <= 0.0),
+                    other => panic!("t = {t}, z = {z}: {other:?}"),
+                }
+            }
+        }
+        assert_eq!(shape.clearance(&Vec3::new(0.0, 0.0, 2.0)), 0.5);
+        assert!(shape.contains(&Vec3::new(0.0, 0.0, 2.0), 0.5) && !shape.contains(&Vec3::new(0.0, 0.0, 1.9), 0.5));
     }
 
     /// A mesh contains a sphere in front of it and clear of it, not one touching it or behind.

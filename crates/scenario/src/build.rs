@@ -9,8 +9,8 @@ use dem_contact::{
 };
 use dem_contact::{SmoothLinear, WallLaw};
 use dem_core::{
-    AnyWall, Boundary, Cylinder, LatticeBed, MeshWall, PeriodicBox, PlacementError, Plane, PlaneWall, Rng, Simulation,
-    Vec3, WallFacing, WallMotion,
+    AnyWall, Boundary, Cylinder, LatticeBed, MeshWall, PeriodicBox, PlacementError, Plane, PlaneWall, Rng, ShapeWall,
+    Simulation, Vec3, WallFacing, WallMotion,
 };
 use dem_integrators::{Integrator, VelocityVerlet};
 use std::f64::consts::PI;
@@ -607,7 +607,7 @@ fn scene_wall<M: ContactModel>(
     law: WallLaw<M>,
 ) -> Result<SceneWall<M>, dem_core::ShapeError> {
     let name = spec.name.clone();
-    Ok(match spec.kind {
+    Ok(match &spec.kind {
         WallKind::Plane => AnyWall::Plane(Plane::new(
             name,
             Vec3::from(spec.point.unwrap_or_default()),
@@ -629,6 +629,16 @@ fn scene_wall<M: ContactModel>(
                     name: "file",
                     value: f64::NAN,
                     allowed: "a mesh read when the scenario is loaded",
+                });
+            }
+        },
+        WallKind::Registered(_) => match &spec.built_shape {
+            Some(shape) => AnyWall::Shape(ShapeWall { name, shape: shape.0.clone(), motion, law }),
+            None => {
+                return Err(dem_core::ShapeError::OutOfRange {
+                    name: "parameters",
+                    value: f64::NAN,
+                    allowed: "a shape built when the scenario is loaded",
                 });
             }
         },

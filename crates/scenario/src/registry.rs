@@ -1,4 +1,5 @@
-//! The model registry: the contact laws that scenario files can name.
+//! The registry: the contact laws, wall motions and boundary shapes that scenario files can
+//! name, and the engine that runs each law.
 //!
 //! A contact law becomes usable in scenario files by implementing [`ScenarioModel`] for a
 //! marker type: its name (`contact.model = "NAME"`), its own parameter table
@@ -11,7 +12,15 @@
 //! way by [`Registry::builtin`].
 //!
 //! Dispatch by name happens once per run, here: each registered law is wrapped in a
-//! monomorphised entry, so the step loop runs the law's own code with no dynamic dispatch.
+//! monomorphised [`TimeDriven`] entry (its [`ModelEngine`]), so the step loop runs the law's
+//! own code with no dynamic dispatch. A law run by another engine implements [`ModelEngine`]
+//! and is added with [`Registry::register_engine`]; [`Registry::engine`] names the engine of a
+//! registered law.
+//!
+//! Motions ([`ScenarioMotion`], `motion = { kind = "KIND", ... }`) and boundary shapes
+//! ([`ScenarioBoundary`], a `[[walls]]` entry of `kind = "KIND"` with its `parameters`)
+//! register the same way ([`Registry::register_motion`], [`Registry::register_boundary`]); a
+//! scenario naming a kind no registry knows is refused with the known kinds and the closest.
 //!
 //! ```
 //! use dem_scenario::registry::{Laws, Registry, ScenarioModel};
@@ -66,13 +75,14 @@ use crate::run::{RunControl, RunSummary, execute_with};
 use crate::scenario::{Scenario, ScenarioError, Scheme};
 use crate::validate::Checker;
 use dem_contact::{ContactModel, WallLaw};
-use dem_core::{ContactEvent, ContactObserver, ForceEvent, NoObserver};
+use dem_core::{ContactEvent, ContactObserver, ForceEvent, NoObserver, WallShape};
 use dem_integrators::{Gear, Integrator, VelocityVerlet};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 use std::fmt::Debug;
 use std::marker::PhantomData;
 use std::path::Path;
+use std::sync::Arc;
 
 /// A contact law that scenario files can name. Implemented for a marker type (no value is
 /// ever made of it); see the module example.
@@ -210,17 +220,34 @@ impl ContactObserver for Forward<'_> {
     }
 }
 
-/// What the registry knows of a law, behind its name (one monomorphised implementation per
-/// registered law: [`Entry`]).
-trait Registered: Send + Sync {
+/// How a registered model is checked, timed and run: what the registry knows of a law behind
+/// its name, and the engine that runs it. [`Registry::register`] wraps a [`ScenarioModel`] in
+/// [`TimeDriven`] (the soft-contact engine of `dem_core::Simulation`: one monomorphised
+/// implementation per law, so the step loop has no dynamic call); a model run by another
+/// engine (an event-driven one for hard spheres, say) implements this trait itself and is
+/// added with [`Registry::register_engine`]. The registry calls it once per run.
+pub trait ModelEngine: Send + Sync {
+    /// The model's name: `contact.model` and its identity in checkpoints.
     fn name(&self) -> &'static str;
+    /// The engine that runs it, for messages and listings (`"time-driven"` for
+    /// [`TimeDriven`]).
+    fn engine(&self) -> &'static str;
+    /// The `[[walls]]` override keys its laws read ([`ScenarioModel::WALL_KEYS`]).
     fn wall_keys(&self) -> &'static [&'static str];
+    /// Reads `[contact.parameters]`, writing the defaults back into `s` (so the run
+    /// directory's `scenario.toml` shows them).
     fn resolve(&self, s: &mut Scenario, source: &str) -> Result<(), ScenarioError>;
+    /// Checks the model's keys, with errors that name them (through `check`).
     fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError>;
+    /// The contact time (time) the stages' `dt_over_tc` divide.
     fn contact_time(&self, s: &Scenario, source: &str) -> Result<f64, ScenarioError>;
+    /// The contact time and the resolved stages (their time steps and step counts).
     fn build_stages(&self, s: &Scenario, source: &str) -> Result<(f64, Vec<ResolvedStage>), ScenarioError>;
+    /// κ of the collision analysis (ψ₁, ψ₂, X).
     fn stiffness_ratio(&self, s: &Scenario) -> f64;
+    /// The linear normal stiffness for `dem analyze`'s contact stress, if the law has one.
     fn linear_stiffness(&self, s: &Scenario) -> Option<f64>;
+    /// Runs `s` from its start into `fresh.out`.
     fn run_fresh(
         &self,
         s: &Scenario,
@@ -229,6 +256,8 @@ trait Registered: Send + Sync {
         progress: &mut dyn Progress,
         observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError>;
+    /// Goes on with the run in `dir` from `checkpoint` (its bytes and path), written by this
+    /// model's `run_fresh` or `resume`.
     #[allow(clippy::too_many_arguments)]
     fn resume(
         &self,
@@ -242,7 +271,15 @@ trait Registered: Send + Sync {
     ) -> Result<RunSummary, DriverError>;
 }
 
-struct Entry<E>(PhantomData<fn() -> E>);
+/// Law `E` run by the time-driven soft-contact engine (velocity Verlet or Gear, as the
+/// scenario's `integrator` says): the [`ModelEngine`] that [`Registry::register`] adds.
+pub struct TimeDriven<E>(PhantomData<fn() -> E>);
+
+impl<E> Default for TimeDriven<E> {
+    fn default() -> Self {
+        Self(PhantomData)
+    }
+}
 
 /// The parameters of `E` from the scenario's `[contact.parameters]`.
 pub fn parameters_of<E: ScenarioModel>(s: &Scenario, source: &str) -> Result<E::Parameters, ScenarioError> {
@@ -326,9 +363,13 @@ fn restore<M: ContactModel<History: DeserializeOwned>, I: CheckpointIntegrator>(
     built.simulation.restore(state).map_err(|e| DriverError::Refused(format!("{}: {e}", path.display())))
 }
 
-impl<E: ScenarioModel> Registered for Entry<E> {
+impl<E: ScenarioModel> ModelEngine for TimeDriven<E> {
     fn name(&self) -> &'static str {
         E::NAME
+    }
+
+    fn engine(&self) -> &'static str {
+        "time-driven"
     }
 
     fn wall_keys(&self) -> &'static [&'static str] {
@@ -457,38 +498,150 @@ trait RegisteredMotion: Send + Sync {
 
 struct MotionEntry<E>(PhantomData<fn() -> E>);
 
-impl<E: ScenarioMotion> MotionEntry<E> {
-    fn parameters(table: &toml::Table) -> Result<E::Parameters, String> {
-        E::Parameters::deserialize(toml::Value::Table(table.clone())).map_err(|e| e.to_string().trim_end().to_string())
-    }
-}
-
 impl<E: ScenarioMotion> RegisteredMotion for MotionEntry<E> {
     fn kind(&self) -> &'static str {
         E::KIND
     }
 
     fn resolve(&self, parameters: &mut toml::Table, base_dir: Option<&Path>) -> Result<(), String> {
-        let mut p = Self::parameters(parameters)?;
+        let mut p: E::Parameters = parameters_from(parameters)?;
         E::resolve_paths(&mut p, base_dir);
         *parameters = toml::Table::try_from(&p).map_err(|e| e.to_string())?;
         Ok(())
     }
 
     fn build(&self, parameters: &toml::Table, base_dir: Option<&Path>) -> Result<dem_core::WallMotion, String> {
-        E::build(&Self::parameters(parameters)?, base_dir)
+        E::build(&parameters_from(parameters)?, base_dir)
     }
 }
 
-/// The contact laws and wall motions that scenario files may name, by name.
+/// A boundary shape that scenario files can name: a `[[walls]]` entry with `kind = "KIND"`, its
+/// geometry read from the entry's `parameters` table; the entry's `name`, `motion`,
+/// `moves_with_base`, `law` and law overrides mean what they mean for the built-in kinds.
+/// Implemented for a marker type. The shape is a [`WallShape`] trait object, called through a
+/// pointer per particle near it per step ([`dem_core::ShapeWall`]); the contact law stays
+/// inlined.
+///
+/// ```
+/// use std::sync::Arc;
+/// use dem_core::{Touch, Vec3, WallShape, WallState};
+/// use dem_scenario::registry::{Registry, ScenarioBoundary};
+///
+/// /// A horizontal floor at `height` (d), the particles above it.
+/// #[derive(Debug)]
+/// struct Floor(f64);
+///
+/// impl WallShape for Floor {
+///     fn touch(&self, state: &WallState, centre: &Vec3, radius: f64) -> Option<Touch> {
+///         let overlap = radius - (centre.z - self.0 - state.displacement.z);
+///         (overlap > 0.0).then(|| Touch { normal: -Vec3::z(), overlap })
+///     }
+///     fn clearance(&self, point: &Vec3) -> f64 { point.z - self.0 }
+///     fn reference_height(&self) -> f64 { self.0 }
+/// }
+///
+/// struct FloorKind;
+///
+/// #[derive(Debug, serde::Serialize, serde::Deserialize)]
+/// #[serde(deny_unknown_fields)]
+/// struct FloorParameters { height: f64 }
+///
+/// impl ScenarioBoundary for FloorKind {
+///     const KIND: &'static str = "floor";
+///     type Parameters = FloorParameters;
+///     fn build(p: &FloorParameters, _: Option<&std::path::Path>) -> Result<Arc<dyn WallShape>, String> {
+///         if !p.height.is_finite() {
+///             return Err(format!("height = {} is out of range: allowed a finite height (d)", p.height));
+///         }
+///         Ok(Arc::new(Floor(p.height)))
+///     }
+/// }
+///
+/// let mut registry = Registry::builtin();
+/// registry.register_boundary::<FloorKind>();
+/// let set = ["walls = [{ name = \"step\", kind = \"floor\", parameters = { height = 0.2 } }]".to_string()];
+/// let (scenario, _) = dem_scenario::load_scenario_with(&registry, None, Some("default"), &set).unwrap();
+/// let shape = scenario.walls[0].built_shape.as_ref().unwrap();
+/// assert_eq!(shape.0.clearance(&Vec3::new(0.0, 0.0, 1.0)), 0.8);
+/// ```
+pub trait ScenarioBoundary: 'static {
+    /// The `kind` that names it (not `plane`, `cylinder` or `mesh`, which are looked up first).
+    const KIND: &'static str;
+    /// Its geometry: the entry's `parameters` table (give the struct
+    /// `#[serde(deny_unknown_fields)]` so that a misspelt key is refused). Filled defaults are
+    /// written back, so the run directory's `scenario.toml` shows them.
+    type Parameters: Serialize + DeserializeOwned + Debug;
+
+    /// Makes the parameters' file paths absolute, relative to `base_dir` (as
+    /// [`ScenarioMotion::resolve_paths`]). Default: nothing to resolve.
+    fn resolve_paths(_parameters: &mut Self::Parameters, _base_dir: Option<&Path>) {}
+
+    /// The shape at its reference placement, or what is wrong with the parameters, naming
+    /// them (the message is prefixed with the entry's key, `walls.2.parameters`).
+    fn build(parameters: &Self::Parameters, base_dir: Option<&Path>) -> Result<Arc<dyn WallShape>, String>;
+}
+
+/// A registered boundary shape behind its kind.
+trait RegisteredBoundary: Send + Sync {
+    fn kind(&self) -> &'static str;
+    fn resolve(&self, parameters: &mut toml::Table, base_dir: Option<&Path>) -> Result<(), String>;
+    fn build(&self, parameters: &toml::Table, base_dir: Option<&Path>) -> Result<Arc<dyn WallShape>, String>;
+}
+
+struct BoundaryEntry<E>(PhantomData<fn() -> E>);
+
+impl<E: ScenarioBoundary> RegisteredBoundary for BoundaryEntry<E> {
+    fn kind(&self) -> &'static str {
+        E::KIND
+    }
+
+    fn resolve(&self, parameters: &mut toml::Table, base_dir: Option<&Path>) -> Result<(), String> {
+        let mut p: E::Parameters = parameters_from(parameters)?;
+        E::resolve_paths(&mut p, base_dir);
+        *parameters = toml::Table::try_from(&p).map_err(|e| e.to_string())?;
+        Ok(())
+    }
+
+    fn build(&self, parameters: &toml::Table, base_dir: Option<&Path>) -> Result<Arc<dyn WallShape>, String> {
+        E::build(&parameters_from(parameters)?, base_dir)
+    }
+}
+
+/// A registered kind's parameters read from their table; serde's message, trimmed.
+fn parameters_from<P: DeserializeOwned>(table: &toml::Table) -> Result<P, String> {
+    P::deserialize(toml::Value::Table(table.clone())).map_err(|e| e.to_string().trim_end().to_string())
+}
+
+/// `KEY.kind = "KIND"` names neither a built-in kind nor a registered one: the error lists
+/// them all, with the closest.
+fn unknown_kind(kind: &str, kinds: &[&str], key: &str, source: &str) -> ScenarioError {
+    let closest = crate::scenario::closest_name(kind, kinds);
+    ScenarioError::Unknown {
+        source_name: source.into(),
+        key: format!("{key}.kind"),
+        value: kind.into(),
+        allowed: format!(
+            "one of {}{}",
+            kinds.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", "),
+            closest.map(|c| format!(" (did you mean \"{c}\"?)")).unwrap_or_default()
+        ),
+    }
+}
+
+/// The contact laws and wall motions and boundary shapes that scenario files may name, by name.
 pub struct Registry {
-    entries: Vec<Box<dyn Registered>>,
+    entries: Vec<Box<dyn ModelEngine>>,
     motions: Vec<Box<dyn RegisteredMotion>>,
+    boundaries: Vec<Box<dyn RegisteredBoundary>>,
 }
 
 impl std::fmt::Debug for Registry {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Registry").field("models", &self.names()).field("motions", &self.motion_kinds()).finish()
+        f.debug_struct("Registry")
+            .field("models", &self.names())
+            .field("motions", &self.motion_kinds())
+            .field("boundaries", &self.boundary_kinds())
+            .finish()
     }
 }
 
@@ -501,7 +654,7 @@ impl Default for Registry {
 impl Registry {
     /// The built-in laws: `lsd` and `hertz-mindlin`.
     pub fn builtin() -> Self {
-        let mut r = Self { entries: Vec::new(), motions: Vec::new() };
+        let mut r = Self { entries: Vec::new(), motions: Vec::new(), boundaries: Vec::new() };
         r.register::<Lsd>();
         r.register::<HertzMindlinModel>();
         r
@@ -510,9 +663,20 @@ impl Registry {
     /// Adds law `E` under [`ScenarioModel::NAME`], replacing a law registered under the same
     /// name before (so an outside crate may also replace a built-in law).
     pub fn register<E: ScenarioModel>(&mut self) -> &mut Self {
-        self.entries.retain(|e| e.name() != E::NAME);
-        self.entries.push(Box::new(Entry::<E>(PhantomData)));
+        self.register_engine(TimeDriven::<E>::default())
+    }
+
+    /// Adds a model with the engine that runs it ([`ModelEngine`]) under its name, replacing a
+    /// model registered under the same name before.
+    pub fn register_engine(&mut self, model: impl ModelEngine + 'static) -> &mut Self {
+        self.entries.retain(|e| e.name() != model.name());
+        self.entries.push(Box::new(model));
         self
+    }
+
+    /// The engine that runs the model registered as `name` ([`ModelEngine::engine`]).
+    pub fn engine(&self, name: &str) -> Option<&'static str> {
+        self.get(name).map(|e| e.engine())
     }
 
     /// Adds motion `E` under [`ScenarioMotion::KIND`], replacing one registered under the
@@ -533,17 +697,7 @@ impl Registry {
         self.motions.iter().find(|m| m.kind() == kind).map(|m| m.as_ref()).ok_or_else(|| {
             let mut kinds: Vec<&str> = crate::motion_spec::BUILTIN_KINDS.to_vec();
             kinds.extend(self.motion_kinds());
-            let closest = crate::scenario::closest_name(kind, &kinds);
-            ScenarioError::Unknown {
-                source_name: source.into(),
-                key: format!("{key}.kind"),
-                value: kind.into(),
-                allowed: format!(
-                    "one of {}{}",
-                    kinds.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", "),
-                    closest.map(|c| format!(" (did you mean \"{c}\"?)")).unwrap_or_default()
-                ),
-            }
+            unknown_kind(kind, &kinds, key, source)
         })
     }
 
@@ -575,18 +729,75 @@ impl Registry {
             .map_err(|m| ScenarioError::Inconsistent { source_name: source.into(), message: format!("{key}: {m}") })
     }
 
+    /// Adds boundary shape `E` under [`ScenarioBoundary::KIND`], replacing one registered
+    /// under the same kind before. A built-in kind (`plane`, `cylinder`, `mesh`) cannot be
+    /// replaced: it is looked up first.
+    pub fn register_boundary<E: ScenarioBoundary>(&mut self) -> &mut Self {
+        self.boundaries.retain(|b| b.kind() != E::KIND);
+        self.boundaries.push(Box::new(BoundaryEntry::<E>(PhantomData)));
+        self
+    }
+
+    /// The kinds of the registered boundary shapes (the built-in ones not included).
+    pub fn boundary_kinds(&self) -> Vec<&'static str> {
+        self.boundaries.iter().map(|b| b.kind()).collect()
+    }
+
+    fn boundary(&self, kind: &str, key: &str, source: &str) -> Result<&dyn RegisteredBoundary, ScenarioError> {
+        self.boundaries.iter().find(|b| b.kind() == kind).map(|b| b.as_ref()).ok_or_else(|| {
+            let mut kinds: Vec<&str> = crate::walls_spec::BUILTIN_KINDS.to_vec();
+            kinds.extend(self.boundary_kinds());
+            unknown_kind(kind, &kinds, key, source)
+        })
+    }
+
+    /// Whether boundary `kind` is registered; if not, the error names the known kinds.
+    pub(crate) fn check_boundary_kind(&self, kind: &str, key: &str, source: &str) -> Result<(), ScenarioError> {
+        self.boundary(kind, key, source).map(|_| ())
+    }
+
+    /// Reads a registered boundary's `parameters` (filling defaults) and resolves their paths;
+    /// `key` is the entry's (`walls.2`).
+    pub(crate) fn resolve_boundary(
+        &self,
+        kind: &str,
+        parameters: &mut toml::Table,
+        base_dir: Option<&Path>,
+        key: &str,
+        source: &str,
+    ) -> Result<(), ScenarioError> {
+        self.boundary(kind, key, source)?
+            .resolve(parameters, base_dir)
+            .map_err(|m| ScenarioError::Parse { source_name: source.into(), message: format!("{key}.parameters: {m}") })
+    }
+
+    /// Builds a registered boundary's shape.
+    pub(crate) fn build_boundary(
+        &self,
+        kind: &str,
+        parameters: &toml::Table,
+        base_dir: Option<&Path>,
+        key: &str,
+        source: &str,
+    ) -> Result<Arc<dyn WallShape>, ScenarioError> {
+        self.boundary(kind, key, source)?.build(parameters, base_dir).map_err(|m| ScenarioError::Inconsistent {
+            source_name: source.into(),
+            message: format!("{key}.parameters: {m}"),
+        })
+    }
+
     /// The registered names, in the order they were registered.
     pub fn names(&self) -> Vec<&'static str> {
         self.entries.iter().map(|e| e.name()).collect()
     }
 
-    fn get(&self, name: &str) -> Option<&dyn Registered> {
+    fn get(&self, name: &str) -> Option<&dyn ModelEngine> {
         self.entries.iter().find(|e| e.name() == name).map(|e| e.as_ref())
     }
 
     /// The law of `s`'s `contact.model`, or an error naming the key, the value, the
     /// registered names and the closest of them.
-    fn entry(&self, s: &Scenario, source: &str) -> Result<&dyn Registered, ScenarioError> {
+    fn entry(&self, s: &Scenario, source: &str) -> Result<&dyn ModelEngine, ScenarioError> {
         self.get(&s.contact.model).ok_or_else(|| self.unknown(&s.contact.model, source))
     }
 

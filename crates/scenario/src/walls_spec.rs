@@ -5,11 +5,13 @@
 //! ```toml
 //! [[walls]]
 //! name = "side"              # used in outputs and errors; not "base" or "lid"
-//! kind = "cylinder"          # "plane" | "cylinder" | "mesh"
+//! kind = "cylinder"          # "plane" | "cylinder" | "mesh" | a registered kind
 //! center = [20.0, 20.0, 0.0] # cylinder: a point of the (vertical) axis, d
 //! radius = 22.57             # cylinder: radius, d (particles inside)
 //! # plane: point = [x, y, z] and inward normal = [nx, ny, nz]
 //! # mesh:  file = "base.stl" (relative to the scenario), scale = 1.0, offset = [0, 0, 0]
+//! # a kind registered by another crate (registry::ScenarioBoundary): its geometry in
+//! #        parameters = { ... } (or a [walls.parameters] table after the entry)
 //! motion = { kind = "sinusoidal", amplitude = 0.3, frequency = 2.2576 }  # default fixed
 //! law = "particle"           # or "smooth": frictionless spring-dashpot (kn, restitution)
 //! mu = 0.3                   # overrides as [base] takes them: kn, restitution, damping,
@@ -18,14 +20,13 @@
 
 use crate::motion_spec::MotionSpec;
 use crate::scenario::ScenarioError;
-use dem_core::{TriangleMesh, Vec3, WallMotion};
+use dem_core::{TriangleMesh, Vec3, WallMotion, WallShape};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The shape of a `[[walls]]` entry.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+/// The shape of a `[[walls]]` entry: written as its name, `kind = "cylinder"`.
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum WallKind {
     /// A plane through `point` with inward `normal`.
     Plane,
@@ -33,6 +34,42 @@ pub enum WallKind {
     Cylinder,
     /// A triangle mesh read from the STL `file`.
     Mesh,
+    /// A kind registered by another crate ([`crate::registry::ScenarioBoundary`]), its
+    /// geometry in the entry's `parameters`. Any other name parses to this; loading the
+    /// scenario refuses one no registry knows, with the closest name.
+    Registered(String),
+}
+
+/// The built-in kinds' names.
+pub const BUILTIN_KINDS: [&str; 3] = ["plane", "cylinder", "mesh"];
+
+impl WallKind {
+    /// The kind as a scenario writes it.
+    pub fn name(&self) -> &str {
+        match self {
+            WallKind::Plane => "plane",
+            WallKind::Cylinder => "cylinder",
+            WallKind::Mesh => "mesh",
+            WallKind::Registered(kind) => kind,
+        }
+    }
+}
+
+impl Serialize for WallKind {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for WallKind {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        Ok(match String::deserialize(deserializer)?.as_str() {
+            "plane" => WallKind::Plane,
+            "cylinder" => WallKind::Cylinder,
+            "mesh" => WallKind::Mesh,
+            other => WallKind::Registered(other.to_string()),
+        })
+    }
 }
 
 /// The contact law of a `[[walls]]` entry.
@@ -76,6 +113,10 @@ pub struct WallSpec {
     /// Mesh: offset added after scaling (d; default 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub offset: Option<[f64; 3]>,
+    /// A registered kind: its geometry's parameters (what its
+    /// [`ScenarioBoundary::Parameters`](crate::registry::ScenarioBoundary::Parameters) reads).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parameters: Option<toml::Table>,
     /// Motion (module `motion_spec`); default fixed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub motion: Option<MotionSpec>,
@@ -115,6 +156,20 @@ pub struct WallSpec {
     /// The mesh read and placed when the scenario was loaded.
     #[serde(skip)]
     pub built_mesh: Option<LoadedMesh>,
+    /// A registered kind's shape, built when the scenario was loaded.
+    #[serde(skip)]
+    pub built_shape: Option<LoadedShape>,
+}
+
+/// A registered kind's shape built from a `[[walls]]` entry, shared (equal when it is the
+/// same one).
+#[derive(Clone, Debug)]
+pub struct LoadedShape(pub Arc<dyn WallShape>);
+
+impl PartialEq for LoadedShape {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
 }
 
 /// A mesh read from a `[[walls]]` file, shared (equal when it is the same one).
@@ -187,6 +242,11 @@ impl WallSpec {
                 Err(out_of_range(field, format!("{v:?}"), "finite coordinates"))
             }
         };
+        if let WallKind::Registered(kind) = &self.kind {
+            // An unknown kind first: a misspelt "cylindr" is named as such, not as an entry whose
+            // cylinder keys belong elsewhere.
+            registry.check_boundary_kind(kind, &key, source)?;
+        }
         let kind_keys: [(&str, bool, WallKind); 7] = [
             ("point", self.point.is_some(), WallKind::Plane),
             ("normal", self.normal.is_some(), WallKind::Plane),
@@ -199,13 +259,20 @@ impl WallSpec {
         if let Some((field, _, owner)) = kind_keys.iter().find(|(_, given, owner)| *given && *owner != self.kind) {
             return Err(inconsistent(format!(
                 "{key}.{field} belongs to kind = \"{}\", not to this entry's kind = \"{}\"",
-                kind_name(*owner),
-                kind_name(self.kind)
+                owner.name(),
+                self.kind.name()
+            )));
+        }
+        if self.parameters.is_some() && !matches!(self.kind, WallKind::Registered(_)) {
+            return Err(inconsistent(format!(
+                "{key}.parameters belongs to a registered kind, not to the built-in kind = \"{}\" \
+                 (which takes its geometry as keys of the entry)",
+                self.kind.name()
             )));
         }
         let missing =
-            |field: &str| inconsistent(format!("{key}.{field} is required for kind = \"{}\"", kind_name(self.kind)));
-        match self.kind {
+            |field: &str| inconsistent(format!("{key}.{field} is required for kind = \"{}\"", self.kind.name()));
+        match &self.kind {
             WallKind::Plane => {
                 finite("point", self.point.ok_or_else(|| missing("point"))?)?;
                 let normal = finite("normal", self.normal.ok_or_else(|| missing("normal"))?)?;
@@ -239,6 +306,12 @@ impl WallSpec {
                     .map_err(|e| inconsistent(format!("{key}.file: {file}: {e}")))?;
                 self.built_mesh = Some(LoadedMesh(Arc::new(mesh)));
             }
+            WallKind::Registered(kind) => {
+                let parameters = self.parameters.get_or_insert_with(toml::Table::new);
+                registry.resolve_boundary(kind, parameters, base_dir, &key, source)?;
+                let shape = registry.build_boundary(kind, parameters, base_dir, &key, source)?;
+                self.built_shape = Some(LoadedShape(shape));
+            }
         }
         if self.moves_with_base && self.motion.is_some() {
             return Err(inconsistent(format!("{key}: give motion or moves_with_base = true, not both")));
@@ -253,13 +326,4 @@ impl WallSpec {
 
 fn is_false(value: &bool) -> bool {
     !*value
-}
-
-/// The kind as a scenario writes it.
-pub fn kind_name(kind: WallKind) -> &'static str {
-    match kind {
-        WallKind::Plane => "plane",
-        WallKind::Cylinder => "cylinder",
-        WallKind::Mesh => "mesh",
-    }
 }

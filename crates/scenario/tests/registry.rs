@@ -3,11 +3,16 @@
 //! closest-name suggestion, and the quantities the registry computes for a law (contact time,
 //! κ of the collision quantities), each against a value derived here.
 
-use dem_scenario::registry::{Laws, Registry, ScenarioModel};
+use dem_scenario::build::ResolvedStage;
+use dem_scenario::driver::{DriverError, Fresh};
+use dem_scenario::progress::{Progress, Quiet};
+use dem_scenario::registry::{Laws, ModelEngine, Registry, RunObserver, ScenarioModel, TimeDriven};
+use dem_scenario::run::{RunControl, RunSummary};
 use dem_scenario::scenario::{DEFAULT_PRESET, Scenario, ScenarioError, parse_scenario};
 use dem_scenario::validate::Checker;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+use std::path::Path;
 
 /// A linear spring–dashpot whose stiffness is its own parameter, `[contact.parameters]
 /// stiffness` (default 4e8), and that reads no wall keys.
@@ -161,4 +166,152 @@ fn hertz_mindlin_collision_quantities_use_mindlins_stiffness_ratio() {
     let lsd = load(&r, DEFAULT_PRESET, &[]).unwrap();
     assert_eq!(r.stiffness_ratio(&lsd), 0.75);
     assert_eq!(r.linear_stiffness(&lsd), Some(1e8));
+}
+
+/// A model run by an engine of its own ([`ModelEngine`]): here one that checks and times as the
+/// time-driven `stiff` law does but refuses to run, standing in for a different engine. The
+/// registry names its engine, takes the contact time from it and dispatches runs to it.
+struct Refusing(TimeDriven<Stiff>);
+
+impl ModelEngine for Refusing {
+    fn name(&self) -> &'static str {
+        "refusing"
+    }
+    fn engine(&self) -> &'static str {
+        "refusing-engine"
+    }
+    fn wall_keys(&self) -> &'static [&'static str] {
+        &[]
+    }
+    fn resolve(&self, s: &mut Scenario, source: &str) -> Result<(), ScenarioError> {
+        self.0.resolve(s, source)
+    }
+    fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError> {
+        self.0.validate(s, check)
+    }
+    fn contact_time(&self, s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
+        self.0.contact_time(s, source).map(|t| 2.0 * t)
+    }
+    fn build_stages(&self, s: &Scenario, source: &str) -> Result<(f64, Vec<ResolvedStage>), ScenarioError> {
+        self.0.build_stages(s, source)
+    }
+    fn stiffness_ratio(&self, s: &Scenario) -> f64 {
+        self.0.stiffness_ratio(s)
+    }
+    fn linear_stiffness(&self, s: &Scenario) -> Option<f64> {
+        self.0.linear_stiffness(s)
+    }
+    fn run_fresh(
+        &self,
+        _: &Scenario,
+        _: &str,
+        _: &Fresh,
+        _: &mut dyn Progress,
+        _: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError> {
+        Err(DriverError::Refused("the refusing engine was asked to run".into()))
+    }
+    fn resume(
+        &self,
+        _: &Scenario,
+        _: &str,
+        _: &Path,
+        _: (&[u8], &Path),
+        _: &RunControl,
+        _: &mut dyn Progress,
+        _: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError> {
+        Err(DriverError::Refused("the refusing engine was asked to resume".into()))
+    }
+}
+
+#[test]
+fn a_model_with_an_engine_of_its_own_is_timed_and_run_by_it() {
+    let mut r = registry();
+    r.register_engine(Refusing(TimeDriven::default()));
+    assert_eq!(r.engine("lsd"), Some("time-driven"));
+    assert_eq!(r.engine("stiff"), Some("time-driven"));
+    assert_eq!(r.engine("refusing"), Some("refusing-engine"));
+    assert_eq!(r.engine("absent"), None);
+    let s = load(&r, DEFAULT_PRESET, &["contact.model=\"refusing\""]).unwrap();
+    let t_c = r.contact_time(&s, "test").unwrap();
+    assert!((t_c / (2.0 * lsd_contact_time(4e8, 0.5, 0.95)) - 1.0).abs() < 1e-12, "t_c = {t_c}");
+    let out = std::env::temp_dir().join(format!("dem-registry-refusing-{}", std::process::id()));
+    let fresh = Fresh { out: out.clone(), ..Fresh::default() };
+    let result = dem_scenario::driver::run_fresh(&r, &s, "test", &fresh, &mut Quiet, None);
+    match result {
+        Err(e) => assert!(e.to_string().contains("the refusing engine was asked to run"), "{e}"),
+        Ok(summary) => panic!("ran: {}", summary.status),
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// A boundary shape of one's own: a horizontal floor at `height` (default 0.25 d).
+#[derive(Debug)]
+struct Floor(f64);
+
+impl dem_core::WallShape for Floor {
+    fn touch(&self, state: &dem_core::WallState, centre: &dem_core::Vec3, radius: f64) -> Option<dem_core::Touch> {
+        let overlap = radius - (centre.z - self.0 - state.displacement.z);
+        (overlap > 0.0).then(|| dem_core::Touch { normal: -dem_core::Vec3::z(), overlap })
+    }
+    fn clearance(&self, point: &dem_core::Vec3) -> f64 {
+        point.z - self.0
+    }
+}
+
+struct FloorKind;
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct FloorParameters {
+    height: f64,
+}
+
+impl Default for FloorParameters {
+    fn default() -> Self {
+        Self { height: 0.25 }
+    }
+}
+
+impl dem_scenario::registry::ScenarioBoundary for FloorKind {
+    const KIND: &'static str = "floor";
+    type Parameters = FloorParameters;
+    fn build(p: &FloorParameters, _: Option<&Path>) -> Result<std::sync::Arc<dyn dem_core::WallShape>, String> {
+        if p.height < 0.0 {
+            return Err(format!("height = {} is out of range: allowed >= 0 (d)", p.height));
+        }
+        Ok(std::sync::Arc::new(Floor(p.height)))
+    }
+}
+
+#[test]
+fn a_boundary_kind_of_ones_own_reads_its_parameters_and_unknown_kinds_are_named() {
+    let mut r = Registry::builtin();
+    r.register_boundary::<FloorKind>();
+    assert_eq!(r.boundary_kinds(), ["floor"]);
+    let entry = "walls = [{ name = \"step\", kind = \"floor\" }]";
+    let (s, _) = dem_scenario::load_scenario_with(&r, None, Some("default"), &[entry.to_string()]).unwrap();
+    // The default is filled and written back: the run directory's scenario.toml shows it.
+    let parameters = s.walls[0].parameters.as_ref().unwrap();
+    assert_eq!(parameters.get("height").and_then(|v| v.as_float()), Some(0.25));
+    let shape = &s.walls[0].built_shape.as_ref().unwrap().0;
+    assert_eq!(shape.clearance(&dem_core::Vec3::new(0.0, 0.0, 1.0)), 0.75);
+    let printed = toml::to_string(&s).unwrap();
+    assert!(printed.contains("kind = \"floor\"") && printed.contains("height = 0.25"), "{printed}");
+
+    let refused = |registry: &Registry, set: &str| {
+        dem_scenario::load_scenario_with(registry, None, Some("default"), &[set.to_string()]).unwrap_err().to_string()
+    };
+    let e = refused(&r, "walls = [{ name = \"step\", kind = \"flor\" }]");
+    assert!(
+        e.contains("walls.0.kind = \"flor\" is not registered: allowed one of \"plane\", \"cylinder\", \"mesh\", \"floor\" (did you mean \"floor\"?)"),
+        "{e}"
+    );
+    let e = refused(&r, "walls = [{ name = \"step\", kind = \"floor\", parameters = { height = -1.0 } }]");
+    assert!(e.contains("walls.0.parameters: height = -1 is out of range: allowed >= 0 (d)"), "{e}");
+    let e = refused(&r, "walls = [{ name = \"step\", kind = \"floor\", parameters = { hieght = 1.0 } }]");
+    assert!(e.contains("walls.0.parameters: unknown field `hieght`"), "{e}");
+    let e = refused(&Registry::builtin(), entry);
+    assert!(e.contains("walls.0.kind = \"floor\" is not registered"), "{e}");
 }

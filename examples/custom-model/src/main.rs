@@ -1,20 +1,23 @@
 //! A downstream program using the engine as a library with a contact law of its own
 //! ([`law::ViscousRollingLaw`]): it checks that the law's rolling couple stops a rolling
 //! sphere at the distance the rigid-body equations predict, drives a small vibrated bed with
-//! it, then registers it for scenario files (module [`scenario`]: its own parameters in
+//! it, bounces a sphere off a boundary shape of its own ([`boulder::Boulder`]), then
+//! registers them for scenario files (module [`scenario`]: its own parameters in
 //! `[contact.parameters]`) and runs `bed.toml` whole and stopped and resumed, comparing the
 //! outputs. Exits with a failure status if a check fails (`.ci/run` runs it).
 //!
 //! Reduced units: lengths in particle diameters d, masses in particle masses m, times in
 //! √(d/g), so g = 1.
 
+mod boulder;
 mod law;
 mod scenario;
 
 use dem_contact::ContactModel;
-use dem_core::{Particle, PeriodicBox, PlaneWall, Rng, Simulation, Vec3, WallFacing, WallMotion};
+use dem_core::{Particle, PeriodicBox, PlaneWall, Rng, ShapeWall, Simulation, Vec3, WallFacing, WallMotion};
 use law::ViscousRollingLaw;
 use std::process::ExitCode;
+use std::sync::Arc;
 
 /// Moment-of-inertia factor of a solid sphere, `I = (2/5) m R²`.
 const SOLID: f64 = 0.4;
@@ -25,6 +28,9 @@ fn main() -> ExitCode {
         failures.push(e);
     }
     if let Err(e) = vibrated_bed() {
+        failures.push(e);
+    }
+    if let Err(e) = boulder_bounce() {
         failures.push(e);
     }
     if let Err(e) = scenario::scenario_run_stops_and_resumes() {
@@ -178,4 +184,64 @@ fn vibrated_bed() -> Result<(), String> {
         return Err(format!("particle {} left the box: z = {}", p.id, p.position.z));
     }
     Ok(())
+}
+
+/// A sphere dropped on the top of a fixed [`boulder::Boulder`] (a wall shape of our own, run
+/// through `dem_core::ShapeWall`): a head-on impact, so the sphere must leave with `e_n` times
+/// its impact speed, straight up, after the wall contact time `π/ω_d` of the law at `m* = m`
+/// (the boulder is an infinite mass). A normal of the wrong sign lets the sphere sink through;
+/// the pair's `m* = m/2` would shorten the contact by √2.
+fn boulder_bounce() -> Result<(), String> {
+    let (mass, radius, restitution) = (1.0, 0.5, 0.9);
+    let model = ViscousRollingLaw::with_restitution(1.0e8, restitution, 2.0 / 7.0, 0.5, 0.0);
+    let rock = boulder::Boulder { centre: [2.0, 2.0, 1.0], radius: 1.0 };
+    let wall = ShapeWall { name: "boulder".into(), shape: Arc::new(rock), motion: WallMotion::Fixed, law: model };
+    let drop = 1.5; // gap between the sphere's bottom and the boulder's top
+    let start = Vec3::new(2.0, 2.0, 2.0 + radius + drop);
+    let sphere = Particle::solid_sphere(0, start, Vec3::zeros(), radius, mass);
+    let contact_time = model.contact_time(mass, radius, 1.0);
+    let dt = contact_time / 50.0;
+    let mut sim = Simulation::builder(vec![sphere], PeriodicBox::new(4.0, 4.0), model)
+        .walls(vec![wall])
+        .time_step(dt)
+        .build()
+        .map_err(|e| format!("set-up of the boulder bounce: {e}"))?;
+    let gap = |position: Vec3| (position - Vec3::new(2.0, 2.0, 1.0)).norm() - 1.0 - radius;
+    // Fall to the first overlap, recording the speed there; then on to the end of the contact.
+    let (mut impact, mut steps_in_contact) = (None, 0u64);
+    let limit = (4.0 * (2.0 * drop).sqrt() / dt) as u64;
+    for _ in 0..limit {
+        let before = sim.particles()[0].velocity;
+        sim.run(1).map_err(|e| format!("boulder bounce: {e}"))?;
+        let touching = gap(sim.particles()[0].position) < 0.0;
+        match (impact, touching) {
+            (None, true) => impact = Some(before),
+            (Some(_), true) => steps_in_contact += 1,
+            (Some(v_in), false) => {
+                let v_out = sim.particles()[0].velocity;
+                // The speed the free fall gives at the surface, √(2 g h), and e_n times it out;
+                // g t_c (3e-4 here) is the gravity impulse during contact.
+                let fall = (2.0 * drop).sqrt();
+                let ratio = v_out.z / -v_in.z;
+                let duration = (steps_in_contact + 1) as f64 * dt;
+                println!(
+                    "boulder bounce: impact {:.6} d/tau (free fall {fall:.6}), rebound ratio {ratio:.5} (e_n \
+                     {restitution}), contact {duration:.3e} tau (law at m* = m: {contact_time:.3e})",
+                    -v_in.z
+                );
+                if (-v_in.z - fall).abs() > 1e-3 * fall {
+                    return Err(format!("the sphere met the boulder at {} d/tau, free fall gives {fall}", -v_in.z));
+                }
+                if (ratio - restitution).abs() > 2e-3 || v_out.xy().norm() > 1e-9 {
+                    return Err(format!("rebound {v_out:?} after impact {v_in:?}: ratio {ratio}, e_n {restitution}"));
+                }
+                if (duration - contact_time).abs() > 0.05 * contact_time {
+                    return Err(format!("contact lasted {duration} tau, the wall contact time is {contact_time}"));
+                }
+                return Ok(());
+            }
+            (None, false) => {}
+        }
+    }
+    Err(format!("the sphere did not bounce off the boulder within {limit} steps (impact: {impact:?})"))
 }

@@ -1,12 +1,14 @@
 //! The law of [`crate::law`] made usable in scenario files: registered under the name
-//! `viscous-rolling` with its own parameter table, and a base motion of our own
-//! (`ramped-sinusoid`, a shaking that starts gently); then a scenario file (`bed.toml`) that
-//! uses both, run whole, and run again stopped part-way and resumed from its checkpoint; the
+//! `viscous-rolling` with its own parameter table, a base motion of our own
+//! (`ramped-sinusoid`, a shaking that starts gently) and the boundary shape of
+//! [`crate::boulder`] (`kind = "boulder"`); then a scenario file (`bed.toml`) that uses all
+//! three, run whole, and run again stopped part-way and resumed from its checkpoint; the
 //! two run directories must hold the same outputs byte for byte.
 
+use crate::boulder::BoulderKind;
 use crate::law::ViscousRollingLaw;
 use dem_core::motion::{Motion, MotionBounds};
-use dem_core::{ContactEvent, ContactObserver};
+use dem_core::{ContactEvent, ContactObserver, Partner};
 use dem_core::{Vec3, WallMotion};
 use dem_scenario::driver::{self, DriverError, Fresh};
 use dem_scenario::progress::Quiet;
@@ -143,15 +145,20 @@ impl ScenarioMotion for RampedSinusoid {
     }
 }
 
-/// Counts the contacts that began: an observer of our own, watching the scenario run.
+/// Counts the contacts that began, and those with the boulder (wall 2: the base is 0, the lid
+/// 1, then the `[[walls]]`): an observer of our own, watching the scenario run.
 #[derive(Default)]
 struct ContactCounter {
     begun: u64,
+    with_boulder: u64,
 }
 
 impl ContactObserver for ContactCounter {
-    fn contact_begin(&mut self, _event: &ContactEvent) {
+    fn contact_begin(&mut self, event: &ContactEvent) {
         self.begun += 1;
+        if matches!(event.second, Partner::Wall { index: 2, .. }) {
+            self.with_boulder += 1;
+        }
     }
     fn contact_end(&mut self, _event: &ContactEvent) {}
 }
@@ -211,7 +218,9 @@ pub fn scenario_run_stops_and_resumes() -> Result<(), String> {
     }
 
     let mut registry = Registry::builtin();
-    registry.register::<ViscousRolling>().register_motion::<RampedSinusoid>();
+    registry.register::<ViscousRolling>().register_motion::<RampedSinusoid>().register_boundary::<BoulderKind>();
+    let mut without_boulder = Registry::builtin();
+    without_boulder.register::<ViscousRolling>().register_motion::<RampedSinusoid>();
 
     // The parameter table is read (2e-4 in the file, not the default 1e-4)...
     let (scenario, source) = load(&registry, &[])?;
@@ -225,6 +234,9 @@ pub fn scenario_run_stops_and_resumes() -> Result<(), String> {
         (load(&registry, &["contact.parameters.rolling_viscosity=-1"]), "contact.parameters.rolling_viscosity = -1"),
         (load(&registry, &["contact.parameters.rolling_viscosty=1"]), "unknown field `rolling_viscosty`"),
         (load(&registry, &["base.motion.ramp=0"]), "base.motion: ramp = 0 is out of range"),
+        (load(&registry, &["walls.0.parameters.radius=-1"]), "walls.0.parameters: radius = -1 is out of range"),
+        (load(&registry, &["walls.0.parameters.raduis=1"]), "unknown field `raduis`"),
+        (load(&without_boulder, &[]), "walls.0.kind = \"boulder\" is not registered"),
         (load(&Registry::builtin(), &[]), "contact.model = \"viscous-rolling\" is not registered"),
     ];
     for (result, expected) in refusals {
@@ -245,8 +257,11 @@ pub fn scenario_run_stops_and_resumes() -> Result<(), String> {
     let full =
         driver::run_fresh(&registry, &scenario, &source, &fresh, &mut Quiet, Some(&mut counter)).map_err(failed)?;
     expect_status(&full, "completed", "the whole run")?;
-    if counter.begun == 0 {
-        return Err("the observer saw no contact begin".into());
+    if counter.begun == 0 || counter.with_boulder == 0 {
+        return Err(format!(
+            "the observer saw {} contacts begin, {} with the boulder",
+            counter.begun, counter.with_boulder
+        ));
     }
 
     // Stopped at a step that is no multiple of the checkpoint or energy intervals.
@@ -273,8 +288,13 @@ pub fn scenario_run_stops_and_resumes() -> Result<(), String> {
         }
     }
     let resolved = std::fs::read_to_string(whole.join("scenario.toml")).map_err(|e| e.to_string())?;
-    if !resolved.contains("[contact.parameters]") || !resolved.contains("ramped-sinusoid") {
-        return Err("the resolved scenario.toml does not print [contact.parameters] and the base's motion".into());
+    if !resolved.contains("[contact.parameters]")
+        || !resolved.contains("ramped-sinusoid")
+        || !resolved.contains("boulder")
+    {
+        return Err(
+            "the resolved scenario.toml does not print [contact.parameters], the base's motion, the boulder".into()
+        );
     }
     // The base did follow our motion: at rest at t = 0, the ramp's amplitude by the end.
     let base_z = |row: &str| row.split(',').nth(2).and_then(|c| c.parse::<f64>().ok());
@@ -284,11 +304,12 @@ pub fn scenario_run_stops_and_resumes() -> Result<(), String> {
         return Err(format!("the first energy row's base_z is {first:?}, expected 0 (the ramp starts at rest)"));
     }
     println!(
-        "scenario: bed.toml with contact.model = \"viscous-rolling\" (rolling_viscosity 2e-4) and a ramped-sinusoid \
-         base: {} steps, {} contacts begun; stopped at step {stop_at}, resumed: {} output files identical to the whole \
-         run's",
+        "scenario: bed.toml with contact.model = \"viscous-rolling\" (rolling_viscosity 2e-4), a ramped-sinusoid \
+         base and a boulder: {} steps, {} contacts begun ({} with the boulder); stopped at step {stop_at}, resumed: {} \
+         output files identical to the whole run's",
         full.steps,
         counter.begun,
+        counter.with_boulder,
         a.len()
     );
     let _ = std::fs::remove_dir_all(&root);
