@@ -6,11 +6,14 @@
 //! Invariants:
 //! * a body's stored `time` is never after the engine's clock, and its state at any later
 //!   time is the free flight from it ([`crate::flight`]);
-//! * every valid event in the queue was predicted from the current stored states of its bodies
-//!   (an event is valid while the counters it recorded equal its bodies' counters; a collision
-//!   increments them, a cell crossing does not, since it changes no velocity);
+//! * each body owns one live event in the queue: the earliest of its next cell crossing, its
+//!   first wall contact and its first pair contact, predicted from the current stored states
+//!   (an event records its bodies' counters; a collision increments them). A popped event
+//!   whose owner changed since is dropped (the owner has a newer one); one whose partner
+//!   changed is the owner's only event, and the owner is predicted again;
 //! * pairs are searched in the 27 cells about a body's cell, cells at least one largest
-//!   diameter wide, so every pair that can touch before one of them changes cell is predicted;
+//!   diameter wide, so every pair that can touch before one of them changes cell is predicted
+//!   (and is predicted again at every crossing);
 //! * events at equal times run in a fixed order (kind, then first body, then second), so a run
 //!   is the same bit for bit whatever the platform's heap does with ties.
 
@@ -353,7 +356,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
         }
         sim.check_start()?;
         for i in 0..sim.bodies.len() {
-            sim.predict(i, None);
+            sim.predict(i);
         }
         Ok(sim)
     }
@@ -471,13 +474,19 @@ impl<R: CollisionOperator> EventSimulation<R> {
         (position_after(&b.position, &b.velocity, &self.gravity, dt), velocity_after(&b.velocity, &self.gravity, dt))
     }
 
-    /// The periodic image of `r` nearest the origin.
+    /// The periodic image of `r` nearest the origin, for separations of bodies whose stored
+    /// positions lie within a box length of each other (they are wrapped at every crossing of
+    /// a periodic face): one conditional shift per axis, no rounding call.
     #[inline]
     fn minimum_image(&self, mut r: Vec3) -> Vec3 {
         for k in 0..3 {
             if self.domain.periodic[k] {
                 let length = self.domain.lengths[k];
-                r[k] -= length * (r[k] / length).round();
+                if r[k] > 0.5 * length {
+                    r[k] -= length;
+                } else if r[k] < -0.5 * length {
+                    r[k] += length;
+                }
             }
         }
         r
@@ -512,60 +521,37 @@ impl<R: CollisionOperator> EventSimulation<R> {
     /// The bodies in the 27 cells about body `i`'s (each cell once), `i` included.
     fn neighbours(&self, i: usize) -> Vec<usize> {
         let mut out = Vec::new();
-        self.for_each_neighbour_cell(self.bodies[i].cell_xyz, None, |cell| {
+        self.for_each_neighbour_cell(self.bodies[i].cell_xyz, |cell| {
             out.extend(self.cells[cell].iter().map(|&j| j as usize));
         });
         out
     }
 
     /// The cells along axis `k` about index `c`: the three about it (fewer at the ends of a
-    /// non-periodic axis), or with `layer = Some(up)` the one next to `c` in that direction,
-    /// if it was not a neighbour of the cell before `c` (a periodic axis of three cells has
-    /// no new layer).
-    fn axis_cells(&self, k: usize, c: u32, layer: Option<bool>) -> ([u32; 3], usize) {
+    /// non-periodic axis; each once).
+    fn axis_cells(&self, k: usize, c: u32) -> ([u32; 3], usize) {
         let n = self.cells_per_axis[k] as i64;
         let c = c as i64;
-        let wrap = |x: i64| x.rem_euclid(n) as u32;
-        let periodic = self.domain.periodic[k];
-        match layer {
-            Some(up) => {
-                let x = if up { c + 1 } else { c - 1 };
-                if periodic {
-                    if n >= 4 { ([wrap(x), 0, 0], 1) } else { ([0; 3], 0) }
-                } else if (0..n).contains(&x) {
-                    ([x as u32, 0, 0], 1)
-                } else {
-                    ([0; 3], 0)
-                }
-            }
-            None if periodic => {
-                if n >= 3 {
-                    ([wrap(c - 1), c as u32, wrap(c + 1)], 3)
-                } else {
-                    ([c as u32, 0, 0], 1)
-                }
-            }
-            None => {
-                let (mut out, mut m) = ([0u32; 3], 0);
-                for x in (c - 1)..=(c + 1) {
-                    if (0..n).contains(&x) {
-                        out[m] = x as u32;
-                        m += 1;
-                    }
-                }
-                (out, m)
+        if self.domain.periodic[k] {
+            // At least three cells along a periodic axis (checked at construction).
+            let wrap = |x: i64| x.rem_euclid(n) as u32;
+            return ([wrap(c - 1), c as u32, wrap(c + 1)], 3);
+        }
+        let (mut out, mut m) = ([0u32; 3], 0);
+        for x in (c - 1)..=(c + 1) {
+            if (0..n).contains(&x) {
+                out[m] = x as u32;
+                m += 1;
             }
         }
+        (out, m)
     }
 
-    /// Calls `f` with each distinct cell about `centre`: the 27 about it, or with `layer =
-    /// Some((axis, up))` the 9 that became neighbours when a body entered `centre` moving
-    /// along `axis`.
-    fn for_each_neighbour_cell(&self, centre: [u32; 3], layer: Option<(usize, bool)>, mut f: impl FnMut(usize)) {
-        let along = |k: usize| self.axis_cells(k, centre[k], layer.filter(|&(axis, _)| axis == k).map(|(_, up)| up));
-        let (xs, nx) = along(0);
-        let (ys, ny) = along(1);
-        let (zs, nz) = along(2);
+    /// Calls `f` with each distinct cell of the 27 about `centre`.
+    fn for_each_neighbour_cell(&self, centre: [u32; 3], mut f: impl FnMut(usize)) {
+        let (xs, nx) = self.axis_cells(0, centre[0]);
+        let (ys, ny) = self.axis_cells(1, centre[1]);
+        let (zs, nz) = self.axis_cells(2, centre[2]);
         for &z in &zs[..nz] {
             for &y in &ys[..ny] {
                 for &x in &xs[..nx] {
@@ -575,57 +561,61 @@ impl<R: CollisionOperator> EventSimulation<R> {
         }
     }
 
-    fn push(&mut self, time: f64, kind: Kind, first: usize, second: usize, second_counter: u32) {
-        let first_counter = self.bodies[first].counter;
-        self.queue.push(Event {
-            time,
-            kind,
-            first: first as u32,
-            second: second as u32,
-            first_counter,
-            second_counter,
-        });
+    /// Predicts body `i`'s earliest event from the clock on: its next cell crossing, its first
+    /// contact with a wall it can reach before that crossing, and its first pair contact with
+    /// a body of the 27 cells about it; pushes that one event, owned by `i` (module docs: one
+    /// live event per body).
+    fn predict(&mut self, i: usize) {
+        let now = self.now;
+        let mut best = self.predict_crossing(i);
+        if let Some(wall) = self.predict_walls(i, now, best.time) {
+            best = wall;
+        }
+        if let Some(pair) = self.predict_pairs(i, best.time) {
+            best = pair;
+        }
+        if best.time.is_finite() {
+            self.queue.push(best);
+        }
     }
 
-    /// Predicts body `i`'s next cell crossing, its wall contacts and its pair contacts (with
-    /// every neighbour, or after a cell crossing with those of the new layer only), from the
-    /// clock on. `exclude`: a partner not to predict with (the other body of the collision
-    /// just made, predicted from its own side).
-    fn predict(&mut self, i: usize, exclude: Option<usize>) {
-        self.predict_crossing(i);
-        self.predict_walls(i, self.now, None);
-        self.predict_pairs(i, None, exclude);
-    }
-
-    fn predict_pairs(&mut self, i: usize, layer: Option<(usize, bool)>, exclude: Option<usize>) {
+    /// Body `i`'s earliest pair contact before `limit`, if any.
+    fn predict_pairs(&self, i: usize, limit: f64) -> Option<Event> {
         let now = self.now;
         let (pi, vi) = self.state_at(i, now);
         let ri = self.bodies[i].radius;
-        let mut found: Vec<(f64, usize)> = Vec::new();
-        self.for_each_neighbour_cell(self.bodies[i].cell_xyz, layer, |cell| {
+        let mut best: Option<(f64, usize)> = None;
+        self.for_each_neighbour_cell(self.bodies[i].cell_xyz, |cell| {
             for &j in &self.cells[cell] {
                 let j = j as usize;
-                if j == i || Some(j) == exclude {
+                if j == i {
                     continue;
                 }
                 let (pj, vj) = self.state_at(j, now);
                 let r = self.minimum_image(pj - pi);
                 if let Some(t) = pair_contact(&r, &(vj - vi), ri + self.bodies[j].radius) {
-                    found.push((now + t, j));
+                    let t = now + t;
+                    // Earliest first; at equal times the smaller partner, for determinism.
+                    if t < limit && best.is_none_or(|(b, k)| t < b || (t == b && j < k)) {
+                        best = Some((t, j));
+                    }
                 }
             }
         });
-        for (t, j) in found {
-            // Pair events are kept with the smaller index first: one key per pair.
-            let (a, b) = if i < j { (i, j) } else { (j, i) };
-            let second_counter = self.bodies[b].counter;
-            self.push(t, Kind::Pair, a, b, second_counter);
-        }
+        best.map(|(time, j)| Event {
+            time,
+            kind: Kind::Pair,
+            first: i as u32,
+            second: j as u32,
+            first_counter: self.bodies[i].counter,
+            second_counter: self.bodies[j].counter,
+        })
     }
 
     /// The next face crossing of body `i`'s cell (the outer faces of a non-periodic axis are
-    /// none: those cells extend to infinity).
-    fn predict_crossing(&mut self, i: usize) {
+    /// none: those cells extend to infinity), recorded as its wall-search horizon; an event at
+    /// infinity if none.
+    fn predict_crossing(&mut self, i: usize) -> Event {
         let now = self.now;
         let (p, v) = self.state_at(i, now);
         let mut best: Option<(f64, usize, bool)> = None;
@@ -645,30 +635,34 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 best = Some((t, k, up));
             }
         }
-        self.bodies[i].next_crossing = f64::INFINITY;
-        if let Some((t, axis, up)) = best {
-            self.bodies[i].next_crossing = now + t;
-            let counter = self.bodies[i].counter;
-            self.push(now + t, Kind::Cell, i, 2 * axis + up as usize, counter);
+        let (time, second) = best.map_or((f64::INFINITY, 0), |(t, axis, up)| (now + t, 2 * axis + up as usize));
+        self.bodies[i].next_crossing = time;
+        let counter = self.bodies[i].counter;
+        Event {
+            time,
+            kind: Kind::Cell,
+            first: i as u32,
+            second: second as u32,
+            first_counter: counter,
+            second_counter: 0,
         }
     }
 
-    /// Body `i`'s first contact with each wall whose cell layer it is in (or with wall `only`),
-    /// from time `from` to its next cell crossing.
-    fn predict_walls(&mut self, i: usize, from: f64, only: Option<usize>) {
+    /// Body `i`'s first contact with a wall whose cells it is in, from time `from` to the
+    /// earlier of its next cell crossing and `limit`: a wall event, or a recheck where the
+    /// search stopped undecided.
+    fn predict_walls(&self, i: usize, from: f64, limit: f64) -> Option<Event> {
         let cz = self.bodies[i].cell_xyz[2] as f64;
         let (cell_lo, cell_hi) =
             (self.domain.origin.z + cz * self.cell_width.z, self.domain.origin.z + (cz + 1.0) * self.cell_width.z);
-        let radius = self.bodies[i].radius;
-        for w in 0..self.walls.len() {
-            if only.is_some_and(|o| o != w) {
-                continue;
-            }
-            let wall = &self.walls[w];
+        let body = &self.bodies[i];
+        let horizon = body.next_crossing.min(limit);
+        let mut best: Option<Event> = None;
+        for (w, wall) in self.walls.iter().enumerate() {
             // Reached from the cells a centre at contact can be in: a centre R above the base's
             // highest position or below it, R below the lid's lowest (the outer cells extend
             // to infinity, so the lowest cell always reaches a base).
-            let reach = wall.motion.peak_displacement() + radius;
+            let reach = wall.motion.peak_displacement() + body.radius;
             let reachable = match wall.facing {
                 WallFacing::Up => cell_lo <= wall.height + reach || cz == 0.0,
                 WallFacing::Down => cell_hi >= wall.height - reach || cz + 1.0 == self.cells_per_axis[2] as f64,
@@ -676,26 +670,29 @@ impl<R: CollisionOperator> EventSimulation<R> {
             if !reachable {
                 continue;
             }
-            let body = self.bodies[i];
-            let horizon = body.next_crossing;
-            let gap = PlaneGap { body: &body, wall, gravity: self.gravity.z, peak: wall.peak_acceleration() };
+            let gap = PlaneGap { body, wall, gravity: self.gravity.z, peak: wall.peak_acceleration() };
             let found = if matches!(wall.motion, WallMotion::Fixed) {
                 gap.first_contact_fixed(from).map_or(Contact::None, Contact::At)
             } else {
                 first_contact(&gap, from, horizon, WALL_TOLERANCE)
             };
-            match found {
-                Contact::At(t) if t <= horizon => {
-                    let counter = self.bodies[i].counter;
-                    self.push(t, Kind::Wall, i, w, counter);
-                }
-                Contact::Undecided(t) if t <= horizon => {
-                    let counter = self.bodies[i].counter;
-                    self.push(t, Kind::Recheck, i, w, counter);
-                }
-                _ => {}
+            let (time, kind) = match found {
+                Contact::At(t) => (t, Kind::Wall),
+                Contact::Undecided(t) => (t, Kind::Recheck),
+                Contact::None => continue,
+            };
+            if time <= horizon && best.is_none_or(|b| time < b.time) {
+                best = Some(Event {
+                    time,
+                    kind,
+                    first: i as u32,
+                    second: w as u32,
+                    first_counter: body.counter,
+                    second_counter: 0,
+                });
             }
         }
+        best
     }
 
     /// Moves body `i`'s stored state to time `t` in free flight.
@@ -712,13 +709,20 @@ impl<R: CollisionOperator> EventSimulation<R> {
         CollisionBody::solid_sphere(b.radius, b.mass, b.velocity, b.angular_velocity)
     }
 
-    /// Runs `event` if it is still valid; returns whether it was.
+    /// Runs `event` if it is still valid; returns whether it was. An event whose owner (its
+    /// first body) has changed since is dropped: the owner has a newer one. One whose partner
+    /// changed but whose owner did not is the owner's only event: the owner is predicted again
+    /// from now.
     fn process(&mut self, event: Event) -> bool {
         let (i, j) = (event.first as usize, event.second as usize);
-        let valid = event.first_counter == self.bodies[i].counter
-            && (event.kind != Kind::Pair || event.second_counter == self.bodies[j].counter);
-        if !valid {
+        if event.first_counter != self.bodies[i].counter {
             self.counts.stale += 1;
+            return false;
+        }
+        if event.kind == Kind::Pair && event.second_counter != self.bodies[j].counter {
+            self.counts.stale += 1;
+            self.now = event.time;
+            self.predict(i);
             return false;
         }
         self.now = event.time;
@@ -728,7 +732,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
             Kind::Cell => self.cross(i, j / 2, j % 2 == 1),
             Kind::Recheck => {
                 self.counts.rechecks += 1;
-                self.predict_walls(i, event.time, Some(j));
+                self.predict(i);
             }
         }
         true
@@ -777,8 +781,8 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 sticking,
             });
         }
-        self.predict(i, Some(j));
-        self.predict(j, None);
+        self.predict(i);
+        self.predict(j);
     }
 
     fn collide_wall(&mut self, i: usize, w: usize) {
@@ -794,7 +798,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
             // events predicted before made stale (they would be predicted twice).
             let b = &mut self.bodies[i];
             b.counter = b.counter.wrapping_add(1);
-            self.predict(i, None);
+            self.predict(i);
             return;
         }
         let tc = self.tc_applies(&[i]);
@@ -824,7 +828,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 sticking,
             });
         }
-        self.predict(i, None);
+        self.predict(i);
     }
 
     /// Body `i` leaves its cell through the face along `axis` (`up`: the upper face).
@@ -860,9 +864,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
         let b = &mut self.bodies[i];
         b.cell_xyz = new;
         b.cell = flat;
-        self.predict_crossing(i);
-        self.predict_walls(i, self.now, None);
-        self.predict_pairs(i, Some((axis, up)), None);
+        self.predict(i);
     }
 }
 
