@@ -60,6 +60,7 @@
 pub mod collision;
 pub mod composite;
 pub mod damping;
+pub mod fitted;
 pub mod hertz;
 pub mod lsd;
 pub mod normal;
@@ -72,6 +73,7 @@ pub mod walton;
 pub use collision::{CollisionBody, CollisionOperator, CollisionOutcome, CollisionQuantities};
 pub use composite::Composite;
 pub use damping::NormalDamping;
+pub use fitted::{FittedCurves, FittedOperator, FittedTableError, FittedTables, MonotoneCubic, RestitutionTable};
 pub use hertz::{ElasticMaterial, ElasticModuli, HertzMindlin, HertzMindlinParameters, HertzNormal, MindlinTangential};
 pub use lsd::{LinearSpringDashpot, LsdParameters};
 pub use normal::{LinearNormal, NormalLaw};

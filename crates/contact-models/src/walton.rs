@@ -172,7 +172,12 @@ impl WaltonOperator {
 
 /// Applies impulse `j` to `first` at its contact point `+R₁ n̂` and `−j` to `second` at
 /// `−R₂ n̂`.
-fn apply(first: &CollisionBody, second: &CollisionBody, normal: &Vec3, j: &Vec3) -> (CollisionBody, CollisionBody) {
+pub(crate) fn apply(
+    first: &CollisionBody,
+    second: &CollisionBody,
+    normal: &Vec3,
+    j: &Vec3,
+) -> (CollisionBody, CollisionBody) {
     let n_cross_j = normal.cross(j);
     let mut a = *first;
     let mut b = *second;

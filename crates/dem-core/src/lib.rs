@@ -42,6 +42,7 @@ pub mod boundary;
 pub mod collision;
 pub mod contact;
 pub mod domain;
+pub mod fit;
 pub mod init;
 pub mod mesh;
 pub mod motion;
