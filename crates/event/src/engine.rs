@@ -23,6 +23,10 @@ use dem_core::{Particle, Vec3, WallFacing, WallMotion};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
+/// The smallest gap between two particles at the start, as a fraction of their contact
+/// distance ([`EventError::Touching`]).
+pub const START_GAP: f64 = 1e-9;
+
 /// Gap below which a body and a moving plane count as touching (length): the largest overlap
 /// a wall collision can leave.
 pub const WALL_TOLERANCE: f64 = 1e-12;
@@ -50,6 +54,22 @@ pub enum EventError {
         second: u64,
         /// The overlap (length).
         overlap: f64,
+    },
+    /// Two particles touch at the start (their gap below `START_GAP` of the contact
+    /// distance): an event-driven run of touching hard spheres can collide without end at one
+    /// instant (a row of touching spheres across a periodic box passes momentum round and round).
+    #[error(
+        "particles {first} and {second} touch at the start (gap {gap} d): hard spheres need a gap of at least {min_gap:e} d between them; place them apart (a random placement, or a lattice wider than the particles)"
+    )]
+    Touching {
+        /// The first particle's id.
+        first: u64,
+        /// The second particle's id.
+        second: u64,
+        /// Their gap (length).
+        gap: f64,
+        /// The smallest gap allowed (length).
+        min_gap: f64,
     },
     /// A particle is behind a wall at the start.
     #[error("particle {particle} is behind wall '{wall}' at the start (gap {gap})")]
@@ -501,10 +521,19 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 }
                 let (a, b) = (&self.bodies[i], &self.bodies[j]);
                 let r = self.minimum_image(b.position - a.position);
-                let overlap = a.radius + b.radius - r.norm();
+                let contact = a.radius + b.radius;
+                let overlap = contact - r.norm();
+                let (first, second) = if a.id < b.id { (a.id, b.id) } else { (b.id, a.id) };
                 if overlap > 0.0 {
-                    let (first, second) = if a.id < b.id { (a.id, b.id) } else { (b.id, a.id) };
                     return Err(EventError::Overlap { first, second, overlap });
+                }
+                if -overlap < START_GAP * contact {
+                    return Err(EventError::Touching {
+                        first,
+                        second,
+                        gap: -overlap + 0.0,
+                        min_gap: START_GAP * contact,
+                    });
                 }
             }
             for wall in &self.walls {

@@ -38,6 +38,7 @@ pub mod build;
 pub mod checkpoint;
 pub mod csv_lines;
 pub mod driver;
+pub mod event_run;
 pub mod limits;
 pub mod motion_spec;
 pub mod output;

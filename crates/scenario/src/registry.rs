@@ -64,7 +64,7 @@
 //! let overrides = ["contact.model=\"stiff\"".to_string(), "contact.parameters.stiffness=3e8".into()];
 //! let (scenario, _) = dem_scenario::load_scenario_with(&registry, None, Some("default"), &overrides).unwrap();
 //! assert_eq!(scenario.contact.model, "stiff");
-//! assert_eq!(registry.names(), ["lsd", "hertz-mindlin", "stiff"]);
+//! assert_eq!(registry.names(), ["lsd", "hertz-mindlin", "walton", "stiff"]);
 //! ```
 
 use crate::build::{Built, ResolvedStage, assemble, lid_law, wall_laws};
@@ -283,13 +283,20 @@ impl<E> Default for TimeDriven<E> {
 
 /// The parameters of `E` from the scenario's `[contact.parameters]`.
 pub fn parameters_of<E: ScenarioModel>(s: &Scenario, source: &str) -> Result<E::Parameters, ScenarioError> {
-    E::Parameters::deserialize(toml::Value::Table(s.contact.parameters.clone())).map_err(|e| ScenarioError::Parse {
-        source_name: source.into(),
-        message: format!("contact.parameters (of contact.model = \"{}\"): {}", E::NAME, e.to_string().trim_end()),
-    })
+    parameters_of_table(&s.contact.parameters, E::NAME, source)
 }
 
-use serde::Deserialize as _;
+/// `[contact.parameters]` (`table`) read as the parameters of the model named `name`.
+pub fn parameters_of_table<P: DeserializeOwned>(
+    table: &toml::Table,
+    name: &str,
+    source: &str,
+) -> Result<P, ScenarioError> {
+    P::deserialize(toml::Value::Table(table.clone())).map_err(|e| ScenarioError::Parse {
+        source_name: source.into(),
+        message: format!("contact.parameters (of contact.model = \"{name}\"): {}", e.to_string().trim_end()),
+    })
+}
 
 /// Builds the engine of law `E` with integrator `I` for `s`.
 pub fn build_model<E: ScenarioModel, I: Integrator>(
@@ -652,11 +659,13 @@ impl Default for Registry {
 }
 
 impl Registry {
-    /// The built-in laws: `lsd` and `hertz-mindlin`.
+    /// The built-in laws: `lsd` and `hertz-mindlin` (time-driven) and `walton` (event-driven,
+    /// [`crate::event_run`]).
     pub fn builtin() -> Self {
         let mut r = Self { entries: Vec::new(), motions: Vec::new(), boundaries: Vec::new() };
         r.register::<Lsd>();
         r.register::<HertzMindlinModel>();
+        r.register_engine(crate::event_run::Walton);
         r
     }
 

@@ -1,0 +1,126 @@
+//! `contact.model = "walton"` through `dem run`: a shaken bed of hard spheres run event by
+//! event. Every row of its `collisions.csv` must obey the operator that made it, checked here
+//! against Walton's rule written out (docs/physics.md §4): a TC collision is elastic and smooth
+//! (e_n = 1, β = −1); any other has e_n equal to `contact.restitution` and
+//! β = min(β₀, −1 + X) (solid spheres, X with the nominal e_n): the sliding line below
+//! X = 1 + β₀, where it slid, and β₀ above, where it stuck. `energy.csv` has the soft runs'
+//! columns and the base's height at its rows' times, and a touching start is refused before
+//! anything is written.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn dem() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dem"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("dem-walton-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+const RESTITUTION: f64 = 0.9;
+const BETA0: f64 = 0.35;
+const MU: f64 = 0.4;
+
+fn scenario(dir: &Path, placement: &str) -> PathBuf {
+    let path = dir.join("walton.toml");
+    let text = format!(
+        "name = \"walton-test\"\n[particles]\ncount = 200\nplacement = \"{placement}\"\n[box]\nlx = 8.0\nly = 8.0\n\
+         [contact]\nmodel = \"walton\"\nrestitution = {RESTITUTION}\nmu = {MU}\nkappa = 0.75\n\
+         [contact.parameters]\ntc = 3.1e-4\nbeta0 = {BETA0}\n[lid]\nheight = 80.0\n\
+         [[stages]]\nname = \"shake\"\ndt_over_tc = 10\ncycles = 30\n[output]\nenergy_every = 4000\n\
+         [analysis]\ncollisions = true\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn a_walton_bed_runs_event_driven_and_its_collisions_obey_the_operator() {
+    let dir = scratch("bed");
+    let out = dir.join("run");
+    let o = dem().args(["run", "--quiet"]).arg(scenario(&dir, "random")).arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let energy = std::fs::read_to_string(out.join("energy.csv")).unwrap();
+    let mut lines = energy.lines();
+    assert_eq!(
+        lines.next(),
+        Some("step,time,base_z,ke_trans,ke_rot,ke_trans_fluct,ke_rot_fluct,contacts,z_cm,wall_contacts,stage")
+    );
+    // Rows at the soft run's energy_every × dt, the last at the end of the 30 cycles.
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let last_time: f64 = rows.last().unwrap()[1].parse().unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["engine"], "event-driven");
+    assert_eq!(summary["status"], "completed");
+    let simulated: f64 = summary["simulated_time"].as_f64().unwrap();
+    assert!((last_time - simulated).abs() < 1e-12 * simulated, "last row at {last_time}, run to {simulated}");
+    // The base's sinusoid at the rows' times: base_z = A sin(2π f t), f as the run resolved it.
+    let resolved: toml::Table = std::fs::read_to_string(out.join("scenario.toml")).unwrap().parse().unwrap();
+    let f = resolved["base"]["frequency"].as_float().unwrap();
+    for r in &rows {
+        let (t, z): (f64, f64) = (r[1].parse().unwrap(), r[2].parse().unwrap());
+        assert!((z - 0.3 * (std::f64::consts::TAU * f * t).sin()).abs() < 1e-9, "base_z {z} at {t}");
+    }
+
+    let text = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,tc"));
+    let (mut sliding, mut sticking, mut tc, mut base) = (0, 0, 0, 0);
+    for line in lines {
+        let c: Vec<&str> = line.split(',').collect();
+        let number = |k: usize| c[k].parse::<f64>().unwrap();
+        let (v_s, beta, x, e_n) = (number(5), number(7), number(10), number(11));
+        base += (c[2] == "base") as usize;
+        match c[12] {
+            "tc" => {
+                tc += 1;
+                assert_eq!(c[13], "true");
+                assert!((e_n - 1.0).abs() < 1e-9, "{line}");
+                assert!(v_s == 0.0 || (beta + 1.0).abs() < 1e-9, "{line}");
+            }
+            regime => {
+                assert!((e_n - RESTITUTION).abs() < 1e-9, "{line}");
+                if v_s == 0.0 {
+                    continue;
+                }
+                // Walton: β = min(β₀, −1 + X) for solid spheres.
+                let expected = BETA0.min(-1.0 + x);
+                assert!((beta - expected).abs() < 1e-9, "{line}: beta {beta}, Walton's {expected}");
+                if regime == "sticking" {
+                    sticking += 1;
+                    assert!(-1.0 + x >= BETA0 - 1e-9, "{line}");
+                } else {
+                    assert_eq!(regime, "sliding");
+                    sliding += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        sliding > 100 && sticking > 100 && base > 100,
+        "sliding {sliding}, sticking {sticking}, base {base}, tc {tc}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_touching_start_is_refused_before_anything_is_written() {
+    let dir = scratch("touching");
+    let out = dir.join("run");
+    // The lattice of 200 spheres on 8 × 8 puts neighbours exactly one diameter apart.
+    let o = dem().args(["run", "--quiet"]).arg(scenario(&dir, "lattice")).arg("--out").arg(&out).output().unwrap();
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("touch at the start"), "{}", stderr(&o));
+    assert!(!out.join("energy.csv").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

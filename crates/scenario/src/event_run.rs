@@ -1,0 +1,398 @@
+//! `contact.model = "walton"`: Walton's hard spheres run event by event ([`dem_event`]) on a
+//! scenario's bed, registered like any law but with an engine of its own
+//! ([`crate::registry::ModelEngine`]).
+//!
+//! ```toml
+//! [contact]
+//! model = "walton"
+//! restitution = 0.95   # e_n (required)
+//! mu = 0.5             # friction coefficient
+//! kappa = 0.75         # only for the collision quantities (ψ₁, ψ₂, X)
+//! [contact.parameters]
+//! tc = 3.1e-4          # TC model's time (τ, required): a collision of a body that collided
+//!                      # less than tc before is elastic and smooth (Luding and McNamara 1998)
+//! beta0 = 0.35         # tangential restitution of sticking impacts; default: the β at X = 100
+//!                      # of the soft `lsd` contact that [contact]'s kn, restitution, kappa and
+//!                      # mu describe, measured by the binary-collision driver (dem_core::fit)
+//! ```
+//!
+//! What a run does so far: the particles placed as the `lsd` run of the same scenario places
+//! them, a base (its sinusoid or a built-in motion) and a smooth elastic lid, the periodic box;
+//! each stage lasts as long in time as the `lsd` run's (its steps × dt), energy rows at the
+//! same times as that run's (every `energy_every` × dt), `energy.csv` with the soft run's
+//! columns (`step` counts events; `contacts` and `wall_contacts` are 0: hard spheres have no
+//! lasting contacts), `collisions.csv` with `time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,
+//! e_n_measured,regime,tc` when `analysis.collisions` is on, and `summary.json`. Not yet:
+//! `[[walls]]`, dumps, in-situ profiles, checkpoints and `--resume`, `--stop-after` (refused
+//! with a message, before anything is written).
+
+use crate::build::{ResolvedStage, lsd_models};
+use crate::driver::{DriverError, Fresh};
+use crate::output::atomic_write;
+use crate::progress::Progress;
+use crate::registry::{Lsd, ModelEngine, RunObserver, ScenarioModel, TimeDriven, parameters_of_table};
+use crate::run::{ENERGY_HEADER, RunControl, RunSummary, StageSummary};
+use crate::rundir::prepare_fresh;
+use crate::scenario::{Scenario, ScenarioError};
+use crate::validate::Checker;
+use dem_analysis::EnergySample;
+use dem_contact::{CollisionQuantities, WaltonOperator};
+use dem_core::{WallFacing, WallMotion};
+use dem_event::{EventBox, EventSimulation, HardPlane};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+
+/// The header of the event-driven `collisions.csv` (issue contract).
+pub const EVENT_COLLISIONS_HEADER: &str = "time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,tc\n";
+
+/// `[contact.parameters]` of `walton`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WaltonParameters {
+    /// Tangential restitution β₀ of sticking impacts (−1 ≤ β₀ ≤ 1); default: the soft `lsd`
+    /// contact's β at X = 100 (module docs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub beta0: Option<f64>,
+    /// The TC model's time (τ, > 0; required).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tc: Option<f64>,
+}
+
+/// The registered model `walton`, run by the event-driven engine.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Walton;
+
+fn parameters(s: &Scenario, source: &str) -> Result<WaltonParameters, ScenarioError> {
+    parameters_of_table(&s.contact.parameters, "walton", source)
+}
+
+/// β₀ from the soft `lsd` contact of `[contact]`: the pair table's value at its largest X.
+fn fitted_beta0(s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
+    let laws = lsd_models(s, source)?;
+    let restitution = s.contact.restitution.unwrap_or(0.95);
+    let tables = dem_core::fit::fit_tables(
+        &laws.particle,
+        dem_core::collision::Target::sphere_at_rest(0.5, 1.0),
+        s.contact.mu,
+        s.contact.kappa,
+        restitution,
+        &dem_core::fit::FitOptions::default(),
+    )
+    .map_err(|e| ScenarioError::Inconsistent {
+        source_name: source.into(),
+        message: format!("contact.parameters.beta0 from the lsd contact of [contact]: {e}"),
+    })?;
+    Ok(tables.beta.last().copied().unwrap_or(-1.0))
+}
+
+impl ModelEngine for Walton {
+    fn name(&self) -> &'static str {
+        "walton"
+    }
+
+    fn engine(&self) -> &'static str {
+        "event-driven"
+    }
+
+    fn wall_keys(&self) -> &'static [&'static str] {
+        &[]
+    }
+
+    fn resolve(&self, s: &mut Scenario, source: &str) -> Result<(), ScenarioError> {
+        let mut p = parameters(s, source)?;
+        if p.beta0.is_none() && p.tc.is_some() && s.contact.restitution.is_some() {
+            p.beta0 = Some(fitted_beta0(s, source)?);
+        }
+        s.contact.parameters = toml::Table::try_from(&p).map_err(|e| ScenarioError::Parse {
+            source_name: source.into(),
+            message: format!("contact.parameters of 'walton' cannot be written back as TOML: {e}"),
+        })?;
+        Ok(())
+    }
+
+    fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError> {
+        let p = parameters(s, check.source())?;
+        let Some(tc) = p.tc else {
+            return Err(check.inconsistent(
+                "contact.model = \"walton\" needs contact.parameters.tc (the TC model's time, tau; \
+                 a soft contact's duration, e.g. 3.1e-4 for kn = 1e8 on a wall)"
+                    .into(),
+            ));
+        };
+        check.positive("contact.parameters.tc", tc)?;
+        if let Some(beta0) = p.beta0 {
+            check.range("contact.parameters.beta0", beta0, (-1.0..=1.0).contains(&beta0), "-1 <= beta0 <= 1")?;
+        }
+        let Some(e) = s.contact.restitution else {
+            return Err(check.inconsistent(
+                "contact.model = \"walton\" needs contact.restitution (e_n; damping and gamma_n are soft-contact keys)"
+                    .into(),
+            ));
+        };
+        check.range("contact.restitution", e, e > 0.0 && e <= 1.0, "0 < e_n <= 1")?;
+        check.non_negative("contact.mu", s.contact.mu)?;
+        let not_yet = |what: &str| {
+            check.inconsistent(format!("contact.model = \"walton\" runs event-driven, which does not take {what} yet"))
+        };
+        if !s.walls.is_empty() {
+            return Err(not_yet("[[walls]]"));
+        }
+        if !(s.domain.periodic_x && s.domain.periodic_y) {
+            return Err(not_yet("a box closed along x or y (box.periodic_x/periodic_y = false)"));
+        }
+        if s.output.dump_every > 0 {
+            return Err(not_yet("dumps (output.dump_every > 0)"));
+        }
+        if s.analysis.sample_every > 0 {
+            return Err(not_yet("in-situ profiles (analysis.sample_every > 0)"));
+        }
+        Ok(())
+    }
+
+    fn contact_time(&self, s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
+        parameters(s, source)?.tc.ok_or_else(|| ScenarioError::Inconsistent {
+            source_name: source.into(),
+            message: "contact.parameters.tc is required for contact.model = \"walton\"".into(),
+        })
+    }
+
+    /// The stages of the `lsd` run of the same scenario: each lasts as long in time.
+    fn build_stages(&self, s: &Scenario, source: &str) -> Result<(f64, Vec<ResolvedStage>), ScenarioError> {
+        let (_, stages) = TimeDriven::<Lsd>::default().build_stages(&as_lsd(s), source)?;
+        Ok((self.contact_time(s, source)?, stages))
+    }
+
+    fn stiffness_ratio(&self, s: &Scenario) -> f64 {
+        s.contact.kappa
+    }
+
+    fn linear_stiffness(&self, _s: &Scenario) -> Option<f64> {
+        None
+    }
+
+    fn run_fresh(
+        &self,
+        s: &Scenario,
+        source: &str,
+        fresh: &Fresh,
+        progress: &mut dyn Progress,
+        _observer: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError> {
+        if fresh.control.stop_after.is_some() {
+            return Err(DriverError::Refused(
+                "--stop-after counts steps of the soft engine; contact.model = \"walton\" runs event-driven and does not take it yet"
+                    .into(),
+            ));
+        }
+        run_event_driven(s, source, fresh, progress)
+    }
+
+    fn resume(
+        &self,
+        _s: &Scenario,
+        _source: &str,
+        dir: &Path,
+        _checkpoint: (&[u8], &Path),
+        _control: &RunControl,
+        _progress: &mut dyn Progress,
+        _observer: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError> {
+        Err(DriverError::Refused(format!(
+            "{}: contact.model = \"walton\" runs event-driven, which writes no checkpoints yet: nothing to resume",
+            dir.display()
+        )))
+    }
+}
+
+/// The scenario with `contact.model = "lsd"` and no parameters: the soft run whose placement
+/// and stage times the event-driven run takes.
+fn as_lsd(s: &Scenario) -> Scenario {
+    let mut soft = s.clone();
+    soft.contact.model = Lsd::NAME.into();
+    soft.contact.parameters = toml::Table::new();
+    soft
+}
+
+fn run_event_driven(
+    s: &Scenario,
+    source: &str,
+    fresh: &Fresh,
+    progress: &mut dyn Progress,
+) -> Result<RunSummary, DriverError> {
+    let refused = |e: String| DriverError::Refused(e);
+    let p = parameters(s, source).map_err(|e| refused(e.to_string()))?;
+    let (tc, beta0) = (p.tc.unwrap_or(0.0), p.beta0.unwrap_or(-1.0));
+    let restitution = s.contact.restitution.unwrap_or(0.95);
+    let soft = as_lsd(s);
+    let built = crate::registry::build_model::<Lsd, dem_integrators::VelocityVerlet>(
+        &soft,
+        source,
+        dem_integrators::VelocityVerlet,
+    )
+    .map_err(|e| refused(e.to_string()))?;
+    let particles = built.simulation.particles().to_vec();
+    let base_motion = s.base_wall_motion();
+    let walls = vec![
+        HardPlane { name: "base".into(), height: s.base.height, facing: WallFacing::Up, motion: base_motion.clone() },
+        HardPlane { name: "lid".into(), height: s.lid.height, facing: WallFacing::Down, motion: WallMotion::Fixed },
+    ];
+    let rule = WaltonOperator::new(restitution, beta0, s.contact.mu).map_err(|e| refused(e.to_string()))?;
+    let domain = EventBox::bed(s.domain.lx, s.domain.ly, s.base.height - base_motion.peak_displacement(), s.lid.height);
+    let gravity = built.simulation.gravity();
+    let mut sim =
+        EventSimulation::new(&particles, domain, walls, gravity, rule, tc).map_err(|e| refused(e.to_string()))?;
+    let collisions = s.analysis.collisions;
+    sim.record_collisions(collisions);
+
+    let out = fresh.out.as_path();
+    let _lock = prepare_fresh(out, fresh.overwrite).map_err(refused)?;
+    atomic_write(&out.join("scenario.toml"), s.to_string().as_bytes()).map_err(|e| refused(e.to_string()))?;
+    let total_time: f64 = built.stages.iter().map(|st| st.steps as f64 * st.dt).sum();
+    progress.note(&format!(
+        "{}: {} particles, walton (e_n {restitution}, beta0 {beta0}, mu {}, TC tc = {tc:e}), event-driven, {} stage(s), {total_time:.6} tau; writing to {}",
+        s.name,
+        particles.len(),
+        s.contact.mu,
+        built.stages.len(),
+        out.display()
+    ));
+    let u = built.velocity_scale;
+    let write_error = |e: std::io::Error| DriverError::Refused(format!("writing to {}: {e}", out.display()));
+    let energy_path = out.join("energy.csv");
+    let mut energy = std::io::BufWriter::new(std::fs::File::create(&energy_path).map_err(write_error)?);
+    energy.write_all(ENERGY_HEADER.as_bytes()).map_err(write_error)?;
+    let mut collision_file = if collisions {
+        let mut f = std::io::BufWriter::new(std::fs::File::create(out.join("collisions.csv")).map_err(write_error)?);
+        f.write_all(EVENT_COLLISIONS_HEADER.as_bytes()).map_err(write_error)?;
+        Some(f)
+    } else {
+        None
+    };
+    let energy_row = |sim: &EventSimulation<WaltonOperator>, t: f64, stage: &str| {
+        let e = EnergySample::measure(&sim.particles_at(t), u);
+        format!(
+            "{},{},{},{},{},{},{},0,{},0,{stage}\n",
+            sim.counts().events(),
+            t,
+            s.base.height + base_motion.displacement(t),
+            e.ke_trans,
+            e.ke_rot,
+            e.ke_trans_fluct,
+            e.ke_rot_fluct,
+            e.z_cm
+        )
+    };
+    energy.write_all(energy_row(&sim, 0.0, "initial").as_bytes()).map_err(write_error)?;
+    // Progress in the soft run's steps: the same bar and rates as for the other laws.
+    let total_steps: u64 = built.stages.iter().map(|st| st.steps).sum();
+    progress.start(total_steps, 0, s.output.progress_every_s);
+    let mut steps_before = 0u64;
+    let wall_start = std::time::Instant::now();
+    let mut stage_summaries = Vec::new();
+    let mut t_stage = 0.0;
+    for stage in &built.stages {
+        progress.stage(&stage.name, steps_before);
+        if stage.until_steady {
+            progress.note(&format!(
+                "stage '{}' runs until steady with the soft engine; event-driven it runs its minimum length, {} steps' time",
+                stage.name, stage.steps
+            ));
+        }
+        let every = if stage.energy_every > 0 { stage.energy_every } else { stage.steps.max(1) };
+        let rows = stage.steps.div_ceil(every);
+        for k in 1..=rows {
+            let steps = (k * every).min(stage.steps);
+            let t = t_stage + steps as f64 * stage.dt;
+            sim.run_until(t).map_err(|e| refused(e.to_string()))?;
+            energy.write_all(energy_row(&sim, t, &stage.name).as_bytes()).map_err(write_error)?;
+            if let Some(f) = collision_file.as_mut() {
+                let mut lines = String::new();
+                for c in sim.take_collisions() {
+                    let q = CollisionQuantities::measure(
+                        (&c.before.0, &c.before.1),
+                        (&c.after.0, &c.after.1),
+                        &c.normal,
+                        s.contact.kappa,
+                        s.contact.mu,
+                        restitution,
+                    );
+                    let j = match c.second {
+                        Some(id) => id.to_string(),
+                        None => sim.walls()[c.wall].name.clone(),
+                    };
+                    let regime = if c.tc {
+                        "tc"
+                    } else if c.sticking {
+                        "sticking"
+                    } else {
+                        "sliding"
+                    };
+                    let _ = writeln!(
+                        lines,
+                        "{},{},{j},true,{},{},{},{},{},{},{},{},{regime},{}",
+                        c.time, c.first, q.v_n, q.v_s, q.v_s_post, q.beta, q.psi1, q.psi2, q.x, q.e_n_measured, c.tc
+                    );
+                }
+                f.write_all(lines.as_bytes()).map_err(write_error)?;
+            }
+            progress.advance(steps_before + steps, total_steps, &stage.name);
+        }
+        t_stage += stage.steps as f64 * stage.dt;
+        steps_before += stage.steps;
+        stage_summaries.push(StageSummary {
+            name: stage.name.clone(),
+            dt: stage.dt,
+            dt_over_tc: built.contact_time / stage.dt,
+            steps: stage.steps,
+            steps_done: stage.steps,
+            steady_state_step: None,
+            ended_by: None,
+            threads: Some(1),
+        });
+    }
+    energy.flush().map_err(write_error)?;
+    if let Some(f) = collision_file.as_mut() {
+        f.flush().map_err(write_error)?;
+    }
+    progress.finish();
+    let wall_s = wall_start.elapsed().as_secs_f64();
+    let counts = sim.counts();
+    let collisions_total = counts.pair_collisions + counts.wall_collisions;
+    let summary = RunSummary {
+        scenario: s.name.clone(),
+        status: "completed".into(),
+        signal: None,
+        error: None,
+        particles: particles.len(),
+        steps: counts.events(),
+        simulated_time: t_stage,
+        wall_s,
+        // The rate the soft engine would need for the same run (its steps are the stages'):
+        // comparable with the other laws' runs.
+        particle_steps_per_s: particles.len() as f64 * total_steps as f64 / wall_s.max(1e-9),
+        neighbour_rebuilds: 0,
+        contact_time: tc,
+        energy_unit: format!("m u_b^2 per particle, u_b = 2 pi A f = {u} sqrt(g d)"),
+        stages: stage_summaries,
+        collisions: None,
+        insitu: None,
+    };
+    let mut json = serde_json::to_value(&summary).map_err(|e| refused(e.to_string()))?;
+    json["engine"] = "event-driven".into();
+    json["events"] = serde_json::json!({
+        "pair_collisions": counts.pair_collisions,
+        "wall_collisions": counts.wall_collisions,
+        "cell_crossings": counts.cell_crossings,
+        "rechecks": counts.rechecks,
+        "stale": counts.stale,
+        "events_per_s": counts.events() as f64 / wall_s.max(1e-9),
+        "simulated_time_per_wall_s": t_stage / wall_s.max(1e-9),
+    });
+    json["tc_fraction"] =
+        (if collisions_total > 0 { counts.tc_collisions as f64 / collisions_total as f64 } else { 0.0 }).into();
+    let text = serde_json::to_string_pretty(&json).map_err(|e| refused(e.to_string()))?;
+    atomic_write(&out.join("summary.json"), text.as_bytes()).map_err(|e| refused(e.to_string()))?;
+    Ok(summary)
+}
