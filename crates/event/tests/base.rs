@@ -92,3 +92,54 @@ fn first_impacts_on_the_shaken_base_equal_the_reference() {
         assert!((v - v_ref).abs() < 1e-7, "impact {k}: velocity {v} vs {v_ref}");
     }
 }
+
+/// The period-1 orbit of a ball on a sinusoidal plate `A sin(ωt)`: leaving and landing at the
+/// same phase a period `T` apart means the same plate height, so the ball leaves at `gT/2`
+/// and lands at `−gT/2`; with `v' = u + e (u − v)` the plate's velocity at impact is
+/// `u = (1 − e) g T / (2 (1 + e))`, i.e. `cos φ* = π (1 − e)/((1 + e) Γ)` exactly (no small-
+/// amplitude approximation). Stable for `Γ` above `π (1 − e)/(1 + e)` up to
+/// `√((π(1−e)/(1+e))² + (2(1 + e²)/(1 + e)²)²)` (Holmes 1982); at e = 0.5, Γ = 1.2 (between 1.047
+/// and 1.527) the orbit at `φ* = +acos(…)` (plate above its mean, rising and decelerating) is
+/// stable and its twin at `−φ*` not: a ball started near the twin ends, within 300 impacts, on
+/// the stable orbit: its last impacts a period apart and at cos φ* to 1e-9, sin φ* > 0.
+#[test]
+fn a_ball_locks_onto_the_period_one_orbit() {
+    let (restitution, gamma, omega): (f64, f64, f64) = (0.5, 1.2, 4.0);
+    let amplitude = gamma / (omega * omega);
+    let frequency = omega / TAU;
+    let period = TAU / omega;
+    let predicted = std::f64::consts::PI * (1.0 - restitution) / ((1.0 + restitution) * gamma);
+    // Started at rest 1 % above the apex of the unstable twin orbit, launched at −φ* (the
+    // plate's phase shifted so that that flight starts at t = −T/2, its apex at t = 0).
+    let launch = -predicted.acos();
+    let plate_phase = launch + 0.5 * omega * period;
+    let apex = amplitude * launch.sin() + RADIUS + period * period / 8.0;
+    let ball = Particle::solid_sphere(0, Vec3::new(2.0, 2.0, 1.01 * apex), Vec3::zeros(), RADIUS, 1.0);
+    let base = HardPlane {
+        name: "base".into(),
+        height: 0.0,
+        facing: WallFacing::Up,
+        motion: WallMotion::Sinusoidal { amplitude, frequency, phase: plate_phase },
+    };
+    let rule = WaltonOperator::new(restitution, -1.0, 0.0).unwrap();
+    let domain = EventBox::bed(4.0, 4.0, -amplitude, 20.0);
+    let mut sim = EventSimulation::new(&[ball], domain, vec![base], Vec3::new(0.0, 0.0, -1.0), rule, 0.0).unwrap();
+    sim.record_collisions(true);
+    let mut times = Vec::new();
+    while times.len() < 300 {
+        assert!(sim.run_events(1) == 1, "the queue ran dry after {} impacts", times.len());
+        times.extend(sim.take_collisions().iter().map(|c| c.time));
+    }
+    for pair in times[290..].windows(2) {
+        assert!((pair[1] - pair[0] - period).abs() < 1e-9, "impacts {} apart, period {period}", pair[1] - pair[0]);
+        let phase = omega * pair[1] + plate_phase;
+        assert!((phase.cos() - predicted).abs() < 1e-9, "cos(phase) {} vs {predicted}", phase.cos());
+    }
+    let last = omega * times[299] + plate_phase;
+    assert!(last.sin() > 0.0, "ended on the unstable branch: sin(phase) = {}", last.sin());
+    println!(
+        "period-1 orbit: cos(phase) = {:.12} (predicted {predicted:.12}), sin(phase) = {:.6}",
+        last.cos(),
+        last.sin()
+    );
+}
