@@ -124,3 +124,20 @@ fn a_touching_start_is_refused_before_anything_is_written() {
     assert!(!out.join("energy.csv").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The same file twice gives the same energy.csv and collisions.csv, byte for byte.
+#[test]
+fn a_walton_run_is_deterministic() {
+    let dir = scratch("determinism");
+    let file = scenario(&dir, "random");
+    let mut outputs = Vec::new();
+    for k in 0..2 {
+        let out = dir.join(format!("run-{k}"));
+        let o = dem().args(["run", "--quiet"]).arg(&file).arg("--out").arg(&out).output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        outputs.push(["energy.csv", "collisions.csv"].map(|f| std::fs::read(out.join(f)).unwrap()));
+    }
+    assert!(outputs[0] == outputs[1], "two runs of one file differ");
+    assert!(outputs[0][1].len() > 10_000, "collisions.csv has only {} bytes", outputs[0][1].len());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
