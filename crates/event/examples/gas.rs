@@ -4,9 +4,8 @@
 //! `cargo run --release -p dem-event --example gas -- [PER_SIDE (default 19: N = 6859)] [PHI (0.05)] [COLLISIONS (2e6)]`
 
 use dem_contact::WaltonOperator;
-use dem_core::{Particle, Rng, Vec3};
-use dem_event::{EventBox, EventSimulation};
-use std::f64::consts::PI;
+use dem_core::Vec3;
+use dem_event::{EventBox, EventSimulation, lattice_gas};
 use std::time::Instant;
 
 fn main() {
@@ -14,20 +13,8 @@ fn main() {
     let per_side: usize = args.first().and_then(|a| a.parse().ok()).unwrap_or(19);
     let phi: f64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(0.05);
     let collisions: f64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(2e6);
-    let n = per_side.pow(3);
-    let length = (n as f64 * PI / (6.0 * phi)).cbrt();
-    let spacing = length / per_side as f64;
-    let mut rng = Rng::seed_from(1);
-    let mut particles = Vec::with_capacity(n);
-    for ix in 0..per_side {
-        for iy in 0..per_side {
-            for iz in 0..per_side {
-                let position = Vec3::new(ix as f64 + 0.5, iy as f64 + 0.5, iz as f64 + 0.5) * spacing;
-                let velocity = Vec3::new(rng.normal(), rng.normal(), rng.normal());
-                particles.push(Particle::solid_sphere(particles.len() as u64, position, velocity, 0.5, 1.0));
-            }
-        }
-    }
+    let (particles, length) = lattice_gas(per_side, phi, 1);
+    let n = particles.len();
     let rule = WaltonOperator::new(1.0, -1.0, 0.0).expect("valid operator");
     let domain = EventBox::periodic(Vec3::new(length, length, length));
     let mut sim = EventSimulation::new(&particles, domain, vec![], Vec3::zeros(), rule, 0.0).expect("valid gas");

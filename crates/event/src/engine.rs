@@ -772,6 +772,35 @@ impl<R: CollisionOperator> EventSimulation<R> {
             && bodies.iter().any(|&b| self.now - self.bodies[b].last_collision < self.collapse_time)
     }
 
+    /// The bodies after their collision along `normal`: elastic and smooth under the TC model
+    /// (never sticking), else the rule's; and whether it stuck.
+    fn resolve(
+        &self,
+        first: &CollisionBody,
+        second: &CollisionBody,
+        normal: &Vec3,
+        tc: bool,
+    ) -> (CollisionBody, CollisionBody, bool) {
+        if tc {
+            let (a, b) = elastic_smooth(first, second, normal);
+            (a, b, false)
+        } else {
+            let out = self.rule.collide(first, second, normal);
+            (out.first, out.second, out.sticking)
+        }
+    }
+
+    /// Body `i` leaves its collision at the clock with the velocities of `after`: its events
+    /// predicted before are stale.
+    fn settle(&mut self, i: usize, after: &CollisionBody) {
+        let t = self.now;
+        let b = &mut self.bodies[i];
+        b.velocity = after.velocity;
+        b.angular_velocity = after.angular_velocity;
+        b.counter = b.counter.wrapping_add(1);
+        b.last_collision = t;
+    }
+
     fn collide_pair(&mut self, i: usize, j: usize) {
         let t = self.now;
         self.advance(i, t);
@@ -780,20 +809,9 @@ impl<R: CollisionOperator> EventSimulation<R> {
         let normal = r / r.norm();
         let (first, second) = (self.collision_body(i), self.collision_body(j));
         let tc = self.tc_applies(&[i, j]);
-        let (after_first, after_second, sticking) = if tc {
-            let (a, b) = elastic_smooth(&first, &second, &normal);
-            (a, b, false)
-        } else {
-            let out = self.rule.collide(&first, &second, &normal);
-            (out.first, out.second, out.sticking)
-        };
-        for (k, after) in [(i, after_first), (j, after_second)] {
-            let b = &mut self.bodies[k];
-            b.velocity = after.velocity;
-            b.angular_velocity = after.angular_velocity;
-            b.counter = b.counter.wrapping_add(1);
-            b.last_collision = t;
-        }
+        let (after_first, after_second, sticking) = self.resolve(&first, &second, &normal, tc);
+        self.settle(i, &after_first);
+        self.settle(j, &after_second);
         self.counts.pair_collisions += 1;
         self.counts.tc_collisions += tc as u64;
         if let Some(record) = &mut self.record {
@@ -818,7 +836,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
         let t = self.now;
         self.advance(i, t);
         let wall = &self.walls[w];
-        let velocity = Vec3::new(0.0, 0.0, wall.motion.velocity(t)) + wall.motion.sliding_velocity(t);
+        let velocity = wall.motion.state(wall.height, t).velocity;
         // The normal from the sphere to the wall: down onto a base, up into a lid.
         let normal = Vec3::new(0.0, 0.0, -wall.facing.sign());
         let (first, second) = (self.collision_body(i), CollisionBody::wall(velocity));
@@ -831,17 +849,8 @@ impl<R: CollisionOperator> EventSimulation<R> {
             return;
         }
         let tc = self.tc_applies(&[i]);
-        let (after, sticking) = if tc {
-            (elastic_smooth(&first, &second, &normal).0, false)
-        } else {
-            let out = self.rule.collide(&first, &second, &normal);
-            (out.first, out.sticking)
-        };
-        let b = &mut self.bodies[i];
-        b.velocity = after.velocity;
-        b.angular_velocity = after.angular_velocity;
-        b.counter = b.counter.wrapping_add(1);
-        b.last_collision = t;
+        let (after, _, sticking) = self.resolve(&first, &second, &normal, tc);
+        self.settle(i, &after);
         self.counts.wall_collisions += 1;
         self.counts.tc_collisions += tc as u64;
         if let Some(record) = &mut self.record {

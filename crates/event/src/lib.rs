@@ -25,5 +25,7 @@
 
 pub mod engine;
 pub mod flight;
+pub mod start;
 
 pub use engine::{CollisionRecord, EventBox, EventCounts, EventError, EventSimulation, HardPlane};
+pub use start::lattice_gas;

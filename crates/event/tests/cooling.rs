@@ -10,31 +10,9 @@
 //! homogeneous while it cools tenfold.
 
 use dem_contact::WaltonOperator;
-use dem_core::{Particle, Rng, Vec3};
-use dem_event::{EventBox, EventSimulation};
+use dem_core::{Particle, Vec3};
+use dem_event::{EventBox, EventSimulation, lattice_gas};
 use std::f64::consts::PI;
-
-fn gas(per_side: usize, phi: f64, seed: u64) -> (Vec<Particle>, f64) {
-    let n = per_side.pow(3);
-    let length = (n as f64 * PI / (6.0 * phi)).cbrt();
-    let spacing = length / per_side as f64;
-    let mut rng = Rng::seed_from(seed);
-    let mut particles = Vec::with_capacity(n);
-    for ix in 0..per_side {
-        for iy in 0..per_side {
-            for iz in 0..per_side {
-                let position = Vec3::new(ix as f64 + 0.5, iy as f64 + 0.5, iz as f64 + 0.5) * spacing;
-                let velocity = Vec3::new(rng.normal(), rng.normal(), rng.normal());
-                particles.push(Particle::solid_sphere(particles.len() as u64, position, velocity, 0.5, 1.0));
-            }
-        }
-    }
-    let mean = particles.iter().map(|p| p.velocity).sum::<Vec3>() / n as f64;
-    for p in &mut particles {
-        p.velocity -= mean;
-    }
-    (particles, length)
-}
 
 /// `T = m⟨|v − ⟨v⟩|²⟩/3` (the total momentum stays zero, so ⟨v⟩ is rounding).
 fn temperature(particles: &[Particle]) -> f64 {
@@ -47,7 +25,7 @@ fn temperature(particles: &[Particle]) -> f64 {
 fn a_cooling_gas_follows_haffs_law() {
     let phi = 0.05;
     for restitution in [0.95, 0.99] {
-        let (particles, length) = gas(10, phi, 3);
+        let (particles, length) = lattice_gas(10, phi, 3);
         let n = particles.len() as f64;
         let rule = WaltonOperator::new(restitution, -1.0, 0.0).unwrap();
         let domain = EventBox::periodic(Vec3::new(length, length, length));

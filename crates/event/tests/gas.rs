@@ -7,33 +7,8 @@
 
 use dem_contact::WaltonOperator;
 use dem_core::{Particle, Rng, Vec3};
-use dem_event::{EventBox, EventSimulation};
+use dem_event::{EventBox, EventSimulation, lattice_gas};
 use std::f64::consts::PI;
-
-/// `per_side³` spheres of diameter 1 and mass 1 on a simple cubic lattice filling a periodic
-/// cube at solid fraction `phi`, with Gaussian velocities of unit variance per component and
-/// no total momentum.
-fn gas(per_side: usize, phi: f64, seed: u64) -> (Vec<Particle>, f64) {
-    let n = per_side.pow(3);
-    let length = (n as f64 * PI / (6.0 * phi)).cbrt();
-    let spacing = length / per_side as f64;
-    let mut rng = Rng::seed_from(seed);
-    let mut particles = Vec::with_capacity(n);
-    for ix in 0..per_side {
-        for iy in 0..per_side {
-            for iz in 0..per_side {
-                let position = Vec3::new(ix as f64 + 0.5, iy as f64 + 0.5, iz as f64 + 0.5) * spacing;
-                let velocity = Vec3::new(rng.normal(), rng.normal(), rng.normal());
-                particles.push(Particle::solid_sphere(particles.len() as u64, position, velocity, 0.5, 1.0));
-            }
-        }
-    }
-    let mean = particles.iter().map(|p| p.velocity).sum::<Vec3>() / n as f64;
-    for p in &mut particles {
-        p.velocity -= mean;
-    }
-    (particles, length)
-}
 
 fn smooth_elastic() -> WaltonOperator {
     WaltonOperator::new(1.0, -1.0, 0.0).unwrap()
@@ -63,7 +38,7 @@ fn closest_pair(particles: &[Particle], length: f64) -> f64 {
 /// checkpoints no pair is closer than σ(1 − 1e-10).
 #[test]
 fn elastic_gas_conserves_energy_and_momentum_over_a_million_collisions() {
-    let (particles, length) = gas(10, 0.2, 11);
+    let (particles, length) = lattice_gas(10, 0.2, 11);
     let e0 = kinetic_energy(&particles);
     let scale: f64 = particles.iter().map(|p| p.mass() * p.velocity.norm()).sum();
     let domain = EventBox::periodic(Vec3::new(length, length, length));
@@ -98,7 +73,7 @@ fn elastic_gas_conserves_energy_and_momentum_over_a_million_collisions() {
 #[test]
 fn collision_frequency_is_enskogs() {
     for phi in [0.05, 0.2, 0.35] {
-        let (particles, length) = gas(10, phi, 5);
+        let (particles, length) = lattice_gas(10, phi, 5);
         let n_particles = particles.len() as f64;
         let domain = EventBox::periodic(Vec3::new(length, length, length));
         let mut sim = EventSimulation::new(&particles, domain, vec![], Vec3::zeros(), smooth_elastic(), 0.0).unwrap();
@@ -142,7 +117,7 @@ fn erf(x: f64) -> f64 {
 #[test]
 fn the_gas_relaxes_to_the_maxwell_distribution() {
     let phi = 0.2;
-    let (mut particles, length) = gas(10, phi, 17);
+    let (mut particles, length) = lattice_gas(10, phi, 17);
     let mut rng = Rng::seed_from(23);
     for p in &mut particles {
         let direction = Vec3::new(rng.normal(), rng.normal(), rng.normal()).normalize();

@@ -30,7 +30,9 @@ use crate::build::{ResolvedStage, lsd_models};
 use crate::driver::{DriverError, Fresh};
 use crate::output::atomic_write;
 use crate::progress::Progress;
-use crate::registry::{Lsd, ModelEngine, RunObserver, ScenarioModel, TimeDriven, parameters_of_table};
+use crate::registry::{
+    Lsd, ModelEngine, RunObserver, ScenarioModel, TimeDriven, parameters_of_table, write_parameters,
+};
 use crate::run::{ENERGY_HEADER, RunControl, RunSummary, StageSummary};
 use crate::rundir::prepare_fresh;
 use crate::scenario::{Scenario, ScenarioError};
@@ -105,11 +107,7 @@ impl ModelEngine for Walton {
         if p.beta0.is_none() && p.tc.is_some() && s.contact.restitution.is_some() {
             p.beta0 = Some(fitted_beta0(s, source)?);
         }
-        s.contact.parameters = toml::Table::try_from(&p).map_err(|e| ScenarioError::Parse {
-            source_name: source.into(),
-            message: format!("contact.parameters of 'walton' cannot be written back as TOML: {e}"),
-        })?;
-        Ok(())
+        write_parameters(s, &p, "walton", source)
     }
 
     fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError> {

@@ -286,6 +286,16 @@ pub fn parameters_of<E: ScenarioModel>(s: &Scenario, source: &str) -> Result<E::
     parameters_of_table(&s.contact.parameters, E::NAME, source)
 }
 
+/// Writes the parameters `p` of the model named `name` back into `[contact.parameters]`, so
+/// that the run directory's `scenario.toml` shows their filled defaults.
+pub fn write_parameters<P: Serialize>(s: &mut Scenario, p: &P, name: &str, source: &str) -> Result<(), ScenarioError> {
+    s.contact.parameters = toml::Table::try_from(p).map_err(|e| ScenarioError::Parse {
+        source_name: source.into(),
+        message: format!("contact.parameters of '{name}' cannot be written back as TOML: {e}"),
+    })?;
+    Ok(())
+}
+
 /// `[contact.parameters]` (`table`) read as the parameters of the model named `name`.
 pub fn parameters_of_table<P: DeserializeOwned>(
     table: &toml::Table,
@@ -385,11 +395,7 @@ impl<E: ScenarioModel> ModelEngine for TimeDriven<E> {
 
     fn resolve(&self, s: &mut Scenario, source: &str) -> Result<(), ScenarioError> {
         let p = parameters_of::<E>(s, source)?;
-        s.contact.parameters = toml::Table::try_from(&p).map_err(|e| ScenarioError::Parse {
-            source_name: source.into(),
-            message: format!("contact.parameters of '{}' cannot be written back as TOML: {e}", E::NAME),
-        })?;
-        Ok(())
+        write_parameters(s, &p, E::NAME, source)
     }
 
     fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError> {
