@@ -16,6 +16,27 @@
 //!                      # mu describe, measured by the binary-collision driver (dem_core::fit)
 //! ```
 //!
+//! `contact.model = "walton-fitted"` ([`WaltonFitted`]) runs the same engine with the
+//! [`FittedOperator`]: `β(X)` and `e_n(v_n)` measured by the binary-collision driver on the
+//! soft law that `contact.fit_model` names (`"lsd"`, the default, or `"hertz-mindlin"`), built
+//! from the rest of `[contact]` and `[base]` (pair tables from the particle law, wall tables
+//! from the base law; [`crate::registry::fit_operator`]). The TC time is that soft law's
+//! contact time (the one its stages' `dt_over_tc` divide); the stages last as long as that
+//! soft run's. `[contact.parameters]` are the soft law's. The tables are written to
+//! `fitted-operator.json` in the run directory with the parameter set they were fitted for; a
+//! run into a directory whose `fitted-operator.json` has the same parameter set reads them
+//! from there instead of fitting again (so `--overwrite` reruns and studies do not refit).
+//!
+//! ```toml
+//! [contact]
+//! model = "walton-fitted"
+//! fit_model = "lsd"      # the soft law fitted (default "lsd")
+//! kn = 1e8
+//! restitution = 0.95     # required: the nominal e_n of X
+//! kappa = 0.75
+//! mu = 0.5
+//! ```
+//!
 //! What a run does so far: the particles placed as the `lsd` run of the same scenario places
 //! them, a base (its sinusoid or a built-in motion) and a smooth elastic lid, the periodic box;
 //! each stage lasts as long in time as the `lsd` run's (its steps × dt), energy rows at the
@@ -38,7 +59,8 @@ use crate::rundir::prepare_fresh;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::validate::Checker;
 use dem_analysis::EnergySample;
-use dem_contact::{CollisionQuantities, WaltonOperator};
+use dem_contact::{CollisionOperator, CollisionQuantities, FittedOperator, FittedTables, WaltonOperator};
+use dem_core::fit::FitOptions;
 use dem_core::{WallFacing, WallMotion};
 use dem_event::{EventBox, EventSimulation, HardPlane};
 use serde::{Deserialize, Serialize};
@@ -131,22 +153,13 @@ impl ModelEngine for Walton {
         };
         check.range("contact.restitution", e, e > 0.0 && e <= 1.0, "0 < e_n <= 1")?;
         check.non_negative("contact.mu", s.contact.mu)?;
-        let not_yet = |what: &str| {
-            check.inconsistent(format!("contact.model = \"walton\" runs event-driven, which does not take {what} yet"))
-        };
-        if !s.walls.is_empty() {
-            return Err(not_yet("[[walls]]"));
+        if s.contact.fit_model.is_some() {
+            return Err(check.inconsistent(
+                "contact.fit_model is read by contact.model = \"walton-fitted\" alone (walton takes e_n, beta0 and mu as given)"
+                    .into(),
+            ));
         }
-        if !(s.domain.periodic_x && s.domain.periodic_y) {
-            return Err(not_yet("a box closed along x or y (box.periodic_x/periodic_y = false)"));
-        }
-        if s.output.dump_every > 0 {
-            return Err(not_yet("dumps (output.dump_every > 0)"));
-        }
-        if s.analysis.sample_every > 0 {
-            return Err(not_yet("in-situ profiles (analysis.sample_every > 0)"));
-        }
-        Ok(())
+        event_driven_limits(s, check, "walton")
     }
 
     fn contact_time(&self, s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
@@ -178,13 +191,27 @@ impl ModelEngine for Walton {
         progress: &mut dyn Progress,
         _observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError> {
-        if fresh.control.stop_after.is_some() {
-            return Err(DriverError::Refused(
-                "--stop-after counts steps of the soft engine; contact.model = \"walton\" runs event-driven and does not take it yet"
-                    .into(),
-            ));
-        }
-        run_event_driven(s, source, fresh, progress)
+        refuse_stop_after(fresh, "walton")?;
+        let p = parameters(s, source).map_err(|e| DriverError::Refused(e.to_string()))?;
+        let (tc, beta0) = (p.tc.unwrap_or(0.0), p.beta0.unwrap_or(-1.0));
+        let restitution = s.contact.restitution.unwrap_or(0.95);
+        let rule =
+            WaltonOperator::new(restitution, beta0, s.contact.mu).map_err(|e| DriverError::Refused(e.to_string()))?;
+        // The stages of the lsd run, whose contact time their dt_over_tc report.
+        let (contact_time, stages) = TimeDriven::<Lsd>::default()
+            .build_stages(&as_lsd(s), source)
+            .map_err(|e| DriverError::Refused(e.to_string()))?;
+        let setup = EventSetup {
+            rule,
+            collapse_time: tc,
+            contact_time,
+            stages,
+            restitution,
+            kappa: s.contact.kappa,
+            label: format!("walton (e_n {restitution}, beta0 {beta0}, mu {}, TC tc = {tc:e})", s.contact.mu),
+            extra: serde_json::Map::new(),
+        };
+        run_event_driven(s, source, fresh, progress, setup)
     }
 
     fn resume(
@@ -197,11 +224,344 @@ impl ModelEngine for Walton {
         _progress: &mut dyn Progress,
         _observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError> {
-        Err(DriverError::Refused(format!(
-            "{}: contact.model = \"walton\" runs event-driven, which writes no checkpoints yet: nothing to resume",
-            dir.display()
-        )))
+        Err(refuse_resume(dir, "walton"))
     }
+}
+
+/// The checks of what the event-driven engine does not take yet (shared by `walton` and
+/// `walton-fitted`, named `model` in the messages).
+fn event_driven_limits(s: &Scenario, check: &Checker<'_>, model: &str) -> Result<(), ScenarioError> {
+    let not_yet = |what: &str| {
+        check.inconsistent(format!("contact.model = \"{model}\" runs event-driven, which does not take {what} yet"))
+    };
+    if !s.walls.is_empty() {
+        return Err(not_yet("[[walls]]"));
+    }
+    if !(s.domain.periodic_x && s.domain.periodic_y) {
+        return Err(not_yet("a box closed along x or y (box.periodic_x/periodic_y = false)"));
+    }
+    if s.output.dump_every > 0 {
+        return Err(not_yet("dumps (output.dump_every > 0)"));
+    }
+    if s.analysis.sample_every > 0 {
+        return Err(not_yet("in-situ profiles (analysis.sample_every > 0)"));
+    }
+    Ok(())
+}
+
+/// `--stop-after` and `--resume` are the soft engine's for now.
+fn refuse_stop_after(fresh: &Fresh, model: &str) -> Result<(), DriverError> {
+    if fresh.control.stop_after.is_some() {
+        return Err(DriverError::Refused(format!(
+            "--stop-after counts steps of the soft engine; contact.model = \"{model}\" runs event-driven and does not take it yet"
+        )));
+    }
+    Ok(())
+}
+
+fn refuse_resume(dir: &Path, model: &str) -> DriverError {
+    DriverError::Refused(format!(
+        "{}: contact.model = \"{model}\" runs event-driven, which writes no checkpoints yet: nothing to resume",
+        dir.display()
+    ))
+}
+
+/// The name of the fitted tables' file in a run directory.
+pub const FITTED_OPERATOR_FILE: &str = "fitted-operator.json";
+
+/// The registered model `walton-fitted`: the [`FittedOperator`] of the soft law that
+/// `contact.fit_model` names, run by the event-driven engine (module docs). The soft laws it
+/// can fit are its sources: [`WaltonFitted::builtin`] knows `lsd` and `hertz-mindlin`; a
+/// program with a law of its own adds it with [`WaltonFitted::fit_source`] and registers the
+/// result in place of the built-in one:
+///
+/// ```
+/// use dem_scenario::event_run::WaltonFitted;
+/// use dem_scenario::registry::{Lsd, Registry, TimeDriven};
+///
+/// let mut registry = Registry::builtin();
+/// // (A law of one's own in place of `Lsd`: any `ScenarioModel` wrapped in `TimeDriven`.)
+/// registry.register_engine(WaltonFitted::builtin().fit_source(TimeDriven::<Lsd>::default()));
+/// assert_eq!(registry.engine("walton-fitted"), Some("event-driven"));
+/// ```
+pub struct WaltonFitted {
+    sources: Vec<Box<dyn ModelEngine>>,
+}
+
+impl std::fmt::Debug for WaltonFitted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WaltonFitted").field("sources", &self.source_names()).finish()
+    }
+}
+
+impl WaltonFitted {
+    /// The registered name.
+    pub const NAME: &'static str = "walton-fitted";
+    /// `contact.fit_model` when not given.
+    pub const DEFAULT_FIT_MODEL: &'static str = "lsd";
+
+    /// Fitting `lsd` and `hertz-mindlin`.
+    pub fn builtin() -> Self {
+        Self { sources: Vec::new() }
+            .fit_source(TimeDriven::<Lsd>::default())
+            .fit_source(TimeDriven::<crate::registry::HertzMindlinModel>::default())
+    }
+
+    /// Adds (or replaces, by name) a soft law that `contact.fit_model` may name: a model whose
+    /// [`ModelEngine::fit`] gives an operator ([`TimeDriven`] of any `ScenarioModel` does).
+    pub fn fit_source(mut self, model: impl ModelEngine + 'static) -> Self {
+        self.sources.retain(|m| m.name() != model.name());
+        self.sources.push(Box::new(model));
+        self
+    }
+
+    /// The soft laws it can fit, by name.
+    pub fn source_names(&self) -> Vec<&'static str> {
+        self.sources.iter().map(|m| m.name()).collect()
+    }
+
+    fn fit_model_name(s: &Scenario) -> &str {
+        s.contact.fit_model.as_deref().unwrap_or(Self::DEFAULT_FIT_MODEL)
+    }
+
+    /// The soft law `contact.fit_model` names.
+    fn source(&self, s: &Scenario, source: &str) -> Result<&dyn ModelEngine, ScenarioError> {
+        let name = Self::fit_model_name(s);
+        self.sources.iter().find(|m| m.name() == name).map(|m| m.as_ref()).ok_or_else(|| {
+            let names = self.source_names();
+            let closest = crate::scenario::closest_name(name, &names);
+            ScenarioError::Unknown {
+                source_name: source.into(),
+                key: "contact.fit_model".into(),
+                value: name.into(),
+                allowed: format!(
+                    "one of the soft laws walton-fitted can fit {}{}",
+                    names.iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", "),
+                    closest.map(|c| format!(" (did you mean \"{c}\"?)")).unwrap_or_default()
+                ),
+            }
+        })
+    }
+
+    /// `s` as the soft law's scenario: `contact.model = fit_model`, `fit_model` unset.
+    fn soft(s: &Scenario) -> Scenario {
+        let mut soft = s.clone();
+        soft.contact.model = Self::fit_model_name(s).into();
+        soft.contact.fit_model = None;
+        soft
+    }
+
+    /// The options of the fit: the scenario's particle (its mean diameter and mass) striking
+    /// its like at rest; the rest [`FitOptions::default`].
+    fn fit_options(s: &Scenario) -> FitOptions {
+        let d = s.particles.diameter;
+        FitOptions {
+            radius: 0.5 * d,
+            mass: s.particles.density * std::f64::consts::PI * d.powi(3) / 6.0,
+            ..FitOptions::default()
+        }
+    }
+
+    /// The fitted operator of `s` and its tables' record: read from `cached` (the
+    /// `fitted-operator.json` found in the run directory before the run) when it was fitted
+    /// for the same parameter set, else fitted now.
+    fn operator(
+        &self,
+        s: &Scenario,
+        source: &str,
+        cached: Option<&[u8]>,
+    ) -> Result<(FittedOperator, FittedRecord, bool), ScenarioError> {
+        let soft = Self::soft(s);
+        let options = Self::fit_options(s);
+        let key = FitKey::of(&soft, &options);
+        if let Some(record) = cached.and_then(|b| serde_json::from_slice::<FittedRecord>(b).ok())
+            && record.key == key
+            && let Ok(op) = FittedOperator::new(record.pair.clone(), record.wall.clone())
+        {
+            return Ok((op, record, true));
+        }
+        let model = self.source(s, source)?;
+        let op = model.fit(&soft, source, &options).ok_or_else(|| ScenarioError::Inconsistent {
+            source_name: source.into(),
+            message: format!("contact.fit_model = \"{}\" has no soft contact to fit", model.name()),
+        })??;
+        let record = FittedRecord { key, pair: op.pair().tables().clone(), wall: op.wall().tables().clone() };
+        Ok((op, record, false))
+    }
+}
+
+/// The parameter set a fit is for: the soft law's scenario keys that the laws read and the
+/// fit's options.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct FitKey {
+    fit_model: String,
+    contact: serde_json::Value,
+    base: serde_json::Value,
+    particles: serde_json::Value,
+    options: String,
+}
+
+impl FitKey {
+    fn of(soft: &Scenario, options: &FitOptions) -> Self {
+        let json = |v: serde_json::Result<serde_json::Value>| v.unwrap_or(serde_json::Value::Null);
+        Self {
+            fit_model: soft.contact.model.clone(),
+            contact: json(serde_json::to_value(&soft.contact)),
+            base: json(serde_json::to_value(&soft.base)),
+            particles: json(serde_json::to_value(&soft.particles)),
+            options: format!("{options:?}"),
+        }
+    }
+}
+
+/// `fitted-operator.json`: the tables and the parameter set they were fitted for.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct FittedRecord {
+    key: FitKey,
+    pair: FittedTables,
+    wall: FittedTables,
+}
+
+impl ModelEngine for WaltonFitted {
+    fn name(&self) -> &'static str {
+        Self::NAME
+    }
+
+    fn engine(&self) -> &'static str {
+        "event-driven"
+    }
+
+    fn wall_keys(&self) -> &'static [&'static str] {
+        &[]
+    }
+
+    /// Fills `contact.fit_model` and the soft law's `[contact.parameters]` defaults.
+    fn resolve(&self, s: &mut Scenario, source: &str) -> Result<(), ScenarioError> {
+        if s.contact.fit_model.is_none() {
+            s.contact.fit_model = Some(Self::DEFAULT_FIT_MODEL.into());
+        }
+        let mut soft = Self::soft(s);
+        self.source(s, source)?.resolve(&mut soft, source)?;
+        s.contact.parameters = soft.contact.parameters;
+        Ok(())
+    }
+
+    fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError> {
+        let model = self.source(s, check.source())?;
+        let Some(e) = s.contact.restitution else {
+            return Err(check.inconsistent(
+                "contact.model = \"walton-fitted\" needs contact.restitution (the nominal e_n of X = (7/2) mu (1 + e_n) v_n/v_s)"
+                    .into(),
+            ));
+        };
+        check.range("contact.restitution", e, e > 0.0 && e <= 1.0, "0 < e_n <= 1")?;
+        check.range(
+            "contact.mu",
+            s.contact.mu,
+            s.contact.mu > 0.0,
+            "mu > 0 (beta(X) is tabulated in X, which needs friction)",
+        )?;
+        model.validate(&Self::soft(s), check)?;
+        event_driven_limits(s, check, Self::NAME)
+    }
+
+    /// The soft law's contact time: the TC model's time and what `dt_over_tc` divides.
+    fn contact_time(&self, s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
+        self.source(s, source)?.contact_time(&Self::soft(s), source)
+    }
+
+    /// The soft law's stages: each lasts as long in time as in the soft run.
+    fn build_stages(&self, s: &Scenario, source: &str) -> Result<(f64, Vec<ResolvedStage>), ScenarioError> {
+        self.source(s, source)?.build_stages(&Self::soft(s), source)
+    }
+
+    fn stiffness_ratio(&self, s: &Scenario) -> f64 {
+        self.source(s, "").map_or(s.contact.kappa, |m| m.stiffness_ratio(&Self::soft(s)))
+    }
+
+    fn linear_stiffness(&self, _s: &Scenario) -> Option<f64> {
+        None
+    }
+
+    fn run_fresh(
+        &self,
+        s: &Scenario,
+        source: &str,
+        fresh: &Fresh,
+        progress: &mut dyn Progress,
+        _observer: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError> {
+        refuse_stop_after(fresh, Self::NAME)?;
+        let refused = |e: ScenarioError| DriverError::Refused(e.to_string());
+        // Read before the run directory is emptied (--overwrite), fitted before anything is
+        // written: a soft collision that does not end stops the run here.
+        let cached = std::fs::read(fresh.out.join(FITTED_OPERATOR_FILE)).ok();
+        let (rule, record, reused) = self.operator(s, source, cached.as_deref()).map_err(refused)?;
+        let (contact_time, stages) = self.build_stages(s, source).map_err(refused)?;
+        let restitution = s.contact.restitution.unwrap_or(1.0);
+        let beta_max_x = record.pair.beta.last().copied().unwrap_or(-1.0);
+        let mut extra = serde_json::Map::new();
+        extra.insert("fit_model".into(), Self::fit_model_name(s).into());
+        extra.insert("fitted_operator".into(), FITTED_OPERATOR_FILE.into());
+        extra.insert("fit_reused".into(), reused.into());
+        let record_json = serde_json::to_string_pretty(&record).map_err(|e| DriverError::Refused(e.to_string()))?;
+        let setup = EventSetup {
+            rule,
+            collapse_time: contact_time,
+            contact_time,
+            stages,
+            restitution,
+            kappa: self.stiffness_ratio(s),
+            label: format!(
+                "walton-fitted to {} (pair beta {beta_max_x:.4} at X = {:.0}; TC tc = {contact_time:e}; tables {})",
+                Self::fit_model_name(s),
+                record.pair.x.last().copied().unwrap_or(f64::NAN),
+                if reused { "read from the run directory" } else { "fitted now" }
+            ),
+            extra,
+        };
+        run_event_driven_with(s, source, fresh, progress, setup, |out| {
+            atomic_write(&out.join(FITTED_OPERATOR_FILE), record_json.as_bytes())
+        })
+    }
+
+    fn resume(
+        &self,
+        _s: &Scenario,
+        _source: &str,
+        dir: &Path,
+        _checkpoint: (&[u8], &Path),
+        _control: &RunControl,
+        _progress: &mut dyn Progress,
+        _observer: Option<&mut dyn RunObserver>,
+    ) -> Result<RunSummary, DriverError> {
+        Err(refuse_resume(dir, Self::NAME))
+    }
+
+    fn fit(
+        &self,
+        _s: &Scenario,
+        _source: &str,
+        _options: &FitOptions,
+    ) -> Option<Result<FittedOperator, ScenarioError>> {
+        None
+    }
+}
+
+/// What an event-driven run of the bed needs besides the scenario: the collision rule, the TC
+/// time, the stages (from the soft run whose times it keeps) and the collision analysis'
+/// constants.
+struct EventSetup<R> {
+    rule: R,
+    /// The TC model's time (the summary's `contact_time`).
+    collapse_time: f64,
+    /// The soft law's contact time, which the stages' `dt_over_tc` divide.
+    contact_time: f64,
+    stages: Vec<ResolvedStage>,
+    restitution: f64,
+    kappa: f64,
+    label: String,
+    extra: serde_json::Map<String, serde_json::Value>,
 }
 
 /// The scenario with `contact.model = "lsd"` and no parameters: the soft run whose placement
@@ -213,16 +573,29 @@ fn as_lsd(s: &Scenario) -> Scenario {
     soft
 }
 
-fn run_event_driven(
+fn run_event_driven<R: CollisionOperator>(
     s: &Scenario,
     source: &str,
     fresh: &Fresh,
     progress: &mut dyn Progress,
+    setup: EventSetup<R>,
+) -> Result<RunSummary, DriverError> {
+    run_event_driven_with(s, source, fresh, progress, setup, |_| Ok(()))
+}
+
+/// Runs the bed event-driven with `setup`; `write_inputs` writes the run's own input files
+/// into the prepared run directory (before the run).
+fn run_event_driven_with<R: CollisionOperator>(
+    s: &Scenario,
+    source: &str,
+    fresh: &Fresh,
+    progress: &mut dyn Progress,
+    setup: EventSetup<R>,
+    write_inputs: impl FnOnce(&Path) -> Result<(), crate::output::OutputError>,
 ) -> Result<RunSummary, DriverError> {
     let refused = |e: String| DriverError::Refused(e);
-    let p = parameters(s, source).map_err(|e| refused(e.to_string()))?;
-    let (tc, beta0) = (p.tc.unwrap_or(0.0), p.beta0.unwrap_or(-1.0));
-    let restitution = s.contact.restitution.unwrap_or(0.95);
+    let EventSetup { rule, collapse_time: tc, contact_time, stages, restitution, kappa, label, extra } = setup;
+    // The placement of the soft run (it does not depend on the law).
     let soft = as_lsd(s);
     let built = crate::registry::build_model::<Lsd, dem_integrators::VelocityVerlet>(
         &soft,
@@ -236,7 +609,6 @@ fn run_event_driven(
         HardPlane { name: "base".into(), height: s.base.height, facing: WallFacing::Up, motion: base_motion.clone() },
         HardPlane { name: "lid".into(), height: s.lid.height, facing: WallFacing::Down, motion: WallMotion::Fixed },
     ];
-    let rule = WaltonOperator::new(restitution, beta0, s.contact.mu).map_err(|e| refused(e.to_string()))?;
     let domain = EventBox::bed(s.domain.lx, s.domain.ly, s.base.height - base_motion.peak_displacement(), s.lid.height);
     let gravity = built.simulation.gravity();
     let mut sim =
@@ -247,13 +619,13 @@ fn run_event_driven(
     let out = fresh.out.as_path();
     let _lock = prepare_fresh(out, fresh.overwrite).map_err(refused)?;
     atomic_write(&out.join("scenario.toml"), s.to_string().as_bytes()).map_err(|e| refused(e.to_string()))?;
-    let total_time: f64 = built.stages.iter().map(|st| st.steps as f64 * st.dt).sum();
+    write_inputs(out).map_err(|e| refused(e.to_string()))?;
+    let total_time: f64 = stages.iter().map(|st| st.steps as f64 * st.dt).sum();
     progress.note(&format!(
-        "{}: {} particles, walton (e_n {restitution}, beta0 {beta0}, mu {}, TC tc = {tc:e}), event-driven, {} stage(s), {total_time:.6} tau; writing to {}",
+        "{}: {} particles, {label}, event-driven, {} stage(s), {total_time:.6} tau; writing to {}",
         s.name,
         particles.len(),
-        s.contact.mu,
-        built.stages.len(),
+        stages.len(),
         out.display()
     ));
     let u = built.velocity_scale;
@@ -268,7 +640,7 @@ fn run_event_driven(
     } else {
         None
     };
-    let energy_row = |sim: &EventSimulation<WaltonOperator>, t: f64, stage: &str| {
+    let energy_row = |sim: &EventSimulation<R>, t: f64, stage: &str| {
         let e = EnergySample::measure(&sim.particles_at(t), u);
         format!(
             "{},{},{},{},{},{},{},0,{},0,{stage}\n",
@@ -284,13 +656,13 @@ fn run_event_driven(
     };
     energy.write_all(energy_row(&sim, 0.0, "initial").as_bytes()).map_err(write_error)?;
     // Progress in the soft run's steps: the same bar and rates as for the other laws.
-    let total_steps: u64 = built.stages.iter().map(|st| st.steps).sum();
+    let total_steps: u64 = stages.iter().map(|st| st.steps).sum();
     progress.start(total_steps, 0, s.output.progress_every_s);
     let mut steps_before = 0u64;
     let wall_start = std::time::Instant::now();
     let mut stage_summaries = Vec::new();
     let mut t_stage = 0.0;
-    for stage in &built.stages {
+    for stage in &stages {
         progress.stage(&stage.name, steps_before);
         if stage.until_steady {
             progress.note(&format!(
@@ -312,7 +684,7 @@ fn run_event_driven(
                         (&c.before.0, &c.before.1),
                         (&c.after.0, &c.after.1),
                         &c.normal,
-                        s.contact.kappa,
+                        kappa,
                         s.contact.mu,
                         restitution,
                     );
@@ -342,7 +714,7 @@ fn run_event_driven(
         stage_summaries.push(StageSummary {
             name: stage.name.clone(),
             dt: stage.dt,
-            dt_over_tc: built.contact_time / stage.dt,
+            dt_over_tc: contact_time / stage.dt,
             steps: stage.steps,
             steps_done: stage.steps,
             steady_state_step: None,
@@ -388,6 +760,9 @@ fn run_event_driven(
         "events_per_s": counts.events() as f64 / wall_s.max(1e-9),
         "simulated_time_per_wall_s": t_stage / wall_s.max(1e-9),
     });
+    for (key, value) in extra {
+        json[key] = value;
+    }
     json["tc_fraction"] =
         (if collisions_total > 0 { counts.tc_collisions as f64 / collisions_total as f64 } else { 0.0 }).into();
     let text = serde_json::to_string_pretty(&json).map_err(|e| refused(e.to_string()))?;

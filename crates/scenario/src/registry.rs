@@ -64,7 +64,7 @@
 //! let overrides = ["contact.model=\"stiff\"".to_string(), "contact.parameters.stiffness=3e8".into()];
 //! let (scenario, _) = dem_scenario::load_scenario_with(&registry, None, Some("default"), &overrides).unwrap();
 //! assert_eq!(scenario.contact.model, "stiff");
-//! assert_eq!(registry.names(), ["lsd", "hertz-mindlin", "walton", "stiff"]);
+//! assert_eq!(registry.names(), ["lsd", "hertz-mindlin", "walton", "walton-fitted", "stiff"]);
 //! ```
 
 use crate::build::{Built, ResolvedStage, assemble, lid_law, wall_laws};
@@ -74,7 +74,8 @@ use crate::progress::Progress;
 use crate::run::{RunControl, RunSummary, execute_with};
 use crate::scenario::{Scenario, ScenarioError, Scheme};
 use crate::validate::Checker;
-use dem_contact::{ContactModel, WallLaw};
+use dem_contact::{ContactModel, FittedOperator, WallLaw};
+use dem_core::fit::FitOptions;
 use dem_core::{ContactEvent, ContactObserver, ForceEvent, NoObserver, WallShape};
 use dem_integrators::{Gear, Integrator, VelocityVerlet};
 use serde::Serialize;
@@ -269,6 +270,51 @@ pub trait ModelEngine: Send + Sync {
         progress: &mut dyn Progress,
         observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError>;
+    /// The hard-sphere operator fitted to this model's contacts in `s` (the pair tables from
+    /// its particle law, the wall tables from its base law; [`fit_operator`]), or `None` if
+    /// the model has no soft contact to fit (the default). `walton-fitted` asks its
+    /// `contact.fit_model` for it.
+    fn fit(&self, s: &Scenario, source: &str, options: &FitOptions) -> Option<Result<FittedOperator, ScenarioError>> {
+        let _ = (s, source, options);
+        None
+    }
+}
+
+/// The hard-sphere operator of law `E`'s contacts in `s` (issue 18): `β(X)` and `e_n(v_n)`
+/// measured by the binary-collision driver ([`dem_core::fit::fit_tables`]) with the options
+/// `options` (its `radius` and `mass` are the moving sphere's; the sphere it strikes is the
+/// same, at rest), the pair tables from the particle law with `contact.mu`, κ
+/// ([`ScenarioModel::stiffness_ratio`]) and `contact.restitution` as the nominal `ê` of `X`,
+/// the wall tables from the base law with the base's `mu`, `kappa` and `restitution` where
+/// `[base]` overrides them. `contact.restitution` is required: `X` is defined with it.
+pub fn fit_operator<E: ScenarioModel>(
+    s: &Scenario,
+    source: &str,
+    options: &FitOptions,
+) -> Result<FittedOperator, ScenarioError> {
+    let failed = |what: &str, e: &dyn std::fmt::Display| ScenarioError::Inconsistent {
+        source_name: source.into(),
+        message: format!("fitting a hard-sphere operator to contact.model = \"{}\" ({what}): {e}", E::NAME),
+    };
+    let p = parameters_of::<E>(s, source)?;
+    let laws = E::laws(s, &p, source)?;
+    let Some(restitution) = s.contact.restitution else {
+        return Err(failed("the nominal e_n of X", &"contact.restitution is required"));
+    };
+    let kappa = E::stiffness_ratio(s, &p);
+    let sphere = dem_core::collision::Target::sphere_at_rest(options.radius, options.mass);
+    let pair = dem_core::fit::fit_tables(&laws.particle, sphere, s.contact.mu, kappa, restitution, options)
+        .map_err(|e| failed("the pair tables", &e))?;
+    let wall = dem_core::fit::fit_tables(
+        &laws.base,
+        dem_core::collision::Target::Wall,
+        s.base.mu.unwrap_or(s.contact.mu),
+        s.base.kappa.unwrap_or(kappa),
+        s.base.restitution.unwrap_or(restitution),
+        options,
+    )
+    .map_err(|e| failed("the wall tables", &e))?;
+    FittedOperator::new(pair, wall).map_err(|e| failed("the tables", &e))
 }
 
 /// Law `E` run by the time-driven soft-contact engine (velocity Verlet or Gear, as the
@@ -399,6 +445,12 @@ impl<E: ScenarioModel> ModelEngine for TimeDriven<E> {
     }
 
     fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError> {
+        if let Some(fit) = &s.contact.fit_model {
+            return Err(check.inconsistent(format!(
+                "contact.fit_model = \"{fit}\" is read by contact.model = \"walton-fitted\" alone; contact.model = \"{}\" is the soft law itself",
+                E::NAME
+            )));
+        }
         E::validate(s, &parameters_of::<E>(s, check.source())?, check)
     }
 
@@ -447,6 +499,10 @@ impl<E: ScenarioModel> ModelEngine for TimeDriven<E> {
             None => resume_model::<E, _>(s, source, dir, checkpoint, control, progress, &mut NoObserver),
             Some(o) => resume_model::<E, _>(s, source, dir, checkpoint, control, progress, &mut Forward(o)),
         }
+    }
+
+    fn fit(&self, s: &Scenario, source: &str, options: &FitOptions) -> Option<Result<FittedOperator, ScenarioError>> {
+        Some(fit_operator::<E>(s, source, options))
     }
 }
 
@@ -672,6 +728,7 @@ impl Registry {
         r.register::<Lsd>();
         r.register::<HertzMindlinModel>();
         r.register_engine(crate::event_run::Walton);
+        r.register_engine(crate::event_run::WaltonFitted::builtin());
         r
     }
 

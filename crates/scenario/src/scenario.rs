@@ -346,6 +346,11 @@ pub struct Contact {
     pub young: Option<f64>,
     /// Poisson ratio of the particles for `hertz-mindlin`.
     pub poisson: Option<f64>,
+    /// The soft law that `contact.model = "walton-fitted"` fits its hard-sphere operator to
+    /// (a registered time-driven law: `lsd`, the default, or `hertz-mindlin`), built from the
+    /// rest of `[contact]` and `[base]`. Read by `walton-fitted` alone; printed only when set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fit_model: Option<String>,
     /// The parameters of a registered law that reads its own table, `[contact.parameters]`
     /// ([`crate::registry::ScenarioModel::Parameters`]); empty for the built-in laws, which
     /// read the keys above. Printed only when not empty.
@@ -369,6 +374,7 @@ impl Default for Contact {
             first_increment: FirstIncrement::Full,
             young: None,
             poisson: None,
+            fit_model: None,
             parameters: toml::Table::new(),
         }
     }

@@ -87,7 +87,7 @@ fn lsd_contact_time(k: f64, m: f64, e: f64) -> f64 {
 #[test]
 fn the_builtin_laws_are_registered_and_give_the_analytic_contact_time() {
     let r = Registry::builtin();
-    assert_eq!(r.names(), ["lsd", "hertz-mindlin", "walton"]);
+    assert_eq!(r.names(), ["lsd", "hertz-mindlin", "walton", "walton-fitted"]);
     // The default bed: unit spheres (m = ρ π d³/6 = 1), k_n = 1e8, e_n = 0.95; the shortest
     // contact is the pair's, of effective mass m/2 (a wall's is m).
     let s = load(&r, DEFAULT_PRESET, &[]).unwrap();
@@ -99,7 +99,7 @@ fn the_builtin_laws_are_registered_and_give_the_analytic_contact_time() {
 #[test]
 fn a_law_of_ones_own_reads_its_parameters_with_defaults_and_checks_them() {
     let r = registry();
-    assert_eq!(r.names(), ["lsd", "hertz-mindlin", "walton", "stiff"]);
+    assert_eq!(r.names(), ["lsd", "hertz-mindlin", "walton", "walton-fitted", "stiff"]);
     // Left out: the default 4e8 is filled in and printed in the resolved scenario.
     let s = load(&r, DEFAULT_PRESET, &["contact.model=\"stiff\""]).unwrap();
     assert_eq!(s.contact.parameters.get("stiffness").and_then(|v| v.as_float()), Some(4.0e8));
@@ -128,7 +128,7 @@ fn unknown_models_are_named_with_the_registered_ones_and_the_closest() {
     assert_eq!(
         e.to_string(),
         "test: contact.model = \"stif\" is not registered: allowed one of the registered models \"lsd\", \
-         \"hertz-mindlin\", \"walton\", \"stiff\" (did you mean \"stiff\"?)"
+         \"hertz-mindlin\", \"walton\", \"walton-fitted\", \"stiff\" (did you mean \"stiff\"?)"
     );
 }
 
@@ -149,7 +149,7 @@ fn a_law_that_reads_no_wall_keys_refuses_them_on_its_walls() {
 fn registering_under_a_builtin_name_replaces_the_builtin_law() {
     let mut r = Registry::builtin();
     r.register::<StiffAsLsd>();
-    assert_eq!(r.names(), ["hertz-mindlin", "walton", "lsd"]);
+    assert_eq!(r.names(), ["hertz-mindlin", "walton", "walton-fitted", "lsd"]);
     let s = load(&r, DEFAULT_PRESET, &[]).unwrap();
     let t_c = r.contact_time(&s, "test").unwrap();
     assert!((t_c / lsd_contact_time(4e8, 0.5, 0.95) - 1.0).abs() < 1e-12, "t_c = {t_c}");
