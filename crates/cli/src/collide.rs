@@ -29,7 +29,8 @@ pub enum ModelChoice {
     Lsd,
     /// Hertz normal force with Mindlin tangential stiffness (needs --young, --poisson).
     HertzMindlin,
-    /// Walton's hard-sphere operator (needs --beta0).
+    /// Walton's hard-sphere operator (needs --beta0), integrated as an impulse law
+    /// ([`dem_contact::ImpulseLaw`]) by the same driver as the soft models.
     Walton,
 }
 
@@ -51,8 +52,8 @@ pub enum BuiltModel {
     Lsd(dem_contact::LinearSpringDashpot),
     /// Hertz–Mindlin.
     HertzMindlin(dem_contact::HertzMindlin),
-    /// Walton.
-    Walton(dem_contact::WaltonOperator),
+    /// Walton's operator as a time-driven impulse law.
+    Walton(dem_contact::ImpulseLaw<dem_contact::WaltonOperator>),
 }
 
 /// What the moving sphere hits.
@@ -117,7 +118,8 @@ pub struct ModelArgs {
     /// Poisson ratio of the particles (and the wall) for hertz-mindlin.
     #[arg(long)]
     pub poisson: Option<f64>,
-    /// Time step as t_c / N, t_c that of the contact simulated.
+    /// Time step as t_c / N, t_c that of the contact simulated (for walton, whose collision is
+    /// instantaneous, the undamped lsd time pi sqrt(m*/k_n) with --kn).
     #[arg(long, default_value_t = 200.0)]
     pub dt_over_tc: f64,
     /// Tangential update order.
@@ -262,6 +264,24 @@ impl ModelArgs {
         if let Some(c) = self.damping {
             range("damping", c, c >= 0.0, ">= 0")?;
         }
+        if self.model == ModelChoice::Walton && self.integrator == IntegratorChoice::Gear {
+            // Gear's corrector does not deliver a force evaluated once as (Δt/m)F: the impulse
+            // would be wrong (e_n measured 1.275 for e_n = 0.95 in one test).
+            return Err(CollideError::Usage(
+                "--model walton runs with --integrator velocity-verlet only: its impulse law is exact for velocity Verlet's kicks, not for Gear's corrector".into(),
+            ));
+        }
+        if self.model == ModelChoice::Walton {
+            // The impulse step leaves an overlap of about v_n Δt/2, which the bodies leave at
+            // e_n v_n: about 1/(2 e_n) steps with the contact open and no force.
+            let e = self.nominal_restitution();
+            if e > 0.0 && 0.5 / e > MAX_PLANNED_COLLISION_STEPS {
+                return Err(CollideError::Usage(format!(
+                    "--model walton with e_n = {e:e}: the bodies would take about 1/(2 e_n) = {:.3e} steps to leave the overlap of the impulse step, above the limit of {MAX_PLANNED_COLLISION_STEPS:e}; raise --en",
+                    0.5 / e
+                )));
+            }
+        }
         range(
             "dt-over-tc",
             self.dt_over_tc,
@@ -318,11 +338,14 @@ impl ModelArgs {
                 p.first_increment = self.first_increment();
                 BuiltModel::HertzMindlin(p.build()?)
             }
-            ModelChoice::Walton => BuiltModel::Walton(dem_contact::WaltonOperator::new(
-                self.nominal_restitution(),
-                self.beta0.unwrap_or(f64::NAN),
-                self.mu,
-            )?),
+            ModelChoice::Walton => {
+                let operator = dem_contact::WaltonOperator::new(
+                    self.nominal_restitution(),
+                    self.beta0.unwrap_or(f64::NAN),
+                    self.mu,
+                )?;
+                BuiltModel::Walton(dem_contact::ImpulseLaw::new(operator, self.walton_contact_time())?)
+            }
         })
     }
 
@@ -346,6 +369,14 @@ impl ModelArgs {
             TargetChoice::Sphere => 0.5,
             TargetChoice::Wall => 1.0,
         }
+    }
+
+    /// The contact time (τ) whose `--dt-over-tc`-th part is Walton's time step: the undamped
+    /// linear spring's `π √(m*/k_n)` for the target's `m*`, the time step a soft collision
+    /// with this `--kn` would have. Walton's result does not depend on it (gravity-free binary
+    /// collision, [`dem_contact::impulse`]); it only places the collision on a time grid.
+    pub fn walton_contact_time(&self) -> f64 {
+        PI * (self.effective_mass() / self.kn).sqrt()
     }
 
     /// The nominal restitution the quantities use: `--en`, or the restitution that `--damping`
@@ -444,9 +475,10 @@ pub struct CollideReport {
     pub e_n_measured: f64,
     /// Nominal e_n used in X.
     pub e_n_nominal: f64,
-    /// Contact duration from interpolated overlap zero crossings (τ); 0 for hard spheres.
+    /// Contact duration from interpolated overlap zero crossings (τ); 0 for walton, whose
+    /// collision is instantaneous (the overlap its impulse law leaves lasts about a step).
     pub contact_time: f64,
-    /// Time step (τ); 0 for hard spheres.
+    /// Time step (τ) of the collision's integration.
     pub dt: f64,
 }
 
@@ -516,32 +548,11 @@ fn soft<M: ContactModel>(
     })
 }
 
-/// Applies Walton's operator to the collision `args` describes, as a [`SoftCollision`] with
-/// no duration and no history.
-fn hard(
-    operator: &dem_contact::WaltonOperator,
-    args: &ModelArgs,
-    velocity: Vec3,
-    angular_velocity: Vec3,
-) -> (SoftCollision, Regime) {
-    use dem_contact::CollisionOperator;
-    let moving = dem_contact::CollisionBody::solid_sphere(0.5, 1.0, velocity, angular_velocity);
-    let target = match args.target {
-        TargetChoice::Sphere => dem_contact::CollisionBody::solid_sphere(0.5, 1.0, Vec3::zeros(), Vec3::zeros()),
-        TargetChoice::Wall => dem_contact::CollisionBody::wall(Vec3::zeros()),
-    };
-    let normal = Vec3::new(0.0, 0.0, -1.0);
-    let outcome = operator.collide(&moving, &target, &normal);
-    let collision = SoftCollision {
-        before: (moving, target),
-        after: (outcome.first, outcome.second),
-        normal,
-        contact_time: 0.0,
-        dt: 0.0,
-        contact_steps: 0,
-        history: Vec::new(),
-    };
-    (collision, if outcome.sticking { Regime::Sticking } else { Regime::Sliding })
+/// Walton's regime from an impulse law's force history: the operator's branch (sliding or
+/// sticking) in the one step with a force.
+fn impulse_regime(history: &[ForceSample]) -> Regime {
+    let struck = history.iter().find(|h| h.normal_force != 0.0 || h.tangential_force != 0.0);
+    if struck.is_some_and(|h| h.sliding) { Regime::Sliding } else { Regime::Sticking }
 }
 
 /// Runs one collision of a built model.
@@ -562,12 +573,19 @@ fn run_model(
             let r = c.regime(args.min_phase_fraction);
             (c, r)
         }
-        BuiltModel::Walton(op) => hard(op, args, velocity, angular_velocity),
+        BuiltModel::Walton(law) => {
+            let mut c = soft(law, args, velocity, angular_velocity, true)?;
+            // Instantaneous: the zero crossings bracket only the overlap left by the impulse.
+            c.contact_time = 0.0;
+            let r = impulse_regime(&c.history);
+            (c, r)
+        }
     };
     Ok((report(args, &collision, regime), collision.history))
 }
 
-/// One collision: the report and the force history (empty for hard spheres).
+/// One collision: the report and the force history (for walton, the impulse step with force
+/// `J/Δt`, then zeros until the bodies are apart).
 pub fn collide_once(args: &ModelArgs, impact: Impact) -> Result<(CollideReport, Vec<ForceSample>), CollideError> {
     args.validate()?;
     let (v, w) = args.impact_velocity(impact)?;
