@@ -153,3 +153,94 @@ fn a_fitted_bed_runs_event_driven_and_its_collisions_obey_the_tables() {
     assert_eq!(json(&out.join("summary.json"))["fit_reused"], false);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Mean and standard error of column `column` over the rows of stage `stage`, from 30 block
+/// means (the blocks, 10 cycles each here, are far longer than the bed's correlation time).
+fn block_mean(energy: &str, column: &str, stage: &str) -> (f64, f64) {
+    let mut lines = energy.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let (k, s) =
+        (header.iter().position(|h| *h == column).unwrap(), header.iter().position(|h| *h == "stage").unwrap());
+    let values: Vec<f64> = lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|c| c[s] == stage)
+        .map(|c| c[k].parse().unwrap())
+        .collect();
+    let blocks = 30;
+    let per = values.len() / blocks;
+    assert!(per >= 5, "{} rows for {blocks} blocks", values.len());
+    let means: Vec<f64> = values.chunks_exact(per).take(blocks).map(|b| b.iter().sum::<f64>() / per as f64).collect();
+    let mean = means.iter().sum::<f64>() / blocks as f64;
+    let variance = means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (blocks - 1) as f64;
+    (mean, (variance / blocks as f64).sqrt())
+}
+
+/// The cross-check of both engines (issue 18): the same fitted Walton bed run event-driven and
+/// time-driven (the operator as `ImpulseLaw` at t_c/10 of the fitted soft law) has the same
+/// z_cm, KE_T and KE_R within 3 combined standard errors over 300 cycles.
+#[test]
+fn the_fitted_bed_time_driven_and_event_driven_agree() {
+    let dir = scratch("cross-check");
+    let file = dir.join("cross.toml");
+    let text = std::fs::read_to_string(scenario(&dir)).unwrap().replace(
+        "[[stages]]\nname = \"shake\"\ndt_over_tc = 10\ncycles = 30\n",
+        "[[stages]]\nname = \"settle\"\ndt_over_tc = 10\ncycles = 20\n[[stages]]\nname = \"shake\"\ndt_over_tc = 10\ncycles = 300\n",
+    );
+    assert!(text.contains("cycles = 300"));
+    std::fs::write(&file, text.replace("collisions = true", "collisions = false")).unwrap();
+    let mut energy = Vec::new();
+    for engine in ["event-driven", "time-driven"] {
+        let out = dir.join(engine);
+        let o = dem()
+            .args(["run", "--quiet", "--set", &format!("contact.engine=\"{engine}\"")])
+            .arg(&file)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{engine}: {}", stderr(&o));
+        let summary = json(&out.join("summary.json"));
+        assert_eq!(summary["engine"].as_str().unwrap_or("time-driven"), engine);
+        energy.push(std::fs::read_to_string(out.join("energy.csv")).unwrap());
+    }
+    // Time-driven, the step is t_c/10 of the soft law: the lsd pair's contact time.
+    let ln_e = RESTITUTION.ln();
+    let t_c = (0.5 * (std::f64::consts::PI.powi(2) + ln_e * ln_e) / KN).sqrt();
+    let dt = json(&dir.join("time-driven/summary.json"))["stages"][1]["dt"].as_f64().unwrap();
+    assert!((dt - t_c / 10.0).abs() < 1e-12 * dt, "dt {dt}, t_c/10 {}", t_c / 10.0);
+    for column in ["z_cm", "ke_trans", "ke_rot"] {
+        let (a, sa) = block_mean(&energy[0], column, "shake");
+        let (b, sb) = block_mean(&energy[1], column, "shake");
+        let z = (a - b) / sa.hypot(sb);
+        assert!(z.abs() < 3.0, "{column}: event-driven {a} ± {sa}, time-driven {b} ± {sb} ({z:.2} standard errors)");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Time-driven, the fitted bed checkpoints like any soft run: stopped after 100 000 steps and
+/// resumed (its tables read back from `fitted-operator.json`), it ends with the same
+/// `energy.csv` as the run never stopped.
+#[test]
+fn a_time_driven_fitted_run_stopped_and_resumed_equals_the_whole_run() {
+    let dir = scratch("resume");
+    let file = scenario(&dir);
+    let engine = "contact.engine=\"time-driven\"";
+    let whole = dir.join("whole");
+    let o = dem().args(["run", "--quiet", "--set", engine]).arg(&file).arg("--out").arg(&whole).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let parts = dir.join("parts");
+    let o = dem()
+        .args(["run", "--quiet", "--set", engine, "--stop-after", "100000"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&parts)
+        .output()
+        .unwrap();
+    assert!(parts.join("fitted-operator.json").exists(), "{}", stderr(&o));
+    let o = dem().args(["run", "--quiet", "--resume"]).arg(&parts).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["energy.csv", "collisions.csv", "fitted-operator.json"] {
+        assert!(std::fs::read(whole.join(f)).unwrap() == std::fs::read(parts.join(f)).unwrap(), "{f} differs");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -45,21 +45,27 @@
 //! lasting contacts), `collisions.csv` with `time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,
 //! e_n_measured,regime,tc` when `analysis.collisions` is on, and `summary.json`. Not yet:
 //! `[[walls]]`, dumps, in-situ profiles, checkpoints and `--resume`, `--stop-after` (refused
-//! with a message, before anything is written).
+//! with a message, before anything is written) event-driven.
+//!
+//! `contact.engine = "time-driven"` runs either model in the soft engine instead, the operator
+//! as a contact law ([`ImpulseLaw`], velocity Verlet only; docs/physics.md §10) timed by the
+//! soft law's contact time: with everything a soft run has (walls, dumps, samples,
+//! checkpoints). There is no TC model there: a time-driven bed cannot collapse.
 
 use crate::build::{ResolvedStage, lsd_models};
 use crate::driver::{DriverError, Fresh};
 use crate::output::atomic_write;
 use crate::progress::Progress;
 use crate::registry::{
-    Lsd, ModelEngine, RunObserver, ScenarioModel, TimeDriven, parameters_of_table, write_parameters,
+    Laws, Lsd, ModelEngine, RunObserver, ScenarioModel, TimeDriven, parameters_of_table, resume_laws, run_laws,
+    write_parameters,
 };
 use crate::run::{ENERGY_HEADER, RunControl, RunSummary, StageSummary};
 use crate::rundir::prepare_fresh;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::validate::Checker;
 use dem_analysis::EnergySample;
-use dem_contact::{CollisionOperator, CollisionQuantities, FittedOperator, FittedTables, WaltonOperator};
+use dem_contact::{CollisionOperator, CollisionQuantities, FittedOperator, FittedTables, ImpulseLaw, WaltonOperator};
 use dem_core::fit::FitOptions;
 use dem_core::{WallFacing, WallMotion};
 use dem_event::{EventBox, EventSimulation, HardPlane};
@@ -159,10 +165,18 @@ impl ModelEngine for Walton {
                     .into(),
             ));
         }
-        event_driven_limits(s, check, "walton")
+        match engine_of(s, check.source())? {
+            Engine::EventDriven => event_driven_limits(s, check, "walton"),
+            Engine::TimeDriven => time_driven_limits(s, check, "walton"),
+        }
     }
 
+    /// The TC time `tc` event-driven; time-driven, the `lsd` contact time of `[contact]`, so
+    /// that the steps are those of the soft run of the same file.
     fn contact_time(&self, s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
+        if engine_of(s, source)? == Engine::TimeDriven {
+            return TimeDriven::<Lsd>::default().contact_time(&as_lsd(s), source);
+        }
         parameters(s, source)?.tc.ok_or_else(|| ScenarioError::Inconsistent {
             source_name: source.into(),
             message: "contact.parameters.tc is required for contact.model = \"walton\"".into(),
@@ -189,14 +203,17 @@ impl ModelEngine for Walton {
         source: &str,
         fresh: &Fresh,
         progress: &mut dyn Progress,
-        _observer: Option<&mut dyn RunObserver>,
+        observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError> {
+        let rule = walton_rule(s, source).map_err(|e| DriverError::Refused(e.to_string()))?;
+        if engine_of(s, source).map_err(|e| DriverError::Refused(e.to_string()))? == Engine::TimeDriven {
+            let laws = self.impulse_laws(s, source, rule).map_err(|e| DriverError::Refused(e.to_string()))?;
+            return run_laws(s, source, "walton", laws, s.contact.kappa, fresh, progress, observer);
+        }
         refuse_stop_after(fresh, "walton")?;
         let p = parameters(s, source).map_err(|e| DriverError::Refused(e.to_string()))?;
         let (tc, beta0) = (p.tc.unwrap_or(0.0), p.beta0.unwrap_or(-1.0));
         let restitution = s.contact.restitution.unwrap_or(0.95);
-        let rule =
-            WaltonOperator::new(restitution, beta0, s.contact.mu).map_err(|e| DriverError::Refused(e.to_string()))?;
         // The stages of the lsd run, whose contact time their dt_over_tc report.
         let (contact_time, stages) = TimeDriven::<Lsd>::default()
             .build_stages(&as_lsd(s), source)
@@ -216,16 +233,85 @@ impl ModelEngine for Walton {
 
     fn resume(
         &self,
-        _s: &Scenario,
-        _source: &str,
+        s: &Scenario,
+        source: &str,
         dir: &Path,
-        _checkpoint: (&[u8], &Path),
-        _control: &RunControl,
-        _progress: &mut dyn Progress,
-        _observer: Option<&mut dyn RunObserver>,
+        checkpoint: (&[u8], &Path),
+        control: &RunControl,
+        progress: &mut dyn Progress,
+        observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError> {
-        Err(refuse_resume(dir, "walton"))
+        let refused = |e: ScenarioError| DriverError::Refused(e.to_string());
+        if engine_of(s, source).map_err(refused)? != Engine::TimeDriven {
+            return Err(refuse_resume(dir, "walton"));
+        }
+        let laws = self.impulse_laws(s, source, walton_rule(s, source).map_err(refused)?).map_err(refused)?;
+        resume_laws(s, source, "walton", laws, s.contact.kappa, dir, checkpoint, control, progress, observer)
     }
+}
+
+/// Walton's operator of `[contact]`: e_n, β₀ (resolved), μ.
+fn walton_rule(s: &Scenario, source: &str) -> Result<WaltonOperator, ScenarioError> {
+    let p = parameters(s, source)?;
+    WaltonOperator::new(s.contact.restitution.unwrap_or(0.95), p.beta0.unwrap_or(-1.0), s.contact.mu)
+        .map_err(|e| ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() })
+}
+
+/// `law` as the contact law of the time-driven engine with contact time `contact_time` (what
+/// the stages' `dt_over_tc` divide): the pairs, the base and `[[walls]]` of `law =
+/// "particle"`; the smooth elastic lid and smooth walls as for any law ([`Laws::uniform`]).
+fn impulse_laws_of<O: CollisionOperator + Clone + std::fmt::Debug + Send + Sync>(
+    s: &Scenario,
+    source: &str,
+    rule: O,
+    contact_time: f64,
+) -> Result<Laws<ImpulseLaw<O>>, ScenarioError> {
+    let law = ImpulseLaw::new(rule, contact_time)
+        .map_err(|e| ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() })?;
+    Laws::uniform(s, source, law)
+}
+
+impl Walton {
+    /// The time-driven laws: `rule` as an impulse law timed by the `lsd` contact time.
+    fn impulse_laws(
+        &self,
+        s: &Scenario,
+        source: &str,
+        rule: WaltonOperator,
+    ) -> Result<Laws<ImpulseLaw<WaltonOperator>>, ScenarioError> {
+        impulse_laws_of(s, source, rule, self.contact_time(s, source)?)
+    }
+}
+
+/// Which engine runs a hard-sphere model: `contact.engine`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Engine {
+    EventDriven,
+    TimeDriven,
+}
+
+fn engine_of(s: &Scenario, source: &str) -> Result<Engine, ScenarioError> {
+    match s.contact.engine.as_deref() {
+        None | Some("event-driven") => Ok(Engine::EventDriven),
+        Some("time-driven") => Ok(Engine::TimeDriven),
+        Some(other) => Err(ScenarioError::Inconsistent {
+            source_name: source.into(),
+            message: format!(
+                "contact.engine = \"{other}\" is not an engine: allowed \"event-driven\" (the default) or \"time-driven\""
+            ),
+        }),
+    }
+}
+
+/// The checks of a hard-sphere model run time-driven (named `model` in the messages): its
+/// impulse law is exact under velocity Verlet only.
+fn time_driven_limits(s: &Scenario, check: &Checker<'_>, model: &str) -> Result<(), ScenarioError> {
+    if s.integrator.scheme != crate::scenario::Scheme::VelocityVerlet {
+        return Err(check.inconsistent(format!(
+            "contact.model = \"{model}\" with contact.engine = \"time-driven\" needs integrator.scheme = \"velocity-verlet\": its impulse law (dem_contact::ImpulseLaw) applies each collision as one force over one step, which Gear's predictor-corrector does not"
+        )));
+    }
+    Ok(())
 }
 
 /// The checks of what the event-driven engine does not take yet (shared by `walton` and
@@ -348,6 +434,7 @@ impl WaltonFitted {
         let mut soft = s.clone();
         soft.contact.model = Self::fit_model_name(s).into();
         soft.contact.fit_model = None;
+        soft.contact.engine = None;
         soft
     }
 
@@ -462,7 +549,10 @@ impl ModelEngine for WaltonFitted {
             "mu > 0 (beta(X) is tabulated in X, which needs friction)",
         )?;
         model.validate(&Self::soft(s), check)?;
-        event_driven_limits(s, check, Self::NAME)
+        match engine_of(s, check.source())? {
+            Engine::EventDriven => event_driven_limits(s, check, Self::NAME),
+            Engine::TimeDriven => time_driven_limits(s, check, Self::NAME),
+        }
     }
 
     /// The soft law's contact time: the TC model's time and what `dt_over_tc` divides.
@@ -489,14 +579,26 @@ impl ModelEngine for WaltonFitted {
         source: &str,
         fresh: &Fresh,
         progress: &mut dyn Progress,
-        _observer: Option<&mut dyn RunObserver>,
+        observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError> {
-        refuse_stop_after(fresh, Self::NAME)?;
         let refused = |e: ScenarioError| DriverError::Refused(e.to_string());
         // Read before the run directory is emptied (--overwrite), fitted before anything is
         // written: a soft collision that does not end stops the run here.
         let cached = std::fs::read(fresh.out.join(FITTED_OPERATOR_FILE)).ok();
         let (rule, record, reused) = self.operator(s, source, cached.as_deref()).map_err(refused)?;
+        let record_json = serde_json::to_string_pretty(&record).map_err(|e| DriverError::Refused(e.to_string()))?;
+        if engine_of(s, source).map_err(refused)? == Engine::TimeDriven {
+            let laws =
+                impulse_laws_of(s, source, rule, self.contact_time(s, source).map_err(refused)?).map_err(refused)?;
+            let summary = run_laws(s, source, Self::NAME, laws, self.stiffness_ratio(s), fresh, progress, observer);
+            // The tables beside the run's outputs (the run directory exists once it started).
+            if fresh.out.is_dir() {
+                atomic_write(&fresh.out.join(FITTED_OPERATOR_FILE), record_json.as_bytes())
+                    .map_err(|e| DriverError::Refused(e.to_string()))?;
+            }
+            return summary;
+        }
+        refuse_stop_after(fresh, Self::NAME)?;
         let (contact_time, stages) = self.build_stages(s, source).map_err(refused)?;
         let restitution = s.contact.restitution.unwrap_or(1.0);
         let beta_max_x = record.pair.beta.last().copied().unwrap_or(-1.0);
@@ -504,7 +606,6 @@ impl ModelEngine for WaltonFitted {
         extra.insert("fit_model".into(), Self::fit_model_name(s).into());
         extra.insert("fitted_operator".into(), FITTED_OPERATOR_FILE.into());
         extra.insert("fit_reused".into(), reused.into());
-        let record_json = serde_json::to_string_pretty(&record).map_err(|e| DriverError::Refused(e.to_string()))?;
         let setup = EventSetup {
             rule,
             collapse_time: contact_time,
@@ -525,17 +626,26 @@ impl ModelEngine for WaltonFitted {
         })
     }
 
+    /// Time-driven runs resume with the tables of the run directory's `fitted-operator.json`
+    /// (fitted again if it is missing or for another parameter set).
     fn resume(
         &self,
-        _s: &Scenario,
-        _source: &str,
+        s: &Scenario,
+        source: &str,
         dir: &Path,
-        _checkpoint: (&[u8], &Path),
-        _control: &RunControl,
-        _progress: &mut dyn Progress,
-        _observer: Option<&mut dyn RunObserver>,
+        checkpoint: (&[u8], &Path),
+        control: &RunControl,
+        progress: &mut dyn Progress,
+        observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError> {
-        Err(refuse_resume(dir, Self::NAME))
+        let refused = |e: ScenarioError| DriverError::Refused(e.to_string());
+        if engine_of(s, source).map_err(refused)? != Engine::TimeDriven {
+            return Err(refuse_resume(dir, Self::NAME));
+        }
+        let cached = std::fs::read(dir.join(FITTED_OPERATOR_FILE)).ok();
+        let (rule, _, _) = self.operator(s, source, cached.as_deref()).map_err(refused)?;
+        let laws = impulse_laws_of(s, source, rule, self.contact_time(s, source).map_err(refused)?).map_err(refused)?;
+        resume_laws(s, source, Self::NAME, laws, self.stiffness_ratio(s), dir, checkpoint, control, progress, observer)
     }
 
     fn fit(
@@ -570,6 +680,7 @@ fn as_lsd(s: &Scenario) -> Scenario {
     let mut soft = s.clone();
     soft.contact.model = Lsd::NAME.into();
     soft.contact.parameters = toml::Table::new();
+    soft.contact.engine = None;
     soft
 }
 

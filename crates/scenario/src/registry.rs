@@ -415,6 +415,55 @@ fn resume_model<E: ScenarioModel, O: ContactObserver>(
     .map_err(|source| DriverError::Failed { source, out: dir.to_path_buf() })
 }
 
+/// Runs the validated `s` by velocity Verlet with the contact laws `laws`, made at run time
+/// rather than by a [`ScenarioModel`] type (`walton`'s and `walton-fitted`'s time-driven runs:
+/// an [`dem_contact::ImpulseLaw`] of an operator built from the scenario), under the model name
+/// `name` (the checkpoint's identity) with κ `stiffness_ratio` for the collision quantities.
+#[allow(clippy::too_many_arguments)]
+pub fn run_laws<M: ContactModel<History: Serialize + DeserializeOwned>>(
+    s: &Scenario,
+    source: &str,
+    name: &'static str,
+    laws: Laws<M>,
+    stiffness_ratio: f64,
+    fresh: &Fresh,
+    progress: &mut dyn Progress,
+    observer: Option<&mut dyn RunObserver>,
+) -> Result<RunSummary, DriverError> {
+    let built = assemble(s, source, name, laws, 0.0, stiffness_ratio, VelocityVerlet)
+        .map_err(|e| DriverError::Refused(e.to_string()))?;
+    match observer {
+        None => start_run(built, s, fresh, progress, &mut NoObserver)?,
+        Some(o) => start_run(built, s, fresh, progress, &mut Forward(o))?,
+    }
+    .map_err(|source| DriverError::Failed { source, out: fresh.out.clone() })
+}
+
+/// Continues a run of [`run_laws`] in `dir` from `checkpoint` (its bytes and path), with the
+/// same laws made again.
+#[allow(clippy::too_many_arguments)]
+pub fn resume_laws<M: ContactModel<History: Serialize + DeserializeOwned>>(
+    s: &Scenario,
+    source: &str,
+    name: &'static str,
+    laws: Laws<M>,
+    stiffness_ratio: f64,
+    dir: &Path,
+    (bytes, path): (&[u8], &Path),
+    control: &RunControl,
+    progress: &mut dyn Progress,
+    observer: Option<&mut dyn RunObserver>,
+) -> Result<RunSummary, DriverError> {
+    let mut built = assemble(s, source, name, laws, 0.0, stiffness_ratio, VelocityVerlet)
+        .map_err(|e| DriverError::Refused(e.to_string()))?;
+    restore(&mut built, bytes, path)?;
+    match observer {
+        None => execute_with(&mut built, s, dir, progress, control, &mut NoObserver),
+        Some(o) => execute_with(&mut built, s, dir, progress, control, &mut Forward(o)),
+    }
+    .map_err(|source| DriverError::Failed { source, out: dir.to_path_buf() })
+}
+
 /// `built` given the state of the checkpoint in `bytes` (read from `path`).
 fn restore<M: ContactModel<History: DeserializeOwned>, I: CheckpointIntegrator>(
     built: &mut Built<M, I>,
@@ -445,6 +494,12 @@ impl<E: ScenarioModel> ModelEngine for TimeDriven<E> {
     }
 
     fn validate(&self, s: &Scenario, check: &Checker<'_>) -> Result<(), ScenarioError> {
+        if let Some(engine) = s.contact.engine.as_deref().filter(|e| *e != "time-driven") {
+            return Err(check.inconsistent(format!(
+                "contact.engine = \"{engine}\": contact.model = \"{}\" is a soft contact law, run time-driven only (\"event-driven\" is for walton and walton-fitted)",
+                E::NAME
+            )));
+        }
         if let Some(fit) = &s.contact.fit_model {
             return Err(check.inconsistent(format!(
                 "contact.fit_model = \"{fit}\" is read by contact.model = \"walton-fitted\" alone; contact.model = \"{}\" is the soft law itself",

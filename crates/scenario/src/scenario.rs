@@ -351,6 +351,11 @@ pub struct Contact {
     /// rest of `[contact]` and `[base]`. Read by `walton-fitted` alone; printed only when set.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fit_model: Option<String>,
+    /// The engine of the hard-sphere models `walton` and `walton-fitted`: `"event-driven"`
+    /// (their default) or `"time-driven"` (the operator as a contact law of the soft engine,
+    /// `dem_contact::ImpulseLaw`, by velocity Verlet). A soft law is time-driven only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub engine: Option<String>,
     /// The parameters of a registered law that reads its own table, `[contact.parameters]`
     /// ([`crate::registry::ScenarioModel::Parameters`]); empty for the built-in laws, which
     /// read the keys above. Printed only when not empty.
@@ -375,6 +380,7 @@ impl Default for Contact {
             young: None,
             poisson: None,
             fit_model: None,
+            engine: None,
             parameters: toml::Table::new(),
         }
     }
