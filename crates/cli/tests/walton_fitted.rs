@@ -244,3 +244,64 @@ fn a_time_driven_fitted_run_stopped_and_resumed_equals_the_whole_run() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Event-driven dumps at the soft run's dump steps: copies advanced to those instants, so the
+/// run's collisions are the same with and without them; each frame agrees with the energy row
+/// of the same instant (z_cm, and KE_T in m u_b² per particle, u_b = 2π A f, recomputed here
+/// from the frame), and its positions lie in the periodic box. `dem analyze` reads them.
+#[test]
+fn event_driven_dumps_are_copies_at_the_soft_runs_steps() {
+    let dir = scratch("dumps");
+    let file = scenario(&dir);
+    let plain = dir.join("plain");
+    let o = dem().args(["run", "--quiet"]).arg(&file).arg("--out").arg(&plain).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dumped = dir.join("dumped");
+    let o = dem()
+        .args(["run", "--quiet", "--set", "output.dump_every=20000"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&dumped)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        std::fs::read(plain.join("collisions.csv")).unwrap() == std::fs::read(dumped.join("collisions.csv")).unwrap()
+    );
+    assert!(std::fs::read(plain.join("energy.csv")).unwrap() == std::fs::read(dumped.join("energy.csv")).unwrap());
+
+    let resolved: toml::Table = std::fs::read_to_string(dumped.join("scenario.toml")).unwrap().parse().unwrap();
+    let u_b = std::f64::consts::TAU * 0.3 * resolved["base"]["frequency"].as_float().unwrap();
+    let energy = std::fs::read_to_string(dumped.join("energy.csv")).unwrap();
+    let frame = std::fs::read_to_string(dumped.join("dumps/dump.0000020000.lammpstrj")).unwrap();
+    // Event-driven, `step` counts events: the row is found by its time, the soft run's step
+    // 20000 × its dt.
+    let dt = json(&dumped.join("summary.json"))["stages"][0]["dt"].as_f64().unwrap();
+    let t = 20000.0 * dt;
+    let row: Vec<&str> = energy
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .find(|r| (r[1].parse::<f64>().unwrap() - t).abs() < 1e-12 * t)
+        .expect("an energy row at step 20000");
+    let atoms: Vec<Vec<f64>> = frame
+        .lines()
+        .skip_while(|l| !l.starts_with("ITEM: ATOMS"))
+        .skip(1)
+        .map(|l| l.split_whitespace().map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(atoms.len(), 200);
+    let n = atoms.len() as f64;
+    let z_cm = atoms.iter().map(|a| a[4]).sum::<f64>() / n;
+    let ke = atoms.iter().map(|a| 0.5 * (a[5] * a[5] + a[6] * a[6] + a[7] * a[7])).sum::<f64>() / n / (u_b * u_b);
+    let (row_z, row_ke): (f64, f64) = (row[8].parse().unwrap(), row[3].parse().unwrap());
+    assert!((z_cm - row_z).abs() < 1e-9 * row_z, "z_cm {z_cm} from the frame, {row_z} in energy.csv");
+    assert!((ke - row_ke).abs() < 1e-9 * row_ke, "KE_T {ke} from the frame, {row_ke} in energy.csv");
+    assert!(
+        atoms.iter().all(|a| (0.0..8.0).contains(&a[2]) && (0.0..8.0).contains(&a[3])),
+        "a position outside the box"
+    );
+    let o = dem().arg("analyze").arg(&dumped).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

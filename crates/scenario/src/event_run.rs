@@ -43,8 +43,9 @@
 //! same times as that run's (every `energy_every` × dt), `energy.csv` with the soft run's
 //! columns (`step` counts events; `contacts` and `wall_contacts` are 0: hard spheres have no
 //! lasting contacts), `collisions.csv` with `time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,
-//! e_n_measured,regime,tc` when `analysis.collisions` is on, and `summary.json`. Not yet:
-//! `[[walls]]`, dumps, in-situ profiles, checkpoints and `--resume`, `--stop-after` (refused
+//! e_n_measured,regime,tc` when `analysis.collisions` is on, and `summary.json`, dumps at the soft run's dump steps (copies of the particles advanced to
+//! those instants). Not yet:
+//! `[[walls]]`, in-situ profiles, checkpoints and `--resume`, `--stop-after` (refused
 //! with a message, before anything is written) event-driven.
 //!
 //! `contact.engine = "time-driven"` runs either model in the soft engine instead, the operator
@@ -325,9 +326,6 @@ fn event_driven_limits(s: &Scenario, check: &Checker<'_>, model: &str) -> Result
     }
     if !(s.domain.periodic_x && s.domain.periodic_y) {
         return Err(not_yet("a box closed along x or y (box.periodic_x/periodic_y = false)"));
-    }
-    if s.output.dump_every > 0 {
-        return Err(not_yet("dumps (output.dump_every > 0)"));
     }
     if s.analysis.sample_every > 0 {
         return Err(not_yet("in-situ profiles (analysis.sample_every > 0)"));
@@ -674,6 +672,45 @@ struct EventSetup<R> {
     extra: serde_json::Map<String, serde_json::Value>,
 }
 
+/// A dump of `particles` (taken at the soft run's step `step`) into `dir`, as the soft run
+/// writes one (`dumps/dump.<step>.lammpstrj`), positions along the periodic axes brought into
+/// the box (the event-driven engine lets a body fly up to one flight outside it).
+fn write_event_dump(
+    s: &Scenario,
+    particles: &[dem_core::Particle],
+    step: u64,
+    dir: &Path,
+) -> Result<(), crate::output::OutputError> {
+    use crate::output::OutputError;
+    std::fs::create_dir_all(dir).map_err(|e| OutputError::Io { path: dir.to_path_buf(), source: e })?;
+    let (lx, ly) = (s.domain.lx, s.domain.ly);
+    let inside: Vec<dem_core::Particle> = particles
+        .iter()
+        .map(|p| {
+            let mut p = *p;
+            // rem_euclid can round up to the period itself: fold that onto 0.
+            let wrap = |x: f64, l: f64| {
+                let w = x.rem_euclid(l);
+                if w >= l { 0.0 } else { w }
+            };
+            p.position.x = wrap(p.position.x, lx);
+            p.position.y = wrap(p.position.y, ly);
+            p
+        })
+        .collect();
+    let bounds = dem_analysis::dump::DumpBox {
+        lx,
+        ly,
+        periodic: [true, true],
+        z_low: s.base.height - s.base_wall_motion().peak_displacement(),
+        z_high: s.lid.height,
+    };
+    let mut text = Vec::with_capacity(inside.len() * 120);
+    dem_analysis::dump::write_frame(&mut text, step, &bounds, &inside)
+        .map_err(|e| OutputError::Io { path: dir.to_path_buf(), source: e })?;
+    atomic_write(&dir.join(format!("dump.{step:010}.lammpstrj")), &text)
+}
+
 /// The scenario with `contact.model = "lsd"` and no parameters: the soft run whose placement
 /// and stage times the event-driven run takes.
 fn as_lsd(s: &Scenario) -> Scenario {
@@ -773,6 +810,7 @@ fn run_event_driven_with<R: CollisionOperator>(
     let wall_start = std::time::Instant::now();
     let mut stage_summaries = Vec::new();
     let mut t_stage = 0.0;
+    let mut last_dump = None;
     for stage in &stages {
         progress.stage(&stage.name, steps_before);
         if stage.until_steady {
@@ -782,11 +820,25 @@ fn run_event_driven_with<R: CollisionOperator>(
             ));
         }
         let every = if stage.energy_every > 0 { stage.energy_every } else { stage.steps.max(1) };
-        let rows = stage.steps.div_ceil(every);
-        for k in 1..=rows {
-            let steps = (k * every).min(stage.steps);
+        // The soft run's instants in this stage (in its steps): energy rows at every `every`
+        // and at the stage's end, dumps at every `dump_every`.
+        let mut marks: Vec<u64> = (1..=stage.steps.div_ceil(every)).map(|k| (k * every).min(stage.steps)).collect();
+        if stage.dump_every > 0 {
+            marks.extend((1..=stage.steps / stage.dump_every).map(|k| k * stage.dump_every));
+            marks.sort_unstable();
+            marks.dedup();
+        }
+        for steps in marks {
             let t = t_stage + steps as f64 * stage.dt;
             sim.run_until(t).map_err(|e| refused(e.to_string()))?;
+            if stage.dump_every > 0 && steps % stage.dump_every == 0 {
+                write_event_dump(s, &sim.particles_at(t), steps_before + steps, &out.join("dumps"))
+                    .map_err(|e| refused(e.to_string()))?;
+                last_dump = Some(steps_before + steps);
+            }
+            if steps % every != 0 && steps != stage.steps {
+                continue;
+            }
             energy.write_all(energy_row(&sim, t, &stage.name).as_bytes()).map_err(write_error)?;
             if let Some(f) = collision_file.as_mut() {
                 let mut lines = String::new();
@@ -836,6 +888,10 @@ fn run_event_driven_with<R: CollisionOperator>(
     energy.flush().map_err(write_error)?;
     if let Some(f) = collision_file.as_mut() {
         f.flush().map_err(write_error)?;
+    }
+    if s.output.dump_final && last_dump != Some(steps_before) {
+        write_event_dump(s, &sim.particles_at(t_stage), steps_before, &out.join("dumps"))
+            .map_err(|e| refused(e.to_string()))?;
     }
     progress.finish();
     let wall_s = wall_start.elapsed().as_secs_f64();
