@@ -823,8 +823,8 @@ fn run_event_driven_with<R: CollisionOperator>(
         // The soft run's instants in this stage (in its steps): energy rows at every `every`
         // and at the stage's end, dumps at every `dump_every`.
         let mut marks: Vec<u64> = (1..=stage.steps.div_ceil(every)).map(|k| (k * every).min(stage.steps)).collect();
-        if stage.dump_every > 0 {
-            marks.extend((1..=stage.steps / stage.dump_every).map(|k| k * stage.dump_every));
+        if let Some(dumps) = stage.steps.checked_div(stage.dump_every) {
+            marks.extend((1..=dumps).map(|k| k * stage.dump_every));
             marks.sort_unstable();
             marks.dedup();
         }
