@@ -305,3 +305,51 @@ fn event_driven_dumps_are_copies_at_the_soft_runs_steps() {
     assert!(o.status.success(), "{}", stderr(&o));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Event-driven in-situ samples at the soft run's sample steps: taken at the same instants as
+/// the dumps of the same steps, their S_z = var(v_z/u_b) over every particle of every sample
+/// equals the one recomputed here from those dumps; profiles.csv and distributions.csv are
+/// written, and the collisions are the same as without samples.
+#[test]
+fn event_driven_in_situ_samples_equal_the_dumps_of_the_same_instants() {
+    let dir = scratch("insitu");
+    let file = scenario(&dir);
+    let out = dir.join("run");
+    let o = dem()
+        .args(["run", "--quiet", "--set", "output.dump_every=20000", "--set", "analysis.sample_every=20000"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary = json(&out.join("summary.json"));
+    let steps: u64 = summary["stages"][0]["steps"].as_u64().unwrap();
+    assert_eq!(summary["insitu"]["samples"].as_u64().unwrap(), steps / 20000);
+    let resolved: toml::Table = std::fs::read_to_string(out.join("scenario.toml")).unwrap().parse().unwrap();
+    let u_b = std::f64::consts::TAU * 0.3 * resolved["base"]["frequency"].as_float().unwrap();
+    let mut v_z = Vec::new();
+    for k in 1..=steps / 20000 {
+        let frame = std::fs::read_to_string(out.join(format!("dumps/dump.{:010}.lammpstrj", k * 20000))).unwrap();
+        v_z.extend(
+            frame
+                .lines()
+                .skip_while(|l| !l.starts_with("ITEM: ATOMS"))
+                .skip(1)
+                .map(|l| l.split_whitespace().nth(7).unwrap().parse::<f64>().unwrap() / u_b),
+        );
+    }
+    let n = v_z.len() as f64;
+    let mean = v_z.iter().sum::<f64>() / n;
+    let variance = v_z.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    let s_z = summary["insitu"]["s"][2].as_f64().unwrap();
+    assert!((s_z - variance).abs() < 1e-9 * variance, "S_z {s_z} in situ, {variance} from the dumps");
+    for f in ["profiles.csv", "distributions.csv"] {
+        assert!(std::fs::read_to_string(out.join(f)).unwrap().lines().count() > 5, "{f}");
+    }
+    let plain = dir.join("plain");
+    let o = dem().args(["run", "--quiet"]).arg(&file).arg("--out").arg(&plain).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read(plain.join("collisions.csv")).unwrap() == std::fs::read(out.join("collisions.csv")).unwrap());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -44,8 +44,9 @@
 //! columns (`step` counts events; `contacts` and `wall_contacts` are 0: hard spheres have no
 //! lasting contacts), `collisions.csv` with `time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,
 //! e_n_measured,regime,tc` when `analysis.collisions` is on, and `summary.json`, dumps at the soft run's dump steps (copies of the particles advanced to
-//! those instants). Not yet:
-//! `[[walls]]`, in-situ profiles, checkpoints and `--resume`, `--stop-after` (refused
+//! those instants), in-situ profiles and distributions sampled likewise (stresses kinetic
+//! only), collisions and samples in the analysed stages. Not yet:
+//! `[[walls]]`, checkpoints and `--resume`, `--stop-after` (refused
 //! with a message, before anything is written) event-driven.
 //!
 //! `contact.engine = "time-driven"` runs either model in the soft engine instead, the operator
@@ -66,6 +67,7 @@ use crate::rundir::prepare_fresh;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::validate::Checker;
 use dem_analysis::EnergySample;
+use dem_analysis::profiles::BaseState;
 use dem_contact::{CollisionOperator, CollisionQuantities, FittedOperator, FittedTables, ImpulseLaw, WaltonOperator};
 use dem_core::fit::FitOptions;
 use dem_core::{WallFacing, WallMotion};
@@ -326,9 +328,6 @@ fn event_driven_limits(s: &Scenario, check: &Checker<'_>, model: &str) -> Result
     }
     if !(s.domain.periodic_x && s.domain.periodic_y) {
         return Err(not_yet("a box closed along x or y (box.periodic_x/periodic_y = false)"));
-    }
-    if s.analysis.sample_every > 0 {
-        return Err(not_yet("in-situ profiles (analysis.sample_every > 0)"));
     }
     Ok(())
 }
@@ -672,6 +671,24 @@ struct EventSetup<R> {
     extra: serde_json::Map<String, serde_json::Value>,
 }
 
+/// `particles` with their positions folded into the periodic cross-section `lx` × `ly`.
+fn folded(particles: &[dem_core::Particle], lx: f64, ly: f64) -> Vec<dem_core::Particle> {
+    // rem_euclid can round up to the period itself: fold that onto 0.
+    let wrap = |x: f64, l: f64| {
+        let w = x.rem_euclid(l);
+        if w >= l { 0.0 } else { w }
+    };
+    particles
+        .iter()
+        .map(|p| {
+            let mut p = *p;
+            p.position.x = wrap(p.position.x, lx);
+            p.position.y = wrap(p.position.y, ly);
+            p
+        })
+        .collect()
+}
+
 /// A dump of `particles` (taken at the soft run's step `step`) into `dir`, as the soft run
 /// writes one (`dumps/dump.<step>.lammpstrj`), positions along the periodic axes brought into
 /// the box (the event-driven engine lets a body fly up to one flight outside it).
@@ -684,20 +701,7 @@ fn write_event_dump(
     use crate::output::OutputError;
     std::fs::create_dir_all(dir).map_err(|e| OutputError::Io { path: dir.to_path_buf(), source: e })?;
     let (lx, ly) = (s.domain.lx, s.domain.ly);
-    let inside: Vec<dem_core::Particle> = particles
-        .iter()
-        .map(|p| {
-            let mut p = *p;
-            // rem_euclid can round up to the period itself: fold that onto 0.
-            let wrap = |x: f64, l: f64| {
-                let w = x.rem_euclid(l);
-                if w >= l { 0.0 } else { w }
-            };
-            p.position.x = wrap(p.position.x, lx);
-            p.position.y = wrap(p.position.y, ly);
-            p
-        })
-        .collect();
+    let inside = folded(particles, lx, ly);
     let bounds = dem_analysis::dump::DumpBox {
         lx,
         ly,
@@ -762,7 +766,12 @@ fn run_event_driven_with<R: CollisionOperator>(
     let mut sim =
         EventSimulation::new(&particles, domain, walls, gravity, rule, tc).map_err(|e| refused(e.to_string()))?;
     let collisions = s.analysis.collisions;
-    sim.record_collisions(collisions);
+    // Collisions and in-situ samples in the analysed stages (`analysis.stages`, default the
+    // last), as in the soft engine.
+    let analysed = crate::run::analysed_stages(&stages, s);
+    let mut sampler = (s.analysis.sample_every > 0)
+        .then(|| crate::run::new_sampler(s, &stages, &analysed, built.velocity_scale, (s.domain.lx, s.domain.ly)));
+    let (frequency, phase_offset) = s.base_phase_reference();
 
     let out = fresh.out.as_path();
     let _lock = prepare_fresh(out, fresh.overwrite).map_err(refused)?;
@@ -811,8 +820,10 @@ fn run_event_driven_with<R: CollisionOperator>(
     let mut stage_summaries = Vec::new();
     let mut t_stage = 0.0;
     let mut last_dump = None;
-    for stage in &stages {
+    for (stage, &analysed) in stages.iter().zip(&analysed) {
         progress.stage(&stage.name, steps_before);
+        sim.record_collisions(collisions && analysed);
+        let sample_every = if analysed { s.analysis.sample_every } else { 0 };
         if stage.until_steady {
             progress.note(&format!(
                 "stage '{}' runs until steady with the soft engine; event-driven it runs its minimum length, {} steps' time",
@@ -823,14 +834,28 @@ fn run_event_driven_with<R: CollisionOperator>(
         // The soft run's instants in this stage (in its steps): energy rows at every `every`
         // and at the stage's end, dumps at every `dump_every`.
         let mut marks: Vec<u64> = (1..=stage.steps.div_ceil(every)).map(|k| (k * every).min(stage.steps)).collect();
-        if let Some(dumps) = stage.steps.checked_div(stage.dump_every) {
-            marks.extend((1..=dumps).map(|k| k * stage.dump_every));
-            marks.sort_unstable();
-            marks.dedup();
+        for every in [stage.dump_every, sample_every] {
+            if let Some(count) = stage.steps.checked_div(every) {
+                marks.extend((1..=count).map(|k| k * every));
+            }
         }
+        marks.sort_unstable();
+        marks.dedup();
         for steps in marks {
             let t = t_stage + steps as f64 * stage.dt;
             sim.run_until(t).map_err(|e| refused(e.to_string()))?;
+            if let Some(sampler) = sampler.as_mut().filter(|_| sample_every > 0 && steps % sample_every == 0) {
+                // A sample of copies at t, positions folded into the box (for the
+                // coordination numbers); hard spheres have no lasting contacts, so the
+                // profiles' stresses are kinetic only.
+                let particles = folded(&sim.particles_at(t), s.domain.lx, s.domain.ly);
+                let base = BaseState {
+                    z: s.base.height + base_motion.displacement(t),
+                    velocity: base_motion.state(s.base.height, t).velocity.z,
+                };
+                let phase = (frequency * t + phase_offset / std::f64::consts::TAU).rem_euclid(1.0);
+                sampler.sample(&particles, base, phase);
+            }
             if stage.dump_every > 0 && steps % stage.dump_every == 0 {
                 write_event_dump(s, &sim.particles_at(t), steps_before + steps, &out.join("dumps"))
                     .map_err(|e| refused(e.to_string()))?;
@@ -893,6 +918,10 @@ fn run_event_driven_with<R: CollisionOperator>(
         write_event_dump(s, &sim.particles_at(t_stage), steps_before, &out.join("dumps"))
             .map_err(|e| refused(e.to_string()))?;
     }
+    let insitu = match &sampler {
+        Some(sampler) => Some(crate::run::write_insitu(sampler, out).map_err(|e| refused(e.to_string()))?),
+        None => None,
+    };
     progress.finish();
     let wall_s = wall_start.elapsed().as_secs_f64();
     let counts = sim.counts();
@@ -914,7 +943,7 @@ fn run_event_driven_with<R: CollisionOperator>(
         energy_unit: format!("m u_b^2 per particle, u_b = 2 pi A f = {u} sqrt(g d)"),
         stages: stage_summaries,
         collisions: None,
-        insitu: None,
+        insitu,
     };
     let mut json = serde_json::to_value(&summary).map_err(|e| refused(e.to_string()))?;
     json["engine"] = "event-driven".into();

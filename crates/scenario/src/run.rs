@@ -237,49 +237,68 @@ impl InSitu {
         if a.sample_every == 0 {
             return None;
         }
-        let stages = analysed_stages(built, scenario);
+        let stages = analysed_stages(&built.stages, scenario);
         let (frequency, phase) = scenario.base_phase_reference();
         let sampler = match &control.resume_sampler {
             Some(s) => s.clone(),
-            None => {
-                let u = built.velocity_scale;
-                let area = scenario.cross_section();
-                let bins = (a.profile_height / a.bin_width).ceil() as usize;
-                let dt = built.stages.iter().zip(&stages).find(|(_, on)| **on).map_or(1.0, |(s, _)| s.dt);
-                let samples_per_block = if frequency > 0.0 && scenario.base_wall_motion().peak_velocity() > 0.0 {
-                    (a.cycles_per_block / (frequency * a.sample_every as f64 * dt)).round().max(1.0) as usize
-                } else {
-                    10
-                };
-                let config = ProfileConfig {
-                    bin_width: a.bin_width,
-                    bin_count: bins,
-                    area,
-                    base_peak_velocity: u,
-                    gravity: scenario.gravity.g,
-                    samples_per_block,
-                    phase_bins: a.phase_bins.max(1),
-                    volume_fraction: Default::default(),
-                    contact_assignment: ContactAssignment::LineSplit,
-                };
-                Sampler::new(
-                    ProfileAccumulator::new(config),
-                    VelocityDistributions::new(u, DISTRIBUTION_RANGE, DISTRIBUTION_BINS),
-                    built.simulation.domain().lx,
-                    built.simulation.domain().ly,
-                )
-            }
+            None => new_sampler(
+                scenario,
+                &built.stages,
+                &stages,
+                built.velocity_scale,
+                (built.simulation.domain().lx, built.simulation.domain().ly),
+            ),
         };
         Some(Self { sampler, every: a.sample_every, stages, frequency, phase })
     }
 }
 
+/// The in-situ sampler of `scenario` with nothing sampled yet: its blocks span
+/// `analysis.cycles_per_block` cycles at the time step of the first sampled stage (`sampled`
+/// per stage of `stages`), velocities in units of `velocity_scale`, for the periodic
+/// cross-section `periodic` (lx, ly). Shared by both engines.
+pub(crate) fn new_sampler(
+    scenario: &Scenario,
+    stages: &[ResolvedStage],
+    sampled: &[bool],
+    velocity_scale: f64,
+    periodic: (f64, f64),
+) -> Sampler {
+    let a = &scenario.analysis;
+    let (frequency, _) = scenario.base_phase_reference();
+    let u = velocity_scale;
+    let area = scenario.cross_section();
+    let bins = (a.profile_height / a.bin_width).ceil() as usize;
+    let dt = stages.iter().zip(sampled).find(|(_, on)| **on).map_or(1.0, |(s, _)| s.dt);
+    let samples_per_block = if frequency > 0.0 && scenario.base_wall_motion().peak_velocity() > 0.0 {
+        (a.cycles_per_block / (frequency * a.sample_every as f64 * dt)).round().max(1.0) as usize
+    } else {
+        10
+    };
+    let config = ProfileConfig {
+        bin_width: a.bin_width,
+        bin_count: bins,
+        area,
+        base_peak_velocity: u,
+        gravity: scenario.gravity.g,
+        samples_per_block,
+        phase_bins: a.phase_bins.max(1),
+        volume_fraction: Default::default(),
+        contact_assignment: ContactAssignment::LineSplit,
+    };
+    Sampler::new(
+        ProfileAccumulator::new(config),
+        VelocityDistributions::new(u, DISTRIBUTION_RANGE, DISTRIBUTION_BINS),
+        periodic.0,
+        periodic.1,
+    )
+}
+
 /// Whether each stage is analysed: those named in `analysis.stages`, or the last one.
-fn analysed_stages<M: ContactModel, I: CheckpointIntegrator>(built: &Built<M, I>, scenario: &Scenario) -> Vec<bool> {
+pub(crate) fn analysed_stages(stages: &[ResolvedStage], scenario: &Scenario) -> Vec<bool> {
     let names = &scenario.analysis.stages;
-    let last = built.stages.len().saturating_sub(1);
-    built
-        .stages
+    let last = stages.len().saturating_sub(1);
+    stages
         .iter()
         .enumerate()
         .map(|(k, st)| if names.is_empty() { k == last } else { names.contains(&st.name) })
@@ -341,7 +360,7 @@ impl Tracking {
         if !a.collisions {
             return Ok(None);
         }
-        let stages = analysed_stages(built, scenario);
+        let stages = analysed_stages(&built.stages, scenario);
         let path = out_dir.join("collisions.csv");
         let (tracker, log, tally) = match (&control.resume, &control.resume_tracker) {
             (Some(position), Some(tracker)) => (
@@ -783,7 +802,7 @@ fn stage_series(path: &Path, name: &str) -> Vec<f64> {
 }
 
 /// Writes `profiles.csv` and `distributions.csv` from the sampler; returns the summary.
-fn write_insitu(sampler: &Sampler, out_dir: &Path) -> Result<InSituSummary, OutputError> {
+pub(crate) fn write_insitu(sampler: &Sampler, out_dir: &Path) -> Result<InSituSummary, OutputError> {
     let bins = sampler.profile.profile();
     atomic_write(&out_dir.join("profiles.csv"), profiles_csv(&bins).as_bytes())?;
     let phases = sampler.profile.config().phase_bins;
