@@ -215,6 +215,10 @@ struct RunArgs {
     /// checkpoint: continue later with --resume (for job time limits).
     #[arg(long, value_name = "STEPS")]
     stop_after: Option<u64>,
+    /// Stop at the first step that reaches this simulated time (tau, counted from the start of
+    /// the run), writing a checkpoint as --stop-after does.
+    #[arg(long, value_name = "TIME")]
+    stop_at_time: Option<f64>,
     /// Stepping threads: 1 or 2 (bit-identical trajectories; steps with in-run collision
     /// tracking or sampling use one). Two only pay with the second core free. Default 1, or
     /// with --resume the thread count the run had.
@@ -440,8 +444,14 @@ fn run(args: RunArgs, stop: &StopRequest) -> Result<Option<i32>, String> {
     {
         return Err(format!("--threads = {threads} is out of range: allowed 1 or 2"));
     }
+    if let Some(t) = args.stop_at_time
+        && !(t.is_finite() && t > 0.0)
+    {
+        return Err(format!("--stop-at-time = {t} is out of range: allowed a finite time > 0 (tau)"));
+    }
     let control = RunControl {
         stop_after: args.stop_after,
+        stop_at_time: args.stop_at_time,
         threads: args.threads.unwrap_or(1),
         stop: Some(stop.clone()),
         ..RunControl::default()

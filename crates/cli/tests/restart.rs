@@ -135,6 +135,36 @@ fn stop_and_resume_is_bit_identical() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--stop-at-time T` stops at the first step whose time reaches T (steps = ⌈T/Δt⌉ in the
+/// first stage, Δt from the run's summary), with a checkpoint; resumed, the run is the
+/// uninterrupted one, bit for bit.
+#[test]
+fn stop_at_time_stops_at_the_first_step_reaching_it_and_resumes_bit_identically() {
+    let dir = scratch("stop-at-time");
+    let file = scenario(&dir, 400, 3000, 700);
+    let reference = dir.join("reference");
+    run_ok(dem().args(["run", "-q"]).arg(&file).arg("--out").arg(&reference));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(reference.join("summary.json")).unwrap()).unwrap();
+    let dt = summary["stages"][0]["dt"].as_f64().unwrap();
+    // 1234.4 steps' time: the stop comes after step 1235.
+    let t_stop = 1234.4 * dt;
+    let out = dir.join("stopped");
+    run_ok(
+        dem().args(["run", "-q"]).arg(&file).arg("--out").arg(&out).args(["--stop-at-time", &format!("{t_stop:e}")]),
+    );
+    let stopped: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(stopped["status"], "stopped");
+    assert_eq!(stopped["steps"], 1235);
+    run_ok(dem().args(["run", "-q", "--resume"]).arg(&out));
+    assert_same_outputs(&reference, &out);
+    let o =
+        dem().args(["run", "-q", "--stop-at-time=-1"]).arg(&file).arg("--out").arg(dir.join("bad")).output().unwrap();
+    assert!(!o.status.success() && stderr(&o).contains("--stop-at-time = -1 is out of range"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// `--threads 2` writes the same bytes as one thread, also when stopped and resumed with the
 /// other count.
 #[test]

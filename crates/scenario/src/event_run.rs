@@ -334,9 +334,9 @@ fn event_driven_limits(s: &Scenario, check: &Checker<'_>, model: &str) -> Result
 
 /// `--stop-after` and `--resume` are the soft engine's for now.
 fn refuse_stop_after(fresh: &Fresh, model: &str) -> Result<(), DriverError> {
-    if fresh.control.stop_after.is_some() {
+    if fresh.control.stop_after.is_some() || fresh.control.stop_at_time.is_some() {
         return Err(DriverError::Refused(format!(
-            "--stop-after counts steps of the soft engine; contact.model = \"{model}\" runs event-driven and does not take it yet"
+            "--stop-after and --stop-at-time stop a run with a checkpoint to resume from; contact.model = \"{model}\" runs event-driven, which writes no checkpoints yet (contact.engine = \"time-driven\" does)"
         )));
     }
     Ok(())

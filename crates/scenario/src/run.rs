@@ -204,6 +204,9 @@ pub struct RunControl {
     pub resume: Option<RunPosition>,
     /// Stop, with a checkpoint, once this many steps in total have been taken.
     pub stop_after: Option<u64>,
+    /// Stop, with a checkpoint, at the first step that reaches this simulated time (τ, from
+    /// the start of the run), as with `stop_after`.
+    pub stop_at_time: Option<f64>,
     /// The collision tracker of the checkpoint resumed from.
     pub resume_tracker: Option<CollisionTracker>,
     /// The in-situ sampler of the checkpoint resumed from.
@@ -637,6 +640,16 @@ where
                     break 'stages;
                 }
                 n = n.min(stop - step);
+            }
+            if let Some(t_stop) = control.stop_at_time {
+                // The steps left to reach t_stop (at least one while short of it: the clock's
+                // rounding may leave it a hair below after the computed count).
+                let left = t_stop - built.simulation.time();
+                if left <= 0.0 {
+                    stopped = true;
+                    break 'stages;
+                }
+                n = n.min(((left / stage.dt).ceil() as u64).max(1));
             }
             let tracker = if tracked { tracking.as_mut().map(|t| &mut t.tracker) } else { None };
             let sample = if sample_every > 0 && (done + n) % sample_every == 0 { insitu.as_mut() } else { None };
