@@ -4,6 +4,9 @@
 //! spread) with `N` particles in a square box of side `40 √(N/6400)` d (so the bed keeps the
 //! paper's depth), a spin-up, then a timed run. Reports particle-steps per second
 //! = N × steps / wall seconds of the timed stepping loop.
+//!
+//! `dem bench --model walton --gas` ([`run_gas_bench`]) times the event-driven engine
+//! (`dem_event`) on the elastic hard-sphere gas instead: collisions per second.
 
 use crate::build::build_lsd;
 use crate::load_scenario;
@@ -369,4 +372,143 @@ fn resident_bytes() -> Option<u64> {
     let text = std::fs::read_to_string("/proc/self/statm").ok()?;
     let pages: u64 = text.split_whitespace().nth(1)?.parse().ok()?;
     Some(pages * 4096)
+}
+
+/// What `dem bench --model walton --gas` runs: the elastic, smooth hard-sphere gas of the
+/// event-driven engine's tests (periodic in x, y and z, no gravity, Walton's operator with
+/// e_n = 1, β₀ = −1, μ = 0), `n` spheres of unit diameter on an FCC lattice
+/// ([`dem_event::fcc_gas`]) at solid fraction `phi`, equilibrated by
+/// [`GAS_EQUILIBRATION`] collisions per particle, then timed over `collisions` collisions.
+#[derive(Clone, Debug)]
+pub struct GasBenchOptions {
+    /// Particles.
+    pub n: usize,
+    /// Solid fraction.
+    pub phi: f64,
+    /// Pair collisions timed.
+    pub collisions: u64,
+    /// Seed of the lattice sites and the velocities.
+    pub seed: u64,
+}
+
+/// Collisions per particle run before the timing starts: enough to forget the lattice (the
+/// velocity distribution relaxes within a few collisions per particle).
+pub const GAS_EQUILIBRATION: u64 = 10;
+
+/// Largest `--n` of the gas bench.
+pub const MAX_GAS_PARTICLES: usize = 10_000_000;
+
+/// The result (`dem bench --model walton --gas --json`); counts are those of the timed run.
+#[derive(Clone, Debug, Serialize)]
+pub struct GasBenchReport {
+    /// `"walton"`.
+    pub model: String,
+    /// `"gas"`.
+    pub system: String,
+    /// Pair collisions per second of wall time.
+    pub collisions_per_s: f64,
+    /// Events (collisions and cell crossings) per second of wall time.
+    pub events_per_s: f64,
+    /// Particles.
+    pub n: usize,
+    /// Solid fraction.
+    pub phi: f64,
+    /// Box side (d).
+    pub box_side: f64,
+    /// Seed.
+    pub seed: u64,
+    /// Wall seconds of the timed run.
+    pub wall_s: f64,
+    /// Events processed: pair and wall collisions, cell crossings and rechecks.
+    pub events: u64,
+    /// Particle–particle collisions.
+    pub pair_collisions: u64,
+    /// Particle–wall collisions (none: the gas has no walls).
+    pub wall_collisions: u64,
+    /// Cell crossings.
+    pub cell_crossings: u64,
+    /// Wall searches resumed (none without walls).
+    pub rechecks: u64,
+    /// Predicted pair contacts dropped because the partner collided first.
+    pub stale: u64,
+    /// Collisions of the equilibration (not timed).
+    pub equilibration_collisions: u64,
+    /// Wall seconds of the equilibration.
+    pub equilibration_wall_s: f64,
+    /// Simulated time of the timed run (d/√(T/m) with T/m ≈ 1).
+    pub simulated_time: f64,
+    /// Version of dem.
+    pub dem_version: String,
+}
+
+/// Runs the gas benchmark.
+pub fn run_gas_bench(options: &GasBenchOptions) -> Result<GasBenchReport, String> {
+    let phi_max = 0.5;
+    if !(options.phi > 0.0 && options.phi <= phi_max) {
+        return Err(format!("--phi = {} is out of range: allowed 0 < phi <= {phi_max}", options.phi));
+    }
+    if options.n < 2 || options.n > MAX_GAS_PARTICLES {
+        return Err(format!("--n = {} is out of range: allowed 2 to {MAX_GAS_PARTICLES}", options.n));
+    }
+    if options.collisions == 0 {
+        return Err("--collisions = 0 is out of range: allowed >= 1".into());
+    }
+    let (particles, side) = dem_event::fcc_gas(options.n, options.phi, options.seed)
+        .ok_or_else(|| format!("--n = {} at --phi = {}: the lattice start would overlap", options.n, options.phi))?;
+    if side < 3.0 {
+        return Err(format!(
+            "--n = {} at --phi = {}: the box side {side:.3} d is below three diameters (use more particles)",
+            options.n, options.phi
+        ));
+    }
+    let rule = dem_contact::WaltonOperator::new(1.0, -1.0, 0.0).map_err(|e| e.to_string())?;
+    let domain = dem_event::EventBox::periodic(dem_core::Vec3::new(side, side, side));
+    let mut sim = dem_event::EventSimulation::new(&particles, domain, vec![], dem_core::Vec3::zeros(), rule, 0.0)
+        .map_err(|e| e.to_string())?;
+    // Runs events until `target` more pair collisions: an event is at most one collision, so
+    // running as many events as collisions are missing never overshoots.
+    let collide = |sim: &mut dem_event::EventSimulation<dem_contact::WaltonOperator>, target: u64| {
+        let end = sim.counts().pair_collisions + target;
+        loop {
+            let missing = end - sim.counts().pair_collisions;
+            if missing == 0 {
+                return Ok(());
+            }
+            if sim.run_events(missing) == 0 {
+                return Err("the gas ran out of events".to_string());
+            }
+        }
+    };
+    let equilibration = GAS_EQUILIBRATION * options.n as u64 / 2;
+    let start = Instant::now();
+    collide(&mut sim, equilibration)?;
+    let equilibration_wall_s = start.elapsed().as_secs_f64();
+    let (before, t0) = (sim.counts(), sim.time());
+    let start = Instant::now();
+    collide(&mut sim, options.collisions)?;
+    let wall_s = start.elapsed().as_secs_f64();
+    let after = sim.counts();
+    let events = after.events() - before.events();
+    let pair_collisions = after.pair_collisions - before.pair_collisions;
+    Ok(GasBenchReport {
+        model: "walton".into(),
+        system: "gas".into(),
+        collisions_per_s: pair_collisions as f64 / wall_s,
+        events_per_s: events as f64 / wall_s,
+        n: options.n,
+        phi: options.phi,
+        box_side: side,
+        seed: options.seed,
+        wall_s,
+        events,
+        pair_collisions,
+        wall_collisions: after.wall_collisions - before.wall_collisions,
+        cell_crossings: after.cell_crossings - before.cell_crossings,
+        rechecks: after.rechecks - before.rechecks,
+        stale: after.stale - before.stale,
+        equilibration_collisions: before.pair_collisions,
+        equilibration_wall_s,
+        simulated_time: sim.time() - t0,
+        dem_version: env!("CARGO_PKG_VERSION").into(),
+    })
 }

@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand};
 #[cfg(all(target_os = "linux", not(target_env = "msvc")))]
 #[global_allocator]
 static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
-use dem_cli::bench::{BenchOptions, run_bench};
+use dem_cli::bench::{BenchOptions, GAS_EQUILIBRATION, GasBenchOptions, run_bench, run_gas_bench};
 
 use dem_cli::collide::{
     Impact, ModelArgs, ModelChoice, collide_once, convergence, convergence_changes, convergence_csv, history_csv,
@@ -42,7 +42,8 @@ enum Command {
     /// Analyse the dumps of a run (DIR) or one dump file: profiles, distributions, collisions,
     /// summary.json and figures.
     Analyze(Box<dem_cli::analyze::AnalyzeArgs>),
-    /// Throughput of the paper's bed (the LAMMPS benchmark protocol): particle-steps per second.
+    /// Throughput of the paper's bed (the LAMMPS benchmark protocol): particle-steps per second;
+    /// with --model walton --gas, of the event-driven hard-sphere gas: collisions per second.
     Bench(BenchArgs),
     /// The kappa study: a grid of runs (kappa x mu) in parallel, resumable, with a report.
     Study(Box<dem_cli::study::StudyArgs>),
@@ -90,6 +91,36 @@ struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
+    /// The contact model: lsd (the soft-sphere bed, the default) or walton (Walton's hard
+    /// spheres run event by event; for now only with --gas).
+    #[arg(long, value_enum)]
+    model: Option<BenchModel>,
+    /// With --model walton: the elastic smooth hard-sphere gas (periodic, no gravity) of --n
+    /// spheres at solid fraction --phi, equilibrated by 10 collisions per particle, then timed
+    /// over --collisions collisions: collisions per second.
+    #[arg(long, conflicts_with_all = [
+        "spinup", "steps", "spinup_dt_over_tc", "threads", "skin", "sort_every", "dt_over_tc",
+        "analysis_every", "compare_threads", "ledger",
+    ])]
+    gas: bool,
+    /// Solid fraction of the gas (with --gas).
+    #[arg(long, requires = "gas")]
+    phi: Option<f64>,
+    /// Pair collisions timed (with --gas).
+    #[arg(long, requires = "gas", default_value_t = 1_000_000)]
+    collisions: u64,
+    /// Seed of the gas's lattice sites and velocities (with --gas).
+    #[arg(long, requires = "gas", default_value_t = 1)]
+    seed: u64,
+}
+
+/// `dem bench --model`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum BenchModel {
+    /// The linear spring-dashpot soft spheres of the paper's bed.
+    Lsd,
+    /// Walton's hard spheres, event by event.
+    Walton,
 }
 
 #[derive(clap::Args, Debug)]
@@ -285,6 +316,12 @@ fn finish_stoppable(result: Result<Option<i32>, String>) -> ExitCode {
 }
 
 fn bench_command(args: BenchArgs) -> Result<(), String> {
+    match (args.model, args.gas) {
+        (Some(BenchModel::Walton), true) => return gas_bench_command(&args),
+        (Some(BenchModel::Walton), false) => return Err("--model walton needs --gas for now".into()),
+        (_, true) => return Err("--gas needs --model walton".into()),
+        (_, false) => {}
+    }
     let options = BenchOptions {
         n: args.n,
         spinup: args.spinup,
@@ -327,6 +364,28 @@ fn bench_command(args: BenchArgs) -> Result<(), String> {
                 c.rounds, c.steps, c.median_ratio, c.best_ratio
             );
         }
+    }
+    Ok(())
+}
+
+/// `dem bench --model walton --gas`.
+fn gas_bench_command(args: &BenchArgs) -> Result<(), String> {
+    let phi = args.phi.ok_or("--gas needs --phi (the solid fraction)")?;
+    let options = GasBenchOptions { n: args.n, phi, collisions: args.collisions, seed: args.seed };
+    if !args.json {
+        eprintln!(
+            "elastic hard-sphere gas, N = {}, phi = {phi}: {} collisions per particle of equilibration, then {} timed collisions...",
+            args.n, GAS_EQUILIBRATION, args.collisions
+        );
+    }
+    let r = run_gas_bench(&options)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?);
+    } else {
+        println!(
+            "{:.4e} collisions/s, {:.4e} events/s: N = {}, phi = {}, {} collisions and {} cell crossings ({} stale contacts) in {:.3} s",
+            r.collisions_per_s, r.events_per_s, r.n, r.phi, r.pair_collisions, r.cell_crossings, r.stale, r.wall_s
+        );
     }
     Ok(())
 }

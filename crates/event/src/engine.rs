@@ -1,27 +1,35 @@
 //! The event-driven engine: hard spheres in free flight between instantaneous collisions,
 //! each body's state stored at the time of its last event (the rest follows in closed form),
-//! a cell list whose face crossings are events of their own, and one queue of predicted
-//! events invalidated by per-body counters.
+//! a cell list whose face crossings are events of their own, a list of predicted pair contacts
+//! per body, and an indexed heap holding each body's earliest event (DynamO's scheme: Bannerman,
+//! Sargant and Lue, J. Comput. Chem. 32, 3329, 2011).
 //!
 //! Invariants:
 //! * a body's stored `time` is never after the engine's clock, and its state at any later
 //!   time is the free flight from it ([`crate::flight`]);
-//! * each body owns one live event in the queue: the earliest of its next cell crossing, its
-//!   first wall contact and its first pair contact, predicted from the current stored states
-//!   (an event records its bodies' counters; a collision increments them). A popped event
-//!   whose owner changed since is dropped (the owner has a newer one); one whose partner
-//!   changed is the owner's only event, and the owner is predicted again;
-//! * pairs are searched in the 27 cells about a body's cell, cells at least one largest
-//!   diameter wide, so every pair that can touch before one of them changes cell is predicted
-//!   (and is predicted again at every crossing);
+//! * each body keeps every pair contact it has found since its last collision (a contact time
+//!   is exact while neither body collides, whatever cells they cross), with the partner's
+//!   counter at the time (a collision increments it); its next cell crossing and its first
+//!   wall contact before that crossing; the queue holds the earliest of these per body. A
+//!   popped pair contact whose partner collided since is dropped and the body's next one
+//!   takes its place: no cell is searched again;
+//! * pairs are searched in the 27 cells about a body's cell after its collisions, and in the
+//!   9 cells that become adjacent at each of its crossings; cells are at least one largest
+//!   diameter wide, so every pair that can touch has been predicted by one of its bodies
+//!   since either last collided (two spheres in contact have centres in adjacent cells, and
+//!   two bodies become adjacent only when one of them crosses into a cell next to the other);
 //! * events at equal times run in a fixed order (kind, then first body, then second), so a run
-//!   is the same bit for bit whatever the platform's heap does with ties.
+//!   is the same bit for bit whatever the order in which the events were found.
 
 use crate::flight::{Contact, Gap, first_contact, pair_contact, position_after, quadratic_roots, velocity_after};
+use crate::queue::{CalendarQueue, MAX_INDEX};
+
+/// The queue the engine uses: the calendar, which took 10–15 % fewer instructions and fewer
+/// cache misses than the indexed heap ([`crate::queue::EventQueue`]; both give the same events
+/// in the same order) in the gas at N = 1000 and 25600.
+type Queue = CalendarQueue;
 use dem_contact::{CollisionBody, CollisionOperator};
 use dem_core::{Particle, Vec3, WallFacing, WallMotion};
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
 /// The smallest gap between two particles at the start, as a fraction of their contact
 /// distance ([`EventError::Touching`]).
@@ -154,25 +162,39 @@ impl HardPlane {
     }
 }
 
-/// A body's stored state: its free flight starts at `time`.
+/// A body's stored state: its free flight starts at `time`. The fields a pair search reads of
+/// every neighbour (position, velocity, time, radius) fill the record's first cache line (it is
+/// aligned to 64 bytes); the counter, read only when a contact is found, begins the second.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
 struct Body {
     position: Vec3,
     velocity: Vec3,
-    angular_velocity: Vec3,
     time: f64,
     radius: f64,
-    mass: f64,
-    id: u64,
-    /// Time of the body's last collision (−∞ before the first), for the TC model.
-    last_collision: f64,
-    /// Incremented at every collision: events predicted before are stale.
+    /// Incremented at every collision: pair contacts predicted before are stale.
     counter: u32,
     /// Its cell, as a flat index, and per axis.
     cell: u32,
     cell_xyz: [u32; 3],
+    /// The face of its next crossing, `axis·2 + up`.
+    crossing_face: u32,
     /// Time of its next cell crossing (∞ if none): the horizon of its wall searches.
     next_crossing: f64,
+    /// Per axis, the time of its next crossing of a face normal to it (∞ if none) and whether
+    /// through the upper face: the motion along each axis is independent of the others, so a
+    /// crossing changes only its own axis's.
+    axis_crossing: [f64; 3],
+    axis_up: [bool; 3],
+    /// Its first wall contact before `next_crossing` (∞ if none), its kind and wall.
+    wall_time: f64,
+    wall_kind: Kind,
+    wall_index: u32,
+    angular_velocity: Vec3,
+    mass: f64,
+    id: u64,
+    /// Time of the body's last collision (−∞ before the first), for the TC model.
+    last_collision: f64,
 }
 
 /// What an event is.
@@ -185,44 +207,28 @@ enum Kind {
     Recheck = 3,
 }
 
-/// A predicted event: `first`'s with `second` (a body, a wall index or `axis·2 + up` for a cell
-/// crossing), valid while the counters match.
-#[derive(Clone, Copy, Debug)]
-struct Event {
+impl Kind {
+    fn from_code(code: u8) -> Self {
+        match code {
+            0 => Kind::Pair,
+            1 => Kind::Wall,
+            2 => Kind::Cell,
+            _ => Kind::Recheck,
+        }
+    }
+}
+
+/// A pair contact a body found: with `partner` at `time`, valid while the partner's counter
+/// is still `partner_counter` (the owner's list is emptied when the owner collides).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct PairContact {
     time: f64,
-    kind: Kind,
-    first: u32,
-    second: u32,
-    first_counter: u32,
-    second_counter: u32,
+    partner: u32,
+    partner_counter: u32,
 }
 
-impl Event {
-    fn key(&self) -> (Kind, u32, u32) {
-        (self.kind, self.first, self.second)
-    }
-}
-
-impl PartialEq for Event {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == Ordering::Equal
-    }
-}
-
-impl Eq for Event {}
-
-impl PartialOrd for Event {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Ord for Event {
-    /// Reversed, so that the standard max-heap pops the earliest event; ties by kind and bodies.
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.time.total_cmp(&self.time).then_with(|| other.key().cmp(&self.key()))
-    }
-}
+/// No body: the end of a cell's list.
+const NONE: u32 = u32::MAX;
 
 /// Counts of what the engine did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -279,11 +285,23 @@ pub struct EventSimulation<R> {
     walls: Vec<HardPlane>,
     rule: R,
     gravity: Vec3,
+    /// Whether `gravity` is zero (the gas): free flight is then straight.
+    weightless: bool,
     domain: EventBox,
+    /// Half the box length along each periodic axis, infinity along the others (length).
+    half_lengths: Vec3,
     cells_per_axis: [u32; 3],
     cell_width: Vec3,
-    cells: Vec<Vec<u32>>,
-    queue: BinaryHeap<Event>,
+    /// The first body of each cell's list ([`NONE`]: empty), and each body's neighbours in its
+    /// cell's doubly linked list.
+    cell_head: Vec<u32>,
+    cell_next: Vec<u32>,
+    cell_prev: Vec<u32>,
+    /// Each body's pair contacts found since its last collision, and the index there of the
+    /// earliest (the one in the queue when a pair contact is the body's next event).
+    contacts: Vec<Vec<PairContact>>,
+    earliest_contact: Vec<u32>,
+    queue: Queue,
     now: f64,
     collapse_time: f64,
     counts: EventCounts,
@@ -313,6 +331,13 @@ impl<R: CollisionOperator> EventSimulation<R> {
         if !(collapse_time >= 0.0 && collapse_time.is_finite()) {
             return Err(EventError::OutOfRange { name: "tc", value: collapse_time, allowed: "a finite time >= 0" });
         }
+        if particles.len() > MAX_INDEX as usize || walls.len() > MAX_INDEX as usize {
+            return Err(EventError::OutOfRange {
+                name: "particles",
+                value: particles.len() as f64,
+                allowed: "at most 2^31 - 1 particles and walls",
+            });
+        }
         let diameter = particles.iter().map(|p| 2.0 * p.radius).fold(0.0, f64::max);
         let mut cells_per_axis = [1u32; 3];
         let mut cell_width = Vec3::zeros();
@@ -337,16 +362,25 @@ impl<R: CollisionOperator> EventSimulation<R> {
             cell_width[k] = length / cells_per_axis[k] as f64;
         }
         let cell_count = cells_per_axis.iter().map(|&n| n as usize).product();
+        let n = particles.len();
         let mut sim = Self {
-            bodies: Vec::with_capacity(particles.len()),
+            bodies: Vec::with_capacity(n),
             walls,
             rule,
             gravity,
+            weightless: gravity == Vec3::zeros(),
             domain,
+            half_lengths: Vec3::from_fn(
+                |k, _| if domain.periodic[k] { 0.5 * domain.lengths[k] } else { f64::INFINITY },
+            ),
             cells_per_axis,
             cell_width,
-            cells: vec![Vec::new(); cell_count],
-            queue: BinaryHeap::new(),
+            cell_head: vec![NONE; cell_count],
+            cell_next: vec![NONE; n],
+            cell_prev: vec![NONE; n],
+            contacts: vec![Vec::new(); n],
+            earliest_contact: vec![0; n],
+            queue: Queue::new(n),
             now: 0.0,
             collapse_time,
             counts: EventCounts::default(),
@@ -358,21 +392,28 @@ impl<R: CollisionOperator> EventSimulation<R> {
             let mut body = Body {
                 position,
                 velocity: p.velocity,
-                angular_velocity: p.angular_velocity,
                 time: 0.0,
                 radius: p.radius,
-                mass: p.mass(),
-                id: p.id,
-                last_collision: f64::NEG_INFINITY,
                 counter: 0,
                 cell: 0,
                 cell_xyz: [0; 3],
+                crossing_face: 0,
                 next_crossing: f64::INFINITY,
+                axis_crossing: [f64::INFINITY; 3],
+                axis_up: [false; 3],
+                wall_time: f64::INFINITY,
+                wall_kind: Kind::Wall,
+                wall_index: 0,
+                angular_velocity: p.angular_velocity,
+                mass: p.mass(),
+                id: p.id,
+                last_collision: f64::NEG_INFINITY,
             };
             body.cell_xyz = sim.cell_of(&position);
             body.cell = sim.flat(body.cell_xyz);
-            sim.cells[body.cell as usize].push(sim.bodies.len() as u32);
+            let i = sim.bodies.len();
             sim.bodies.push(body);
+            sim.link(i);
         }
         sim.check_start()?;
         for i in 0..sim.bodies.len() {
@@ -432,12 +473,11 @@ impl<R: CollisionOperator> EventSimulation<R> {
         if t_end < self.now {
             return Err(EventError::Backwards { target: t_end, now: self.now });
         }
-        while let Some(event) = self.queue.peek() {
-            if event.time > t_end {
+        while let Some(slot) = self.queue.top() {
+            if slot.time > t_end {
                 break;
             }
-            let event = self.queue.pop().expect("peeked");
-            self.process(event);
+            self.process(slot.owner(), slot.time, Kind::from_code(slot.kind()), slot.second() as usize);
         }
         self.now = t_end;
         Ok(())
@@ -448,8 +488,8 @@ impl<R: CollisionOperator> EventSimulation<R> {
     pub fn run_events(&mut self, n: u64) -> u64 {
         let mut done = 0;
         while done < n {
-            let Some(event) = self.queue.pop() else { break };
-            if self.process(event) {
+            let Some(slot) = self.queue.top() else { break };
+            if self.process(slot.owner(), slot.time, Kind::from_code(slot.kind()), slot.second() as usize) {
                 done += 1;
             }
         }
@@ -481,9 +521,35 @@ impl<R: CollisionOperator> EventSimulation<R> {
         c
     }
 
+    #[inline]
     fn flat(&self, c: [u32; 3]) -> u32 {
         let [nx, ny, _] = self.cells_per_axis;
         c[0] + nx * (c[1] + ny * c[2])
+    }
+
+    /// Puts body `i` at the head of its cell's list.
+    fn link(&mut self, i: usize) {
+        let cell = self.bodies[i].cell as usize;
+        let head = self.cell_head[cell];
+        self.cell_next[i] = head;
+        self.cell_prev[i] = NONE;
+        if head != NONE {
+            self.cell_prev[head as usize] = i as u32;
+        }
+        self.cell_head[cell] = i as u32;
+    }
+
+    /// Takes body `i` out of its cell's list.
+    fn unlink(&mut self, i: usize) {
+        let (prev, next) = (self.cell_prev[i], self.cell_next[i]);
+        if prev == NONE {
+            self.cell_head[self.bodies[i].cell as usize] = next;
+        } else {
+            self.cell_next[prev as usize] = next;
+        }
+        if next != NONE {
+            self.cell_prev[next as usize] = prev;
+        }
     }
 
     /// Position and velocity of body `i` at time `t`.
@@ -491,6 +557,10 @@ impl<R: CollisionOperator> EventSimulation<R> {
     fn state_at(&self, i: usize, t: f64) -> (Vec3, Vec3) {
         let b = &self.bodies[i];
         let dt = t - b.time;
+        if self.weightless {
+            // The same flight without the terms in g = 0 (they add zeros).
+            return (b.position + b.velocity * dt, b.velocity);
+        }
         (position_after(&b.position, &b.velocity, &self.gravity, dt), velocity_after(&b.velocity, &self.gravity, dt))
     }
 
@@ -500,13 +570,12 @@ impl<R: CollisionOperator> EventSimulation<R> {
     #[inline]
     fn minimum_image(&self, mut r: Vec3) -> Vec3 {
         for k in 0..3 {
-            if self.domain.periodic[k] {
-                let length = self.domain.lengths[k];
-                if r[k] > 0.5 * length {
-                    r[k] -= length;
-                } else if r[k] < -0.5 * length {
-                    r[k] += length;
-                }
+            // Half lengths are infinite along a non-periodic axis: never shifted there.
+            let (length, half) = (self.domain.lengths[k], self.half_lengths[k]);
+            if r[k] > half {
+                r[k] -= length;
+            } else if r[k] < -half {
+                r[k] += length;
             }
         }
         r
@@ -515,27 +584,33 @@ impl<R: CollisionOperator> EventSimulation<R> {
     /// No overlapping pair, no particle behind a wall.
     fn check_start(&self) -> Result<(), EventError> {
         for i in 0..self.bodies.len() {
-            for j in self.neighbours(i) {
-                if j <= i {
-                    continue;
+            let mut found = Ok(());
+            self.for_each_neighbour_cell(self.bodies[i].cell_xyz, |cell| {
+                let mut j = self.cell_head[cell];
+                while j != NONE && found.is_ok() {
+                    let k = j as usize;
+                    j = self.cell_next[k];
+                    if k <= i {
+                        continue;
+                    }
+                    let (a, b) = (&self.bodies[i], &self.bodies[k]);
+                    let r = self.minimum_image(b.position - a.position);
+                    let contact = a.radius + b.radius;
+                    let overlap = contact - r.norm();
+                    let (first, second) = if a.id < b.id { (a.id, b.id) } else { (b.id, a.id) };
+                    if overlap > 0.0 {
+                        found = Err(EventError::Overlap { first, second, overlap });
+                    } else if -overlap < START_GAP * contact {
+                        found = Err(EventError::Touching {
+                            first,
+                            second,
+                            gap: -overlap + 0.0,
+                            min_gap: START_GAP * contact,
+                        });
+                    }
                 }
-                let (a, b) = (&self.bodies[i], &self.bodies[j]);
-                let r = self.minimum_image(b.position - a.position);
-                let contact = a.radius + b.radius;
-                let overlap = contact - r.norm();
-                let (first, second) = if a.id < b.id { (a.id, b.id) } else { (b.id, a.id) };
-                if overlap > 0.0 {
-                    return Err(EventError::Overlap { first, second, overlap });
-                }
-                if -overlap < START_GAP * contact {
-                    return Err(EventError::Touching {
-                        first,
-                        second,
-                        gap: -overlap + 0.0,
-                        min_gap: START_GAP * contact,
-                    });
-                }
-            }
+            });
+            found?;
             for wall in &self.walls {
                 let b = &self.bodies[i];
                 let gap = wall.facing.sign() * (b.position.z - wall.height_at(0.0)) - b.radius;
@@ -547,181 +622,266 @@ impl<R: CollisionOperator> EventSimulation<R> {
         Ok(())
     }
 
-    /// The bodies in the 27 cells about body `i`'s (each cell once), `i` included.
-    fn neighbours(&self, i: usize) -> Vec<usize> {
-        let mut out = Vec::new();
-        self.for_each_neighbour_cell(self.bodies[i].cell_xyz, |cell| {
-            out.extend(self.cells[cell].iter().map(|&j| j as usize));
-        });
-        out
-    }
-
     /// The cells along axis `k` about index `c`: the three about it (fewer at the ends of a
     /// non-periodic axis; each once).
+    #[inline]
     fn axis_cells(&self, k: usize, c: u32) -> ([u32; 3], usize) {
-        let n = self.cells_per_axis[k] as i64;
-        let c = c as i64;
+        let n = self.cells_per_axis[k];
         if self.domain.periodic[k] {
             // At least three cells along a periodic axis (checked at construction).
-            let wrap = |x: i64| x.rem_euclid(n) as u32;
-            return ([wrap(c - 1), c as u32, wrap(c + 1)], 3);
+            let below = if c == 0 { n - 1 } else { c - 1 };
+            let above = if c + 1 == n { 0 } else { c + 1 };
+            return ([below, c, above], 3);
         }
         let (mut out, mut m) = ([0u32; 3], 0);
-        for x in (c - 1)..=(c + 1) {
-            if (0..n).contains(&x) {
-                out[m] = x as u32;
-                m += 1;
-            }
+        if c > 0 {
+            out[m] = c - 1;
+            m += 1;
+        }
+        out[m] = c;
+        m += 1;
+        if c + 1 < n {
+            out[m] = c + 1;
+            m += 1;
         }
         (out, m)
     }
 
     /// Calls `f` with each distinct cell of the 27 about `centre`.
+    #[inline]
     fn for_each_neighbour_cell(&self, centre: [u32; 3], mut f: impl FnMut(usize)) {
         let (xs, nx) = self.axis_cells(0, centre[0]);
         let (ys, ny) = self.axis_cells(1, centre[1]);
         let (zs, nz) = self.axis_cells(2, centre[2]);
+        // Flat index x + nx (y + ny z), the row and layer offsets taken once.
+        let [sx, sy, _] = self.cells_per_axis;
         for &z in &zs[..nz] {
+            let layer = z * sy;
             for &y in &ys[..ny] {
+                let row = (layer + y) * sx;
                 for &x in &xs[..nx] {
-                    f(self.flat([x, y, z]) as usize);
+                    f((row + x) as usize);
                 }
             }
         }
     }
 
-    /// Predicts body `i`'s earliest event from the clock on: its next cell crossing, its first
-    /// contact with a wall it can reach before that crossing, and its first pair contact with
-    /// a body of the 27 cells about it; pushes that one event, owned by `i` (module docs: one
-    /// live event per body).
+    /// Calls `f` with each cell that is among the 27 about `new` but not among those about
+    /// `old`, where `new` is `old`'s neighbour along `axis` (`up`: above it): the slab of 9
+    /// (fewer at the ends of a non-periodic axis) one further along `axis`, none where it
+    /// wraps back into the old 27 (a periodic axis of three cells).
+    #[inline]
+    fn for_each_new_cell(&self, old: [u32; 3], new: [u32; 3], axis: usize, up: bool, mut f: impl FnMut(usize)) {
+        let n = self.cells_per_axis[axis];
+        let c = new[axis];
+        let far = if self.domain.periodic[axis] {
+            let far = if up {
+                if c + 1 == n { 0 } else { c + 1 }
+            } else if c == 0 {
+                n - 1
+            } else {
+                c - 1
+            };
+            // Already adjacent to the old cell: a periodic axis of three cells.
+            let o = old[axis];
+            let adjacent = far == o || far == (o + 1) % n || far == (o + n - 1) % n;
+            if adjacent {
+                return;
+            }
+            far
+        } else if up {
+            if c + 1 >= n {
+                return;
+            }
+            c + 1
+        } else {
+            if c == 0 {
+                return;
+            }
+            c - 1
+        };
+        // The slab's flat indices: the stride of each axis times its index, summed.
+        let [sx, sy, _] = self.cells_per_axis;
+        let stride = [1, sx, sx * sy];
+        let (a1, a2) = ((axis + 1) % 3, (axis + 2) % 3);
+        let base = far * stride[axis];
+        let (us, nu) = self.axis_cells(a1, new[a1]);
+        let (ws, nw) = self.axis_cells(a2, new[a2]);
+        for &w in &ws[..nw] {
+            let plane = base + w * stride[a2];
+            for &u in &us[..nu] {
+                f((plane + u * stride[a1]) as usize);
+            }
+        }
+    }
+
+    /// Predicts body `i`'s events afresh from the clock on (after its collision): its next
+    /// cell crossing, its first contact with a wall it can reach before that crossing, and its
+    /// pair contacts with the bodies of the 27 cells about it; queues the earliest.
     fn predict(&mut self, i: usize) {
+        self.predict_crossing(i);
+        self.predict_walls(i, self.now);
+        let mut found = std::mem::take(&mut self.contacts[i]);
+        found.clear();
+        let me = self.state_at(i, self.now);
+        self.for_each_neighbour_cell(self.bodies[i].cell_xyz, |cell| self.search_cell(i, &me, cell, &mut found));
+        self.contacts[i] = found;
+        self.schedule(i);
+    }
+
+    /// Adds the contacts of body `i` (position and velocity `me` at the clock) with the bodies
+    /// of `cell` (`i` excepted) to `found`.
+    #[inline(always)]
+    fn search_cell(&self, i: usize, me: &(Vec3, Vec3), cell: usize, found: &mut Vec<PairContact>) {
+        let mut j = self.cell_head[cell];
         let now = self.now;
-        let mut best = self.predict_crossing(i);
-        if let Some(wall) = self.predict_walls(i, now, best.time) {
-            best = wall;
-        }
-        if let Some(pair) = self.predict_pairs(i, best.time) {
-            best = pair;
-        }
-        if best.time.is_finite() {
-            self.queue.push(best);
+        let (pi, vi) = me;
+        let ri = self.bodies[i].radius;
+        while j != NONE {
+            let k = j as usize;
+            j = self.cell_next[k];
+            if k == i {
+                continue;
+            }
+            let (pj, vj) = self.state_at(k, now);
+            let r = self.minimum_image(pj - pi);
+            let b = &self.bodies[k];
+            if let Some(t) = pair_contact(&r, &(vj - vi), ri + b.radius) {
+                found.push(PairContact { time: now + t, partner: k as u32, partner_counter: b.counter });
+            }
         }
     }
 
-    /// Body `i`'s earliest pair contact before `limit`, if any.
-    fn predict_pairs(&self, i: usize, limit: f64) -> Option<Event> {
-        let now = self.now;
-        let (pi, vi) = self.state_at(i, now);
-        let ri = self.bodies[i].radius;
-        let mut best: Option<(f64, usize)> = None;
-        self.for_each_neighbour_cell(self.bodies[i].cell_xyz, |cell| {
-            for &j in &self.cells[cell] {
-                let j = j as usize;
-                if j == i {
-                    continue;
-                }
-                let (pj, vj) = self.state_at(j, now);
-                let r = self.minimum_image(pj - pi);
-                if let Some(t) = pair_contact(&r, &(vj - vi), ri + self.bodies[j].radius) {
-                    let t = now + t;
-                    // Earliest first; at equal times the smaller partner, for determinism.
-                    if t < limit && best.is_none_or(|(b, k)| t < b || (t == b && j < k)) {
-                        best = Some((t, j));
-                    }
-                }
+    /// Queues body `i`'s earliest event: of its crossing, its wall event and its pair contacts
+    /// (at equal times in the queue's order: pair, wall, crossing; the smaller partner first).
+    fn schedule(&mut self, i: usize) {
+        let b = &self.bodies[i];
+        let (mut time, mut kind, mut second) = (b.next_crossing, Kind::Cell, b.crossing_face);
+        if b.wall_time <= time {
+            (time, kind, second) = (b.wall_time, b.wall_kind, b.wall_index);
+        }
+        let list = &self.contacts[i];
+        let mut earliest = None;
+        for (k, c) in list.iter().enumerate() {
+            let better = match earliest {
+                None => c.time <= time,
+                Some((t, p, _)) => c.time < t || (c.time == t && c.partner < p),
+            };
+            if better {
+                earliest = Some((c.time, c.partner, k));
             }
-        });
-        best.map(|(time, j)| Event {
-            time,
-            kind: Kind::Pair,
-            first: i as u32,
-            second: j as u32,
-            first_counter: self.bodies[i].counter,
-            second_counter: self.bodies[j].counter,
-        })
+        }
+        if let Some((t, p, k)) = earliest {
+            (time, kind, second) = (t, Kind::Pair, p);
+            self.earliest_contact[i] = k as u32;
+        }
+        self.queue.set(i, time, kind as u8, second);
     }
 
     /// The next face crossing of body `i`'s cell (the outer faces of a non-periodic axis are
-    /// none: those cells extend to infinity), recorded as its wall-search horizon; an event at
-    /// infinity if none.
-    fn predict_crossing(&mut self, i: usize) -> Event {
-        let now = self.now;
-        let (p, v) = self.state_at(i, now);
-        let mut best: Option<(f64, usize, bool)> = None;
+    /// none: those cells extend to infinity), recorded with its face; also the horizon of the
+    /// body's wall searches. After a collision all three axes are predicted again
+    /// ([`Self::predict_axis`]), after a crossing only its own; at equal times the lowest axis.
+    fn predict_crossing(&mut self, i: usize) {
         for k in 0..3 {
-            let n = self.cells_per_axis[k];
-            if n == 1 && !self.domain.periodic[k] {
-                continue;
-            }
-            let c = self.bodies[i].cell_xyz[k];
+            self.predict_axis(i, k);
+        }
+        self.earliest_axis(i);
+    }
+
+    /// Body `i`'s next crossing of a face normal to axis `k`, from the clock.
+    #[inline]
+    fn predict_axis(&mut self, i: usize, k: usize) {
+        let now = self.now;
+        let n = self.cells_per_axis[k];
+        let periodic = self.domain.periodic[k];
+        let b = &self.bodies[i];
+        let exit = if n == 1 && !periodic {
+            None
+        } else {
+            // The coordinate and speed along k at the clock (the free flight of one axis).
+            let dt = now - b.time;
+            let g = self.gravity[k];
+            let x = b.position[k] + b.velocity[k] * dt + g * (0.5 * dt * dt);
+            let v = b.velocity[k] + g * dt;
+            let c = b.cell_xyz[k];
             let lo = self.domain.origin[k] + c as f64 * self.cell_width[k];
             let hi = lo + self.cell_width[k];
-            let periodic = self.domain.periodic[k];
             let (has_lo, has_hi) = (periodic || c > 0, periodic || c + 1 < n);
-            if let Some((t, up)) = face_exit(p[k], v[k], self.gravity[k], lo, hi, has_lo, has_hi)
-                && best.is_none_or(|(b, _, _)| t < b)
-            {
-                best = Some((t, k, up));
+            face_exit(x, v, g, lo, hi, has_lo, has_hi)
+        };
+        let b = &mut self.bodies[i];
+        (b.axis_crossing[k], b.axis_up[k]) = exit.map_or((f64::INFINITY, false), |(t, up)| (now + t, up));
+    }
+
+    /// Body `i`'s next crossing: the earliest of its axes'.
+    #[inline]
+    fn earliest_axis(&mut self, i: usize) {
+        let b = &mut self.bodies[i];
+        let mut axis = 0;
+        for k in 1..3 {
+            if b.axis_crossing[k] < b.axis_crossing[axis] {
+                axis = k;
             }
         }
-        let (time, second) = best.map_or((f64::INFINITY, 0), |(t, axis, up)| (now + t, 2 * axis + up as usize));
-        self.bodies[i].next_crossing = time;
-        let counter = self.bodies[i].counter;
-        Event {
-            time,
-            kind: Kind::Cell,
-            first: i as u32,
-            second: second as u32,
-            first_counter: counter,
-            second_counter: 0,
+        b.next_crossing = b.axis_crossing[axis];
+        b.crossing_face =
+            if b.next_crossing < f64::INFINITY { (2 * axis + b.axis_up[axis] as usize) as u32 } else { 0 };
+    }
+
+    /// Body `i`'s first contact with a wall whose cells it is in, from time `from` to its next
+    /// cell crossing: a wall event, or a recheck where the search stopped undecided; recorded
+    /// in the body (at infinity if none).
+    #[inline]
+    fn predict_walls(&mut self, i: usize, from: f64) {
+        // Without walls the body's wall time stays at infinity, where it started.
+        if !self.walls.is_empty() {
+            self.search_walls(i, from);
         }
     }
 
-    /// Body `i`'s first contact with a wall whose cells it is in, from time `from` to the
-    /// earlier of its next cell crossing and `limit`: a wall event, or a recheck where the
-    /// search stopped undecided.
-    fn predict_walls(&self, i: usize, from: f64, limit: f64) -> Option<Event> {
-        let cz = self.bodies[i].cell_xyz[2] as f64;
-        let (cell_lo, cell_hi) =
-            (self.domain.origin.z + cz * self.cell_width.z, self.domain.origin.z + (cz + 1.0) * self.cell_width.z);
-        let body = &self.bodies[i];
-        let horizon = body.next_crossing.min(limit);
-        let mut best: Option<Event> = None;
-        for (w, wall) in self.walls.iter().enumerate() {
-            // Reached from the cells a centre at contact can be in: a centre R above the base's
-            // highest position or below it, R below the lid's lowest (the outer cells extend
-            // to infinity, so the lowest cell always reaches a base).
-            let reach = wall.motion.peak_displacement() + body.radius;
-            let reachable = match wall.facing {
-                WallFacing::Up => cell_lo <= wall.height + reach || cz == 0.0,
-                WallFacing::Down => cell_hi >= wall.height - reach || cz + 1.0 == self.cells_per_axis[2] as f64,
-            };
-            if !reachable {
-                continue;
-            }
-            let gap = PlaneGap { body, wall, gravity: self.gravity.z, peak: wall.peak_acceleration() };
-            let found = if matches!(wall.motion, WallMotion::Fixed) {
-                gap.first_contact_fixed(from).map_or(Contact::None, Contact::At)
-            } else {
-                first_contact(&gap, from, horizon, WALL_TOLERANCE)
-            };
-            let (time, kind) = match found {
-                Contact::At(t) => (t, Kind::Wall),
-                Contact::Undecided(t) => (t, Kind::Recheck),
-                Contact::None => continue,
-            };
-            if time <= horizon && best.is_none_or(|b| time < b.time) {
-                best = Some(Event {
-                    time,
-                    kind,
-                    first: i as u32,
-                    second: w as u32,
-                    first_counter: body.counter,
-                    second_counter: 0,
-                });
+    /// [`Self::predict_walls`] with walls.
+    fn search_walls(&mut self, i: usize, from: f64) {
+        let mut best: Option<(f64, Kind, usize)> = None;
+        {
+            let cz = self.bodies[i].cell_xyz[2] as f64;
+            let (cell_lo, cell_hi) =
+                (self.domain.origin.z + cz * self.cell_width.z, self.domain.origin.z + (cz + 1.0) * self.cell_width.z);
+            let body = &self.bodies[i];
+            let horizon = body.next_crossing;
+            for (w, wall) in self.walls.iter().enumerate() {
+                // Reached from the cells a centre at contact can be in: a centre R above the
+                // base's highest position or below it, R below the lid's lowest (the outer cells
+                // extend to infinity, so the lowest cell always reaches a base).
+                let reach = wall.motion.peak_displacement() + body.radius;
+                let reachable = match wall.facing {
+                    WallFacing::Up => cell_lo <= wall.height + reach || cz == 0.0,
+                    WallFacing::Down => cell_hi >= wall.height - reach || cz + 1.0 == self.cells_per_axis[2] as f64,
+                };
+                if !reachable {
+                    continue;
+                }
+                let gap = PlaneGap { body, wall, gravity: self.gravity.z, peak: wall.peak_acceleration() };
+                let found = if matches!(wall.motion, WallMotion::Fixed) {
+                    gap.first_contact_fixed(from).map_or(Contact::None, Contact::At)
+                } else {
+                    first_contact(&gap, from, horizon, WALL_TOLERANCE)
+                };
+                let (time, kind) = match found {
+                    Contact::At(t) => (t, Kind::Wall),
+                    Contact::Undecided(t) => (t, Kind::Recheck),
+                    Contact::None => continue,
+                };
+                if time <= horizon && best.is_none_or(|(b, _, _)| time < b) {
+                    best = Some((time, kind, w));
+                }
             }
         }
-        best
+        let b = &mut self.bodies[i];
+        (b.wall_time, b.wall_kind, b.wall_index) = match best {
+            Some((t, kind, w)) => (t, kind, w as u32),
+            None => (f64::INFINITY, Kind::Wall, 0),
+        };
     }
 
     /// Moves body `i`'s stored state to time `t` in free flight.
@@ -738,30 +898,29 @@ impl<R: CollisionOperator> EventSimulation<R> {
         CollisionBody::solid_sphere(b.radius, b.mass, b.velocity, b.angular_velocity)
     }
 
-    /// Runs `event` if it is still valid; returns whether it was. An event whose owner (its
-    /// first body) has changed since is dropped: the owner has a newer one. One whose partner
-    /// changed but whose owner did not is the owner's only event: the owner is predicted again
-    /// from now.
-    fn process(&mut self, event: Event) -> bool {
-        let (i, j) = (event.first as usize, event.second as usize);
-        if event.first_counter != self.bodies[i].counter {
-            self.counts.stale += 1;
-            return false;
+    /// Runs body `i`'s next event (at `time`, of `kind` with `second`) if it is still valid;
+    /// returns whether it was. A pair contact whose partner has collided since is dropped from
+    /// the body's list and its next event queued instead.
+    fn process(&mut self, i: usize, time: f64, kind: Kind, second: usize) -> bool {
+        if kind == Kind::Pair {
+            let k = self.earliest_contact[i] as usize;
+            let contact = self.contacts[i][k];
+            if contact.partner_counter != self.bodies[second].counter {
+                self.counts.stale += 1;
+                self.contacts[i].swap_remove(k);
+                self.schedule(i);
+                return false;
+            }
         }
-        if event.kind == Kind::Pair && event.second_counter != self.bodies[j].counter {
-            self.counts.stale += 1;
-            self.now = event.time;
-            self.predict(i);
-            return false;
-        }
-        self.now = event.time;
-        match event.kind {
-            Kind::Pair => self.collide_pair(i, j),
-            Kind::Wall => self.collide_wall(i, j),
-            Kind::Cell => self.cross(i, j / 2, j % 2 == 1),
+        self.now = time;
+        match kind {
+            Kind::Pair => self.collide_pair(i, second),
+            Kind::Wall => self.collide_wall(i, second),
+            Kind::Cell => self.cross(i, second / 2, second % 2 == 1),
             Kind::Recheck => {
                 self.counts.rechecks += 1;
-                self.predict(i);
+                self.predict_walls(i, time);
+                self.schedule(i);
             }
         }
         true
@@ -790,8 +949,8 @@ impl<R: CollisionOperator> EventSimulation<R> {
         }
     }
 
-    /// Body `i` leaves its collision at the clock with the velocities of `after`: its events
-    /// predicted before are stale.
+    /// Body `i` leaves its collision at the clock with the velocities of `after`: the pair
+    /// contacts predicted with it before are stale.
     fn settle(&mut self, i: usize, after: &CollisionBody) {
         let t = self.now;
         let b = &mut self.bodies[i];
@@ -841,8 +1000,8 @@ impl<R: CollisionOperator> EventSimulation<R> {
         let normal = Vec3::new(0.0, 0.0, -wall.facing.sign());
         let (first, second) = (self.collision_body(i), CollisionBody::wall(velocity));
         if (first.velocity - second.velocity).dot(&normal) <= 0.0 {
-            // Not approaching (a search that ended at a graze): look again from here, the
-            // events predicted before made stale (they would be predicted twice).
+            // Not approaching (a search that ended at a graze): look again from here, as
+            // after a collision.
             let b = &mut self.bodies[i];
             b.counter = b.counter.wrapping_add(1);
             self.predict(i);
@@ -869,7 +1028,9 @@ impl<R: CollisionOperator> EventSimulation<R> {
         self.predict(i);
     }
 
-    /// Body `i` leaves its cell through the face along `axis` (`up`: the upper face).
+    /// Body `i` leaves its cell through the face along `axis` (`up`: the upper face): its next
+    /// crossing and wall contact are predicted again, and its pair contacts with the bodies of
+    /// the cells newly adjacent added to those it has.
     fn cross(&mut self, i: usize, axis: usize, up: bool) {
         self.counts.cell_crossings += 1;
         let n = self.cells_per_axis[axis];
@@ -893,16 +1054,20 @@ impl<R: CollisionOperator> EventSimulation<R> {
             // face of the last going down.
             self.bodies[i].position[axis] = if up { origin } else { origin + length };
         }
-        let old_flat = self.bodies[i].cell as usize;
-        if let Some(k) = self.cells[old_flat].iter().position(|&b| b as usize == i) {
-            self.cells[old_flat].swap_remove(k);
-        }
+        self.unlink(i);
         let flat = self.flat(new);
-        self.cells[flat as usize].push(i as u32);
         let b = &mut self.bodies[i];
         b.cell_xyz = new;
         b.cell = flat;
-        self.predict(i);
+        self.link(i);
+        self.predict_axis(i, axis);
+        self.earliest_axis(i);
+        self.predict_walls(i, self.now);
+        let mut found = std::mem::take(&mut self.contacts[i]);
+        let me = self.state_at(i, self.now);
+        self.for_each_new_cell(old, new, axis, up, |cell| self.search_cell(i, &me, cell, &mut found));
+        self.contacts[i] = found;
+        self.schedule(i);
     }
 }
 
@@ -924,7 +1089,27 @@ fn elastic_smooth(first: &CollisionBody, second: &CollisionBody, normal: &Vec3) 
 /// non-periodic axis) is never crossed. The face behind the motion (the one just crossed) is
 /// crossed again only after the motion turns (the later root): its rounding cannot give a
 /// spurious immediate crossing.
+#[inline]
 fn face_exit(x: f64, v: f64, a: f64, lo: f64, hi: f64, has_lo: bool, has_hi: bool) -> Option<(f64, bool)> {
+    if a == 0.0 {
+        // Straight flight along this axis: the face ahead only, at (face − x)/v (the root of
+        // the linear equation, as `quadratic_roots` gives it).
+        let (ahead, up, has_ahead) = if v > 0.0 {
+            (hi, true, has_hi)
+        } else if v < 0.0 {
+            (lo, false, has_lo)
+        } else {
+            return None;
+        };
+        if !has_ahead {
+            return None;
+        }
+        if (up && ahead - x <= 0.0) || (!up && x - ahead <= 0.0) {
+            return Some((0.0, up)); // at or past the face ahead already
+        }
+        let t = -(x - ahead) / v;
+        return (t > 0.0).then_some((t, up));
+    }
     let direction = if v > 0.0 {
         1.0
     } else if v < 0.0 {
@@ -1003,5 +1188,130 @@ impl Gap for PlaneGap<'_> {
 
     fn curvature(&self) -> f64 {
         self.gravity.abs() + self.peak
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dem_contact::WaltonOperator;
+    use dem_core::Rng;
+
+    /// `n` spheres of diameter 1 at random non-overlapping places in a periodic cube of side
+    /// `side`, with Gaussian velocities.
+    fn random_gas(n: usize, side: f64, seed: u64) -> Vec<Particle> {
+        let mut rng = Rng::seed_from(seed);
+        let mut out: Vec<Particle> = Vec::new();
+        while out.len() < n {
+            let p = Vec3::new(rng.uniform(), rng.uniform(), rng.uniform()) * side;
+            let apart = out.iter().all(|q| {
+                let mut r = q.position - p;
+                for c in 0..3 {
+                    r[c] -= side * (r[c] / side).round();
+                }
+                r.norm() > 1.01
+            });
+            if apart {
+                let v = Vec3::new(rng.normal(), rng.normal(), rng.normal());
+                out.push(Particle::solid_sphere(out.len() as u64, p, v, 0.5, 1.0));
+            }
+        }
+        out
+    }
+
+    /// The first 60 collisions of 40 spheres in a periodic cube of side 7 (φ ≈ 0.06) match
+    /// those of a reference written here without cells or lists: after each collision every
+    /// pair is tried against all 27 periodic images of the separation, the earliest root of
+    /// `|r + u t|² = 1` (the textbook formula) taken, every sphere moved to it, and the elastic
+    /// smooth rule of equal masses `v₁' = v₁ − ((v₁ − v₂)·n̂) n̂` applied. Same pairs in the same
+    /// order, times to 1e-9: no contact missed, none invented, whatever cells the spheres cross.
+    #[test]
+    fn collisions_match_an_all_pairs_reference() {
+        let side = 7.0;
+        let start = random_gas(40, side, 3);
+        let elastic = WaltonOperator::new(1.0, -1.0, 0.0).unwrap();
+        let domain = EventBox::periodic(Vec3::new(side, side, side));
+        let mut sim = EventSimulation::new(&start, domain, vec![], Vec3::zeros(), elastic, 0.0).unwrap();
+        sim.record_collisions(true);
+        let mut engine = Vec::new();
+        // 60 collisions come within a few thousand events (crossings between them); an engine
+        // that lost its contacts would cross cells for ever.
+        for _ in 0..100_000 {
+            if engine.len() >= 60 {
+                break;
+            }
+            assert_eq!(sim.run_events(1), 1);
+            engine.extend(
+                sim.take_collisions()
+                    .iter()
+                    .map(|c| (c.time, c.first.min(c.second.unwrap()), c.first.max(c.second.unwrap()))),
+            );
+        }
+        assert!(engine.len() >= 60, "only {} collisions in 100000 events", engine.len());
+        let (mut x, mut v): (Vec<Vec3>, Vec<Vec3>) = start.iter().map(|p| (p.position, p.velocity)).unzip();
+        let mut now = 0.0;
+        for (k, &(time, a, b)) in engine.iter().enumerate() {
+            let mut best = (f64::INFINITY, 0, 0, Vec3::zeros());
+            for i in 0..x.len() {
+                for j in i + 1..x.len() {
+                    let u = v[j] - v[i];
+                    for image in 0..27 {
+                        let shift = Vec3::new(
+                            (image % 3) as f64 - 1.0,
+                            ((image / 3) % 3) as f64 - 1.0,
+                            (image / 9) as f64 - 1.0,
+                        );
+                        let r = x[j] - x[i] + shift * side;
+                        // |r + u t|² = 1: u² t² + 2 (r·u) t + r² − 1 = 0, the smaller root.
+                        let (qa, qb, qc) = (u.norm_squared(), 2.0 * r.dot(&u), r.norm_squared() - 1.0);
+                        let d = qb * qb - 4.0 * qa * qc;
+                        if qb < 0.0 && d >= 0.0 {
+                            let t = (-qb - d.sqrt()) / (2.0 * qa);
+                            if t > -1e-9 && now + t < best.0 {
+                                best = (now + t, i, j, r);
+                            }
+                        }
+                    }
+                }
+            }
+            let (t, i, j, r) = best;
+            assert_eq!((i as u64, j as u64), (a, b), "collision {k}: pair");
+            assert!((t - time).abs() < 1e-9 * time.max(1.0), "collision {k}: time {time} vs {t}");
+            let dt = t - now;
+            for m in 0..x.len() {
+                x[m] += v[m] * dt;
+            }
+            let n = (r + (v[j] - v[i]) * dt).normalize();
+            let g = (v[i] - v[j]).dot(&n);
+            v[i] -= n * g;
+            v[j] += n * g;
+            now = t;
+        }
+    }
+
+    /// Two engines from the same start run the same events: after 20000 events of a gas their
+    /// states are equal bit for bit, and so are their counts.
+    #[test]
+    fn a_run_is_deterministic() {
+        let run = || {
+            let (particles, length) = crate::fcc_gas(300, 0.2, 5).unwrap();
+            let elastic = WaltonOperator::new(1.0, -1.0, 0.0).unwrap();
+            let domain = EventBox::periodic(Vec3::new(length, length, length));
+            let mut sim = EventSimulation::new(&particles, domain, vec![], Vec3::zeros(), elastic, 0.0).unwrap();
+            sim.run_events(20_000);
+            let t = sim.time();
+            let state: Vec<[u64; 6]> = sim
+                .particles_at(t)
+                .iter()
+                .map(|p| {
+                    let (x, v) = (p.position, p.velocity);
+                    [x.x, x.y, x.z, v.x, v.y, v.z].map(f64::to_bits)
+                })
+                .collect();
+            (t.to_bits(), state, sim.counts())
+        };
+        let (first, second) = (run(), run());
+        assert!(first.2.pair_collisions > 1000);
+        assert_eq!(first, second);
     }
 }

@@ -25,7 +25,8 @@
 
 pub mod engine;
 pub mod flight;
+mod queue;
 pub mod start;
 
 pub use engine::{CollisionRecord, EventBox, EventCounts, EventError, EventSimulation, HardPlane};
-pub use start::lattice_gas;
+pub use start::{fcc_gas, lattice_gas};

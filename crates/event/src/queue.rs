@@ -1,0 +1,333 @@
+//! The event queue: an indexed binary min-heap with exactly one slot per body, holding that
+//! body's earliest predicted event. A body's slot is overwritten in place (its key lowered or
+//! raised, then sifted, `O(log N)`), so the heap never holds stale copies and never grows past
+//! `N` entries.
+//!
+//! Keys order by time, then by a 64-bit tie word (event kind, then owner, then partner), so
+//! events at equal times leave the queue in one fixed order whatever their insertion order.
+
+/// An entry: the event's time and its tie word ([`tie`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Slot {
+    /// Time of the event (time; `+∞`: the body has none).
+    pub time: f64,
+    /// Kind (2 bits), owner (31 bits), partner (31 bits), most significant first.
+    pub tie: u64,
+}
+
+/// Largest body index and partner code the tie word can hold.
+pub(crate) const MAX_INDEX: u32 = (1 << 31) - 1;
+
+/// The tie word of an event of `kind` (0–3) owned by `owner` with `second` (each at most
+/// [`MAX_INDEX`]): ordered by kind, then owner, then `second`.
+#[inline]
+pub(crate) fn tie(kind: u8, owner: u32, second: u32) -> u64 {
+    ((kind as u64) << 62) | ((owner as u64) << 31) | second as u64
+}
+
+impl Slot {
+    /// The owner of the event.
+    #[inline]
+    pub fn owner(&self) -> usize {
+        ((self.tie >> 31) & MAX_INDEX as u64) as usize
+    }
+
+    /// The event's kind code (0–3).
+    #[inline]
+    pub fn kind(&self) -> u8 {
+        (self.tie >> 62) as u8
+    }
+
+    /// The partner code (a body, a wall, a face).
+    #[inline]
+    pub fn second(&self) -> u32 {
+        (self.tie & MAX_INDEX as u64) as u32
+    }
+
+    /// Earlier time first; at equal times the smaller tie word. Times are never NaN.
+    #[inline]
+    fn before(&self, other: &Slot) -> bool {
+        self.time < other.time || (self.time == other.time && self.tie < other.tie)
+    }
+}
+
+/// The heap of one slot per body: `O(log N)` per update whatever the distribution of event
+/// times. The engine uses [`CalendarQueue`] (fewer instructions in the gas); this one is kept as
+/// the alternative measured against it and as the tests' second implementation.
+#[derive(Clone, Debug, Default)]
+#[cfg_attr(not(test), allow(dead_code))]
+pub(crate) struct EventQueue {
+    /// The heap, in binary-heap order (a parent before its children).
+    heap: Vec<Slot>,
+    /// Where each body's slot is in `heap`.
+    position: Vec<u32>,
+}
+
+#[cfg_attr(not(test), allow(dead_code))]
+impl EventQueue {
+    /// A queue of `n` bodies, none with an event (every slot at `+∞`).
+    pub fn new(n: usize) -> Self {
+        assert!(n <= MAX_INDEX as usize + 1, "at most 2^31 bodies");
+        let heap = (0..n as u32).map(|b| Slot { time: f64::INFINITY, tie: tie(0, b, 0) }).collect();
+        Self { heap, position: (0..n as u32).collect() }
+    }
+
+    /// The earliest event, if any body has one.
+    #[inline]
+    pub fn top(&mut self) -> Option<Slot> {
+        self.heap.first().copied().filter(|s| s.time < f64::INFINITY)
+    }
+
+    /// Sets body `owner`'s event to `time` with `kind` and `second` (`time = +∞`: none).
+    pub fn set(&mut self, owner: usize, time: f64, kind: u8, second: u32) {
+        let slot = Slot { time, tie: tie(kind, owner as u32, second) };
+        let at = self.position[owner] as usize;
+        if slot.before(&self.heap[at]) {
+            self.sift_up(at, slot);
+        } else {
+            self.sift_down(at, slot);
+        }
+    }
+
+    /// Moves `slot` from the hole at `at` towards the root until its parent is before it.
+    fn sift_up(&mut self, mut at: usize, slot: Slot) {
+        while at > 0 {
+            let parent = (at - 1) / 2;
+            let p = self.heap[parent];
+            if !slot.before(&p) {
+                break;
+            }
+            self.heap[at] = p;
+            self.position[p.owner()] = at as u32;
+            at = parent;
+        }
+        self.heap[at] = slot;
+        self.position[slot.owner()] = at as u32;
+    }
+
+    /// Moves `slot` from the hole at `at` towards the leaves until no child is before it.
+    fn sift_down(&mut self, mut at: usize, slot: Slot) {
+        let n = self.heap.len();
+        loop {
+            let left = 2 * at + 1;
+            if left >= n {
+                break;
+            }
+            let right = left + 1;
+            let child = if right < n && self.heap[right].before(&self.heap[left]) { right } else { left };
+            let c = self.heap[child];
+            if !c.before(&slot) {
+                break;
+            }
+            self.heap[at] = c;
+            self.position[c.owner()] = at as u32;
+            at = child;
+        }
+        self.heap[at] = slot;
+        self.position[slot.owner()] = at as u32;
+    }
+}
+
+/// The event queue as a calendar (Brown, Commun. ACM 31, 1220, 1988), one slot per body: the
+/// time axis cut into days of width `width`, day `d` kept in bucket `d mod B`; the earliest
+/// event is the least key among the current day's entries of the current bucket. Insertion and
+/// removal are `O(1)`; a pop scans one bucket (a few entries when the width is a few mean
+/// intervals between events, kept so by [`CalendarQueue::top`] from the measured event rate).
+/// It returns the same events in the same order as [`EventQueue`]: the order of the keys.
+#[derive(Clone, Debug)]
+pub(crate) struct CalendarQueue {
+    /// Each bucket's entries: a slot and its day.
+    buckets: Vec<Vec<(Slot, u64)>>,
+    /// `B − 1` (`B` a power of two).
+    mask: u64,
+    /// Day width (time).
+    width: f64,
+    /// No entry is on a day before this one.
+    day: u64,
+    /// Each body's bucket and index there (`u32::MAX`: no event).
+    place: Vec<(u32, u32)>,
+    /// Calls of `top` since the width was last set, and the time of the top then.
+    calls: u64,
+    mark: f64,
+}
+
+/// Mean entries per day the width aims at.
+const PER_DAY: f64 = 2.0;
+
+impl CalendarQueue {
+    /// A queue of `n` bodies, none with an event.
+    pub fn new(n: usize) -> Self {
+        assert!(n <= MAX_INDEX as usize + 1, "at most 2^31 bodies");
+        let buckets = n.next_power_of_two().max(16);
+        Self {
+            buckets: vec![Vec::new(); buckets],
+            mask: buckets as u64 - 1,
+            width: 1.0,
+            day: 0,
+            place: vec![(u32::MAX, 0); n],
+            calls: 0,
+            mark: f64::NAN,
+        }
+    }
+
+    #[inline]
+    fn day_of(&self, time: f64) -> u64 {
+        // Monotone in time (a saturating cast of a monotone quotient): a later day holds only
+        // later times.
+        (time / self.width) as u64
+    }
+
+    /// Sets body `owner`'s event to `time` with `kind` and `second` (`time = +∞`: none).
+    pub fn set(&mut self, owner: usize, time: f64, kind: u8, second: u32) {
+        self.remove(owner);
+        if time < f64::INFINITY {
+            let slot = Slot { time, tie: tie(kind, owner as u32, second) };
+            self.insert(owner, slot);
+        }
+    }
+
+    fn remove(&mut self, owner: usize) {
+        let (bucket, index) = self.place[owner];
+        if bucket == u32::MAX {
+            return;
+        }
+        let list = &mut self.buckets[bucket as usize];
+        list.swap_remove(index as usize);
+        if let Some(moved) = list.get(index as usize) {
+            self.place[moved.0.owner()].1 = index;
+        }
+        self.place[owner].0 = u32::MAX;
+    }
+
+    fn insert(&mut self, owner: usize, slot: Slot) {
+        let day = self.day_of(slot.time);
+        // Events are never set before the current top's time; this keeps the invariant even
+        // if one were.
+        self.day = self.day.min(day);
+        let bucket = (day & self.mask) as usize;
+        self.place[owner] = (bucket as u32, self.buckets[bucket].len() as u32);
+        self.buckets[bucket].push((slot, day));
+    }
+
+    /// The earliest event, if any body has one.
+    pub fn top(&mut self) -> Option<Slot> {
+        if self.mark.is_nan() {
+            self.first_width();
+        }
+        let mut empty = 0u64;
+        loop {
+            let list = &self.buckets[(self.day & self.mask) as usize];
+            let mut best: Option<Slot> = None;
+            for (slot, day) in list {
+                if *day == self.day && best.is_none_or(|b| slot.before(&b)) {
+                    best = Some(*slot);
+                }
+            }
+            if let Some(best) = best {
+                self.tune(best.time);
+                return Some(best);
+            }
+            empty += 1;
+            if empty > self.mask {
+                // A whole year of empty days: jump to the earliest day directly.
+                self.day = self.buckets.iter().flatten().map(|(_, d)| *d).min()?;
+                empty = 0;
+            } else {
+                self.day += 1;
+            }
+        }
+    }
+
+    /// Every `B` calls, sets the width to `PER_DAY` mean intervals between the calls if it is
+    /// off by more than a factor of two, and re-files the entries.
+    /// The first width, from the entries: `PER_DAY` times their mean distance from the
+    /// earliest over their number (the mean interval if the bodies' events were spread evenly).
+    fn first_width(&mut self) {
+        let entries: Vec<Slot> = self.buckets.iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect();
+        let Some(first) = entries.iter().map(|s| s.time).min_by(f64::total_cmp) else { return };
+        let spread = entries.iter().map(|s| s.time - first).sum::<f64>() / entries.len() as f64;
+        let width = PER_DAY * spread / entries.len() as f64;
+        if width > 0.0 && width.is_finite() {
+            self.width = width;
+        }
+        self.refile(entries, first);
+    }
+
+    /// Files `entries` again at the current width, the current day that of `now`.
+    fn refile(&mut self, entries: Vec<Slot>, now: f64) {
+        self.day = self.day_of(now);
+        (self.calls, self.mark) = (0, now);
+        for slot in entries {
+            self.insert(slot.owner(), slot);
+        }
+    }
+
+    fn tune(&mut self, now: f64) {
+        self.calls += 1;
+        if self.calls <= self.mask {
+            return;
+        }
+        let elapsed = now - self.mark;
+        let calls = self.calls;
+        (self.calls, self.mark) = (0, now);
+        let width = PER_DAY * elapsed / calls as f64;
+        if !(width > 0.0 && width.is_finite()) || (width > 0.5 * self.width && width < 2.0 * self.width) {
+            return;
+        }
+        self.width = width;
+        let entries: Vec<Slot> = self.buckets.iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect();
+        self.refile(entries, now);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dem_core::Rng;
+
+    /// Random updates of `n` slots (times drawn from `levels` values per unit of a clock that
+    /// advances, so ties are common and the calendar re-tunes): after each, the top of the
+    /// heap and of the calendar are both the minimum of a plain array of the same keys, found
+    /// by a linear scan. Times are never set before the current minimum, as in the engine.
+    fn check_against_a_scan(n: usize, levels: f64, steps: usize, seed: u64) {
+        let mut heap = EventQueue::new(n);
+        let mut calendar = CalendarQueue::new(n);
+        let mut plain = vec![(f64::INFINITY, 0u8, 0u32); n];
+        let mut rng = Rng::seed_from(seed);
+        assert_eq!(heap.top(), None);
+        assert_eq!(calendar.top(), None);
+        let mut now = 0.0;
+        for step in 0..steps {
+            let body = (rng.uniform() * n as f64) as usize % n;
+            let time = if rng.uniform() < 0.05 {
+                f64::INFINITY
+            } else {
+                now + (rng.uniform() * levels).floor() / levels * (1.0 + 10.0 * (step / 5000) as f64)
+            };
+            let kind = (rng.uniform() * 4.0) as u8 % 4;
+            let second = (rng.uniform() * 3.0) as u32;
+            heap.set(body, time, kind, second);
+            calendar.set(body, time, kind, second);
+            plain[body] = (time, kind, second);
+            let expected = plain
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.0 < f64::INFINITY)
+                .min_by(|(a, x), (b, y)| x.0.total_cmp(&y.0).then((x.1, *a, x.2).cmp(&(y.1, *b, y.2))))
+                .map(|(b, s)| (s.0, s.1, b, s.2));
+            let as_tuple = |s: Slot| (s.time, s.kind(), s.owner(), s.second());
+            assert_eq!(heap.top().map(as_tuple), expected, "heap, step {step}");
+            assert_eq!(calendar.top().map(as_tuple), expected, "calendar, step {step}");
+            if let Some((t, ..)) = expected {
+                now = t;
+            }
+        }
+    }
+
+    #[test]
+    fn the_top_is_the_minimum_after_random_updates() {
+        check_against_a_scan(50, 8.0, 20_000, 7);
+        check_against_a_scan(700, 1000.0, 30_000, 8);
+        check_against_a_scan(3, 2.0, 2_000, 9);
+    }
+}
