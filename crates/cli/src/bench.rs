@@ -94,6 +94,8 @@ pub struct ThreadComparison {
 pub struct BenchReport {
     /// N × steps / wall_s of the timed run.
     pub particle_steps_per_s: f64,
+    /// Simulated time per wall second of the timed run, steps × dt / wall_s (τ/s).
+    pub simulated_time_per_wall_s: f64,
     /// Nanoseconds per particle-step of the timed run.
     pub ns_per_particle_step: f64,
     /// Particles.
@@ -203,28 +205,8 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
     if options.steps == 0 {
         return Err("--steps = 0 is out of range: allowed >= 1".into());
     }
+    let (scenario, source) = bench_scenario(options, &[])?;
     let side = bench_side(options.n);
-    let overrides: Vec<String> = [
-        format!("particles.count={}", options.n),
-        format!("box.lx={side}"),
-        format!("box.ly={side}"),
-        "particles.bottom=0.75".into(),
-        "particles.layer_spacing=1.5".into(),
-        "particles.velocity_spread=1.0".into(),
-        "contact.kappa=0.75".into(),
-        "contact.mu=0.5".into(),
-        format!("stages.0.dt_over_tc={}", options.spinup_dt_over_tc),
-        format!("neighbour.skin={}", options.skin),
-        format!("neighbour.sort_every={}", options.sort_every),
-        // The bench steps the bed itself: none of the run's in-run analysis, dumps or
-        // checkpoints that [limits] budgets for, and its bed is bounded by --n.
-        "analysis.collisions=false".into(),
-        "analysis.sample_every=0".into(),
-        format!("limits.memory_gb={:e}", crate::limits::MAX_MEMORY_GB),
-        format!("output.energy_ledger={}", options.energy_ledger),
-    ]
-    .into();
-    let (scenario, source) = load_scenario(None, Some("paper"), &overrides).map_err(|e| e.to_string())?;
     let mut built = build_lsd(&scenario, &source).map_err(|e| e.to_string())?;
     let spinup_dt = built.stages[0].dt;
     let dt = spinup_dt * options.spinup_dt_over_tc / options.dt_over_tc;
@@ -305,6 +287,7 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
         .transpose()?;
     Ok(BenchReport {
         particle_steps_per_s: particle_steps / wall_s,
+        simulated_time_per_wall_s: options.steps as f64 * dt / wall_s,
         ns_per_particle_step: 1e9 * wall_s / particle_steps,
         n: options.n,
         steps: options.steps,
@@ -334,6 +317,37 @@ pub fn run_bench(options: &BenchOptions) -> Result<BenchReport, String> {
             "system".into()
         },
     })
+}
+
+/// The bench's bed: the `paper` preset with N particles in a box of side 40 √(N/6400) d, the
+/// LAMMPS protocol's start and the spin-up's time step, no in-run analysis; `extra`
+/// overrides after these.
+fn bench_scenario(
+    options: &BenchOptions,
+    extra: &[String],
+) -> Result<(dem_scenario::scenario::Scenario, String), String> {
+    let side = bench_side(options.n);
+    let mut overrides: Vec<String> = vec![
+        format!("particles.count={}", options.n),
+        format!("box.lx={side}"),
+        format!("box.ly={side}"),
+        "particles.bottom=0.75".into(),
+        "particles.layer_spacing=1.5".into(),
+        "particles.velocity_spread=1.0".into(),
+        "contact.kappa=0.75".into(),
+        "contact.mu=0.5".into(),
+        format!("stages.0.dt_over_tc={}", options.spinup_dt_over_tc),
+        format!("neighbour.skin={}", options.skin),
+        format!("neighbour.sort_every={}", options.sort_every),
+        // The bench steps the bed itself: none of the run's in-run analysis, dumps or
+        // checkpoints that [limits] budgets for, and its bed is bounded by --n.
+        "analysis.collisions=false".into(),
+        "analysis.sample_every=0".into(),
+        format!("limits.memory_gb={:e}", crate::limits::MAX_MEMORY_GB),
+        format!("output.energy_ledger={}", options.energy_ledger),
+    ];
+    overrides.extend_from_slice(extra);
+    load_scenario(None, Some("paper"), &overrides).map_err(|e| e.to_string())
 }
 
 /// [`ThreadComparison`]: `rounds` rounds of `steps` steps on one thread, then two; leaves the
@@ -510,5 +524,97 @@ pub fn run_gas_bench(options: &GasBenchOptions) -> Result<GasBenchReport, String
         equilibration_wall_s,
         simulated_time: sim.time() - t0,
         dem_version: env!("CARGO_PKG_VERSION").into(),
+    })
+}
+
+/// `dem bench --model walton-fitted`: the bench's bed with the hard-sphere operator fitted to
+/// its soft `lsd` contact, run event-driven, beside the soft engine's timed run of the same
+/// bed (the LAMMPS protocol of [`run_bench`]) in the same command.
+#[derive(Clone, Debug, Serialize)]
+pub struct HardBedReport {
+    /// `"walton-fitted"`.
+    pub model: String,
+    /// Particles.
+    pub n: usize,
+    /// All events processed per wall second of the timed part (collisions, cell crossings,
+    /// wall-search rechecks).
+    pub events_per_s: f64,
+    /// Pair collisions per wall second.
+    pub pair_events_per_s: f64,
+    /// Wall collisions per wall second.
+    pub wall_events_per_s: f64,
+    /// Cell crossings per wall second.
+    pub cell_events_per_s: f64,
+    /// Other events (resumed wall searches) per wall second.
+    pub other_events_per_s: f64,
+    /// Simulated time per wall second of the timed part (τ/s).
+    pub simulated_time_per_wall_s: f64,
+    /// The soft engine's simulated time per wall second in this command's timed run at its
+    /// time step (τ/s).
+    pub soft_simulated_time_per_wall_s: f64,
+    /// `simulated_time_per_wall_s / soft_simulated_time_per_wall_s` (the target: 10).
+    pub speedup_over_soft: f64,
+    /// Simulated time of the event-driven spin-up (τ): the soft spin-up's steps × its dt.
+    pub spinup_time: f64,
+    /// Simulated time timed (τ): `--event-time-factor` × the soft timed run's steps × dt.
+    pub timed_time: f64,
+    /// Wall seconds of the timed part.
+    pub wall_s: f64,
+    /// Events of the timed part.
+    pub events: u64,
+    /// Fraction of the timed part's collisions made elastic and smooth by the TC model.
+    pub tc_fraction: f64,
+    /// The TC time (τ): the fitted soft contact's duration.
+    pub tc: f64,
+    /// The soft engine's report (the same bed, same command).
+    pub soft: BenchReport,
+}
+
+/// Runs [`HardBedReport`]: first the soft bench (`options`), then the fitted bed from a random
+/// placement (hard spheres need a gap; the lattice of the LAMMPS protocol touches), spun up for
+/// the soft spin-up's simulated time and timed for `time_factor` times the soft timed run's.
+pub fn run_hard_bed_bench(options: &BenchOptions, time_factor: f64) -> Result<HardBedReport, String> {
+    if !(time_factor.is_finite() && time_factor > 0.0) {
+        return Err(format!("--event-time-factor = {time_factor} is out of range: allowed > 0"));
+    }
+    let soft = run_bench(options)?;
+    let extra = ["contact.model=\"walton-fitted\"".to_string(), "particles.placement=\"random\"".into()];
+    let (scenario, source) = bench_scenario(options, &extra)?;
+    let fitted = dem_scenario::event_run::WaltonFitted::builtin();
+    let mut bed = fitted.event_bed(&scenario, &source).map_err(|e| e.to_string())?;
+    let tc =
+        dem_scenario::registry::ModelEngine::contact_time(&fitted, &scenario, &source).map_err(|e| e.to_string())?;
+    let sim = &mut bed.simulation;
+    let spinup_time = options.spinup as f64 * soft.dt * options.dt_over_tc / options.spinup_dt_over_tc;
+    sim.run_until(spinup_time).map_err(|e| format!("the hard-sphere bed failed during its spin-up: {e}"))?;
+    let before = sim.counts();
+    let timed_time = time_factor * options.steps as f64 * soft.dt;
+    let start = Instant::now();
+    sim.run_until(spinup_time + timed_time).map_err(|e| format!("the hard-sphere bed failed: {e}"))?;
+    let wall_s = start.elapsed().as_secs_f64().max(1e-9);
+    let after = sim.counts();
+    let rate = |a: u64, b: u64| (a - b) as f64 / wall_s;
+    let collisions =
+        (after.pair_collisions + after.wall_collisions) - (before.pair_collisions + before.wall_collisions);
+    let tc_collisions = after.tc_collisions - before.tc_collisions;
+    let simulated_time_per_wall_s = timed_time / wall_s;
+    Ok(HardBedReport {
+        model: "walton-fitted".into(),
+        n: options.n,
+        events_per_s: rate(after.events(), before.events()),
+        pair_events_per_s: rate(after.pair_collisions, before.pair_collisions),
+        wall_events_per_s: rate(after.wall_collisions, before.wall_collisions),
+        cell_events_per_s: rate(after.cell_crossings, before.cell_crossings),
+        other_events_per_s: rate(after.rechecks, before.rechecks),
+        simulated_time_per_wall_s,
+        soft_simulated_time_per_wall_s: soft.simulated_time_per_wall_s,
+        speedup_over_soft: simulated_time_per_wall_s / soft.simulated_time_per_wall_s,
+        spinup_time,
+        timed_time,
+        wall_s,
+        events: after.events() - before.events(),
+        tc_fraction: if collisions > 0 { tc_collisions as f64 / collisions as f64 } else { 0.0 },
+        tc,
+        soft,
     })
 }

@@ -91,10 +91,15 @@ struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
-    /// The contact model: lsd (the soft-sphere bed, the default) or walton (Walton's hard
-    /// spheres run event by event; for now only with --gas).
+    /// The contact model: lsd (the soft-sphere bed, the default), walton (Walton's hard
+    /// spheres run event by event; for now only with --gas) or walton-fitted (the bed's fitted
+    /// hard-sphere twin, event by event, beside the soft run).
     #[arg(long, value_enum)]
     model: Option<BenchModel>,
+    /// With --model walton-fitted: the event-driven bed is timed over this many times the soft
+    /// timed run's simulated time (--steps x dt), so that its timing is not too short to read.
+    #[arg(long, default_value_t = 10.0)]
+    event_time_factor: f64,
     /// With --model walton: the elastic smooth hard-sphere gas (periodic, no gravity) of --n
     /// spheres at solid fraction --phi, equilibrated by 10 collisions per particle, then timed
     /// over --collisions collisions: collisions per second.
@@ -121,6 +126,9 @@ enum BenchModel {
     Lsd,
     /// Walton's hard spheres, event by event.
     Walton,
+    /// The paper's bed of hard spheres with the operator fitted to its soft contact, event by
+    /// event, beside the soft engine's timed run.
+    WaltonFitted,
 }
 
 #[derive(clap::Args, Debug)]
@@ -318,23 +326,14 @@ fn finish_stoppable(result: Result<Option<i32>, String>) -> ExitCode {
 fn bench_command(args: BenchArgs) -> Result<(), String> {
     match (args.model, args.gas) {
         (Some(BenchModel::Walton), true) => return gas_bench_command(&args),
-        (Some(BenchModel::Walton), false) => return Err("--model walton needs --gas for now".into()),
-        (_, true) => return Err("--gas needs --model walton".into()),
+        (Some(BenchModel::Walton), false) => {
+            return Err("--model walton needs --gas for now (the bed: --model walton-fitted)".into());
+        }
+        (Some(BenchModel::WaltonFitted), true) | (_, true) => return Err("--gas needs --model walton".into()),
+        (Some(BenchModel::WaltonFitted), false) => return hard_bed_bench_command(&args),
         (_, false) => {}
     }
-    let options = BenchOptions {
-        n: args.n,
-        spinup: args.spinup,
-        steps: args.steps,
-        threads: args.threads,
-        dt_over_tc: args.dt_over_tc,
-        spinup_dt_over_tc: args.spinup_dt_over_tc.unwrap_or(args.dt_over_tc),
-        analysis_every: args.analysis_every,
-        skin: args.skin,
-        sort_every: args.sort_every,
-        compare_threads: args.compare_threads,
-        energy_ledger: args.ledger,
-    };
+    let options = bench_options(&args);
     if !args.json {
         eprintln!("paper bed, N = {}: {} spin-up steps, then {} timed steps...", args.n, args.spinup, args.steps);
     }
@@ -366,6 +365,55 @@ fn bench_command(args: BenchArgs) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+/// `dem bench --model walton-fitted`.
+fn hard_bed_bench_command(args: &BenchArgs) -> Result<(), String> {
+    let options = bench_options(args);
+    if !args.json {
+        eprintln!(
+            "paper bed, N = {}: the soft engine ({} spin-up steps, {} timed), then its fitted hard-sphere twin event by event...",
+            args.n, args.spinup, args.steps
+        );
+    }
+    let r = dem_cli::bench::run_hard_bed_bench(&options, args.event_time_factor)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?);
+    } else {
+        println!(
+            "walton-fitted: {:.4e} events/s (pair {:.3e}, wall {:.3e}, cell {:.3e}, other {:.3e}); {:.4} tau per wall second, \
+             {:.1}x the soft engine's {:.4} at dt = t_c/{} (N = {}, TC fraction {:.2e})",
+            r.events_per_s,
+            r.pair_events_per_s,
+            r.wall_events_per_s,
+            r.cell_events_per_s,
+            r.other_events_per_s,
+            r.simulated_time_per_wall_s,
+            r.speedup_over_soft,
+            r.soft_simulated_time_per_wall_s,
+            r.soft.dt_over_tc,
+            r.n,
+            r.tc_fraction
+        );
+    }
+    Ok(())
+}
+
+/// The soft bench's options from the arguments.
+fn bench_options(args: &BenchArgs) -> BenchOptions {
+    BenchOptions {
+        n: args.n,
+        spinup: args.spinup,
+        steps: args.steps,
+        threads: args.threads,
+        dt_over_tc: args.dt_over_tc,
+        spinup_dt_over_tc: args.spinup_dt_over_tc.unwrap_or(args.dt_over_tc),
+        analysis_every: args.analysis_every,
+        skin: args.skin,
+        sort_every: args.sort_every,
+        compare_threads: args.compare_threads,
+        energy_ledger: args.ledger,
+    }
 }
 
 /// `dem bench --model walton --gas`.

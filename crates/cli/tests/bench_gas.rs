@@ -78,3 +78,35 @@ fn the_gas_bench_refuses_what_is_missing() {
         assert!(stderr.contains("--gas"), "{args:?}: {stderr}");
     }
 }
+
+/// `dem bench --model walton-fitted --json`: the paper bed's fitted hard-sphere twin beside
+/// the soft run, with its event rates by kind adding up to the total, the soft report's new
+/// `simulated_time_per_wall_s` = steps × dt / wall_s, and the speed-up their ratio (no timing
+/// asserted).
+#[test]
+fn bench_walton_fitted_reports_the_bed_beside_the_soft_engine() {
+    let o = Command::new(env!("CARGO_BIN_EXE_dem"))
+        .args(["bench", "--model", "walton-fitted", "--n", "800", "--spinup", "2000", "--steps", "500", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} missing: {r}"));
+    let kinds = f("pair_events_per_s") + f("wall_events_per_s") + f("cell_events_per_s") + f("other_events_per_s");
+    assert!((kinds - f("events_per_s")).abs() <= 1e-9 * f("events_per_s"), "{kinds} against {}", f("events_per_s"));
+    assert!(f("pair_events_per_s") > 0.0 && f("wall_events_per_s") > 0.0);
+    assert!(
+        (f("simulated_time_per_wall_s") - f("timed_time") / f("wall_s")).abs() <= 1e-9 * f("simulated_time_per_wall_s")
+    );
+    let soft = &r["soft"];
+    let soft_rate = soft["simulated_time_per_wall_s"].as_f64().unwrap();
+    let expected = 500.0 * soft["dt"].as_f64().unwrap() / soft["wall_s"].as_f64().unwrap();
+    assert!((soft_rate - expected).abs() <= 1e-9 * expected, "{soft_rate} against {expected}");
+    assert!(
+        (f("speedup_over_soft") - f("simulated_time_per_wall_s") / soft_rate).abs() <= 1e-9 * f("speedup_over_soft")
+    );
+    // The timed part spans 10 times the soft timed run's simulated time (the default factor).
+    assert!((f("timed_time") - 10.0 * 500.0 * soft["dt"].as_f64().unwrap()).abs() < 1e-12);
+    assert_eq!(r["n"], 800);
+    assert!(f("tc") > 0.0 && (0.0..=1.0).contains(&f("tc_fraction")));
+}

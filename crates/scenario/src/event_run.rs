@@ -715,6 +715,52 @@ fn write_event_dump(
     atomic_write(&dir.join(format!("dump.{step:010}.lammpstrj")), &text)
 }
 
+/// A scenario's bed of hard spheres, ready to run event by event.
+pub struct EventBed<R> {
+    /// The engine: the particles as the `lsd` run of the scenario places them, the base (its
+    /// motion) and the lid as hard planes, the periodic box, the scenario's gravity.
+    pub simulation: EventSimulation<R>,
+    /// The velocity unit of the energy rows, `u_b = 2π A f` (√(g d)).
+    pub velocity_scale: f64,
+}
+
+/// The bed of `s` with collision rule `rule` and TC time `collapse_time` (τ; 0: no TC).
+/// Refuses a start where spheres touch or overlap (hard spheres need a gap).
+pub fn event_bed<R: CollisionOperator>(
+    s: &Scenario,
+    source: &str,
+    rule: R,
+    collapse_time: f64,
+) -> Result<EventBed<R>, ScenarioError> {
+    // The placement of the soft run (it does not depend on the law).
+    let soft = as_lsd(s);
+    let built = crate::registry::build_model::<Lsd, dem_integrators::VelocityVerlet>(
+        &soft,
+        source,
+        dem_integrators::VelocityVerlet,
+    )?;
+    let particles = built.simulation.particles().to_vec();
+    let base_motion = s.base_wall_motion();
+    let walls = vec![
+        HardPlane { name: "base".into(), height: s.base.height, facing: WallFacing::Up, motion: base_motion.clone() },
+        HardPlane { name: "lid".into(), height: s.lid.height, facing: WallFacing::Down, motion: WallMotion::Fixed },
+    ];
+    let domain = EventBox::bed(s.domain.lx, s.domain.ly, s.base.height - base_motion.peak_displacement(), s.lid.height);
+    let simulation = EventSimulation::new(&particles, domain, walls, built.simulation.gravity(), rule, collapse_time)
+        .map_err(|e| ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() })?;
+    Ok(EventBed { simulation, velocity_scale: built.velocity_scale })
+}
+
+impl WaltonFitted {
+    /// The bed of `s` (a `walton-fitted` scenario) run event-driven with its fitted operator
+    /// (fitted now, not cached) and the soft law's contact time as the TC time: what `dem run`
+    /// runs, for benchmarks and programs that drive the engine themselves.
+    pub fn event_bed(&self, s: &Scenario, source: &str) -> Result<EventBed<FittedOperator>, ScenarioError> {
+        let (rule, _, _) = self.operator(s, source, None)?;
+        event_bed(s, source, rule, self.contact_time(s, source)?)
+    }
+}
+
 /// The scenario with `contact.model = "lsd"` and no parameters: the soft run whose placement
 /// and stage times the event-driven run takes.
 fn as_lsd(s: &Scenario) -> Scenario {
@@ -747,30 +793,17 @@ fn run_event_driven_with<R: CollisionOperator>(
 ) -> Result<RunSummary, DriverError> {
     let refused = |e: String| DriverError::Refused(e);
     let EventSetup { rule, collapse_time: tc, contact_time, stages, restitution, kappa, label, extra } = setup;
-    // The placement of the soft run (it does not depend on the law).
-    let soft = as_lsd(s);
-    let built = crate::registry::build_model::<Lsd, dem_integrators::VelocityVerlet>(
-        &soft,
-        source,
-        dem_integrators::VelocityVerlet,
-    )
-    .map_err(|e| refused(e.to_string()))?;
-    let particles = built.simulation.particles().to_vec();
+    let EventBed { mut simulation, velocity_scale } =
+        event_bed(s, source, rule, tc).map_err(|e| refused(e.to_string()))?;
+    let sim = &mut simulation;
+    let particles = sim.particles_at(0.0);
     let base_motion = s.base_wall_motion();
-    let walls = vec![
-        HardPlane { name: "base".into(), height: s.base.height, facing: WallFacing::Up, motion: base_motion.clone() },
-        HardPlane { name: "lid".into(), height: s.lid.height, facing: WallFacing::Down, motion: WallMotion::Fixed },
-    ];
-    let domain = EventBox::bed(s.domain.lx, s.domain.ly, s.base.height - base_motion.peak_displacement(), s.lid.height);
-    let gravity = built.simulation.gravity();
-    let mut sim =
-        EventSimulation::new(&particles, domain, walls, gravity, rule, tc).map_err(|e| refused(e.to_string()))?;
     let collisions = s.analysis.collisions;
     // Collisions and in-situ samples in the analysed stages (`analysis.stages`, default the
     // last), as in the soft engine.
     let analysed = crate::run::analysed_stages(&stages, s);
     let mut sampler = (s.analysis.sample_every > 0)
-        .then(|| crate::run::new_sampler(s, &stages, &analysed, built.velocity_scale, (s.domain.lx, s.domain.ly)));
+        .then(|| crate::run::new_sampler(s, &stages, &analysed, velocity_scale, (s.domain.lx, s.domain.ly)));
     let (frequency, phase_offset) = s.base_phase_reference();
 
     let out = fresh.out.as_path();
@@ -785,7 +818,7 @@ fn run_event_driven_with<R: CollisionOperator>(
         stages.len(),
         out.display()
     ));
-    let u = built.velocity_scale;
+    let u = velocity_scale;
     let write_error = |e: std::io::Error| DriverError::Refused(format!("writing to {}: {e}", out.display()));
     let energy_path = out.join("energy.csv");
     let mut energy = std::io::BufWriter::new(std::fs::File::create(&energy_path).map_err(write_error)?);
