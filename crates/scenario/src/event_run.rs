@@ -844,7 +844,7 @@ fn run_event_driven_with<R: CollisionOperator>(
             e.z_cm
         )
     };
-    energy.write_all(energy_row(&sim, 0.0, "initial").as_bytes()).map_err(write_error)?;
+    energy.write_all(energy_row(sim, 0.0, "initial").as_bytes()).map_err(write_error)?;
     // Progress in the soft run's steps: the same bar and rates as for the other laws.
     let total_steps: u64 = stages.iter().map(|st| st.steps).sum();
     progress.start(total_steps, 0, s.output.progress_every_s);
@@ -897,7 +897,7 @@ fn run_event_driven_with<R: CollisionOperator>(
             if steps % every != 0 && steps != stage.steps {
                 continue;
             }
-            energy.write_all(energy_row(&sim, t, &stage.name).as_bytes()).map_err(write_error)?;
+            energy.write_all(energy_row(sim, t, &stage.name).as_bytes()).map_err(write_error)?;
             if let Some(f) = collision_file.as_mut() {
                 let mut lines = String::new();
                 for c in sim.take_collisions() {
