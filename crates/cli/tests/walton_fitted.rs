@@ -353,3 +353,62 @@ fn event_driven_in_situ_samples_equal_the_dumps_of_the_same_instants() {
     assert!(std::fs::read(plain.join("collisions.csv")).unwrap() == std::fs::read(out.join("collisions.csv")).unwrap());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `output.energy_every_time = T`: event-driven, energy rows at exactly k·T (and at the stage's
+/// end), the collisions the same as with rows at the soft run's steps; time-driven, a row every
+/// round(T/Δt) steps.
+#[test]
+fn energy_rows_at_fixed_times() {
+    let dir = scratch("energy-time");
+    let file = scenario(&dir);
+    let interval = 0.1;
+    let event = dir.join("event");
+    let o = dem()
+        .args(["run", "--quiet", "--set", &format!("output.energy_every_time={interval}")])
+        .arg(&file)
+        .arg("--out")
+        .arg(&event)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(event.join("energy.csv")).unwrap();
+    let times: Vec<f64> = text.lines().skip(1).map(|l| l.split(',').nth(1).unwrap().parse().unwrap()).collect();
+    let end = json(&event.join("summary.json"))["simulated_time"].as_f64().unwrap();
+    let expected: Vec<f64> =
+        std::iter::once(0.0).chain((1..).map(|k| k as f64 * interval).take_while(|&t| t < end)).chain([end]).collect();
+    assert_eq!(times.len(), expected.len(), "{times:?}");
+    for (t, e) in times.iter().zip(&expected) {
+        assert!((t - e).abs() <= 1e-12 * e.max(1.0), "row at {t}, expected {e}");
+    }
+    let plain = dir.join("plain");
+    let o = dem().args(["run", "--quiet"]).arg(&file).arg("--out").arg(&plain).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        std::fs::read(plain.join("collisions.csv")).unwrap() == std::fs::read(event.join("collisions.csv")).unwrap()
+    );
+
+    let soft = dir.join("soft");
+    let o = dem()
+        .args(["run", "--quiet", "--set", &format!("output.energy_every_time={interval}")])
+        .args(["--set", "contact.engine=\"time-driven\"", "--set", "stages.0.cycles=3"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&soft)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dt = json(&soft.join("summary.json"))["stages"][0]["dt"].as_f64().unwrap();
+    let every = (interval / dt).round() as u64;
+    let text = std::fs::read_to_string(soft.join("energy.csv")).unwrap();
+    let steps: Vec<u64> = text.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+    assert!(steps.len() > 5 && steps.iter().all(|s| s % every == 0), "every {every}: {steps:?}");
+    let o = dem()
+        .args(["run", "--quiet", "--set", "output.energy_every_time=-1"])
+        .arg(&file)
+        .arg("--out")
+        .arg(dir.join("bad"))
+        .output()
+        .unwrap();
+    assert!(stderr(&o).contains("output.energy_every_time = -1 is out of range"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

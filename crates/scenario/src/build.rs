@@ -514,7 +514,10 @@ pub(crate) fn assemble<M: ContactModel, I: Integrator>(
                 (None, Some(c)) => cycles_to_steps(c, period, dt) as u64,
                 (None, None) => 0,
             };
-            let energy_every = st.energy_every.unwrap_or(s.output.energy_every);
+            let energy_every = st.energy_every.unwrap_or_else(|| match s.output.energy_every_time {
+                Some(interval) => (interval / dt).round().max(1.0) as u64,
+                None => s.output.energy_every,
+            });
             let rows_per_cycle = if period.is_finite() && energy_every > 0 {
                 ((period / dt) / energy_every as f64).round().max(1.0) as usize
             } else {

@@ -853,7 +853,7 @@ fn run_event_driven_with<R: CollisionOperator>(
     let mut stage_summaries = Vec::new();
     let mut t_stage = 0.0;
     let mut last_dump = None;
-    for (stage, &analysed) in stages.iter().zip(&analysed) {
+    for (k_stage, (stage, &analysed)) in stages.iter().zip(&analysed).enumerate() {
         progress.stage(&stage.name, steps_before);
         sim.record_collisions(collisions && analysed);
         let sample_every = if analysed { s.analysis.sample_every } else { 0 };
@@ -863,21 +863,48 @@ fn run_event_driven_with<R: CollisionOperator>(
                 stage.name, stage.steps
             ));
         }
-        let every = if stage.energy_every > 0 { stage.energy_every } else { stage.steps.max(1) };
-        // The soft run's instants in this stage (in its steps): energy rows at every `every`
-        // and at the stage's end, dumps at every `dump_every`.
-        let mut marks: Vec<u64> = (1..=stage.steps.div_ceil(every)).map(|k| (k * every).min(stage.steps)).collect();
-        for every in [stage.dump_every, sample_every] {
-            if let Some(count) = stage.steps.checked_div(every) {
-                marks.extend((1..=count).map(|k| k * every));
+        // The instants of this stage: (time, the soft run's step there if it is one, whether
+        // an energy row is due). Energy rows at every `output.energy_every_time` from the
+        // stage's start, or at the soft run's every `energy_every` steps; always at the
+        // stage's end; dumps and samples at the soft run's steps.
+        let at_step = |steps: u64| t_stage + steps as f64 * stage.dt;
+        let stage_end = at_step(stage.steps);
+        let mut marks: Vec<(f64, Option<u64>, bool)> = vec![(stage_end, Some(stage.steps), true)];
+        match s.output.energy_every_time.filter(|_| s.stages[k_stage].energy_every.is_none()) {
+            Some(interval) => {
+                marks.extend(
+                    (1..)
+                        .map(|k| t_stage + k as f64 * interval)
+                        .take_while(|&t| t < stage_end)
+                        .map(|t| (t, None, true)),
+                );
+            }
+            None => {
+                let every = if stage.energy_every > 0 { stage.energy_every } else { stage.steps.max(1) };
+                marks.extend((1..=stage.steps / every).map(|k| (at_step(k * every), Some(k * every), true)));
             }
         }
-        marks.sort_unstable();
-        marks.dedup();
-        for steps in marks {
-            let t = t_stage + steps as f64 * stage.dt;
+        for every in [stage.dump_every, sample_every] {
+            if let Some(count) = stage.steps.checked_div(every) {
+                marks.extend((1..=count).map(|k| (at_step(k * every), Some(k * every), false)));
+            }
+        }
+        marks.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // One instant once: an energy row if any mark there asks for one.
+        marks.dedup_by(|later, earlier| {
+            let same = later.0 == earlier.0;
+            if same {
+                earlier.1 = earlier.1.or(later.1);
+                earlier.2 |= later.2;
+            }
+            same
+        });
+        for (t, step, energy_due) in marks {
             sim.run_until(t).map_err(|e| refused(e.to_string()))?;
-            if let Some(sampler) = sampler.as_mut().filter(|_| sample_every > 0 && steps % sample_every == 0) {
+            let steps = step.unwrap_or(u64::MAX);
+            if let Some(sampler) =
+                sampler.as_mut().filter(|_| step.is_some() && sample_every > 0 && steps % sample_every == 0)
+            {
                 // A sample of copies at t, positions folded into the box (for the
                 // coordination numbers); hard spheres have no lasting contacts, so the
                 // profiles' stresses are kinetic only.
@@ -889,12 +916,12 @@ fn run_event_driven_with<R: CollisionOperator>(
                 let phase = (frequency * t + phase_offset / std::f64::consts::TAU).rem_euclid(1.0);
                 sampler.sample(&particles, base, phase);
             }
-            if stage.dump_every > 0 && steps % stage.dump_every == 0 {
+            if step.is_some() && stage.dump_every > 0 && steps % stage.dump_every == 0 {
                 write_event_dump(s, &sim.particles_at(t), steps_before + steps, &out.join("dumps"))
                     .map_err(|e| refused(e.to_string()))?;
                 last_dump = Some(steps_before + steps);
             }
-            if steps % every != 0 && steps != stage.steps {
+            if !energy_due {
                 continue;
             }
             energy.write_all(energy_row(sim, t, &stage.name).as_bytes()).map_err(write_error)?;
@@ -928,7 +955,8 @@ fn run_event_driven_with<R: CollisionOperator>(
                 }
                 f.write_all(lines.as_bytes()).map_err(write_error)?;
             }
-            progress.advance(steps_before + steps, total_steps, &stage.name);
+            let done = step.unwrap_or_else(|| (((t - t_stage) / stage.dt).round() as u64).min(stage.steps));
+            progress.advance(steps_before + done, total_steps, &stage.name);
         }
         t_stage += stage.steps as f64 * stage.dt;
         steps_before += stage.steps;

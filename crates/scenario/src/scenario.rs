@@ -531,6 +531,12 @@ fn default_stage_name() -> String {
 pub struct Output {
     /// Steps between rows of energy.csv (0: none).
     pub energy_every: u64,
+    /// Simulated time (τ, > 0) between rows of energy.csv, in place of `energy_every` for the
+    /// stages without an `energy_every` of their own: the soft engine writes a row every
+    /// `round(T/Δt)` steps (at least one) of such a stage, the event-driven engine at every
+    /// multiple of T from the stage's start and at its end. Printed only when set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub energy_every_time: Option<f64>,
     /// Steps between snapshots (0: none).
     pub dump_every: u64,
     /// Write a snapshot at the end of the run (and when it fails).
@@ -550,7 +556,14 @@ fn is_true(value: &bool) -> bool {
 
 impl Default for Output {
     fn default() -> Self {
-        Self { energy_every: 1000, dump_every: 0, dump_final: true, progress_every_s: 10.0, energy_ledger: true }
+        Self {
+            energy_every: 1000,
+            energy_every_time: None,
+            dump_every: 0,
+            dump_final: true,
+            progress_every_s: 10.0,
+            energy_ledger: true,
+        }
     }
 }
 

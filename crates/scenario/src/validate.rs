@@ -333,9 +333,20 @@ pub fn validate_with(registry: &crate::registry::Registry, s: &Scenario, source:
     if s.stages.is_empty() {
         return Err(ck.inconsistent("stages: at least one [[stages]] entry is needed".into()));
     }
+    if let Some(interval) = s.output.energy_every_time {
+        ck.range(
+            "output.energy_every_time",
+            interval,
+            interval.is_finite() && interval > 0.0,
+            "a finite time > 0 (tau)",
+        )?;
+    }
     for (k, st) in s.stages.iter().enumerate() {
         let key = |field: &str| format!("stages.{k}.{field}");
-        if st.until_steady && st.energy_every.unwrap_or(s.output.energy_every) == 0 {
+        if st.until_steady
+            && s.output.energy_every_time.is_none()
+            && st.energy_every.unwrap_or(s.output.energy_every) == 0
+        {
             return Err(ck.inconsistent(format!(
                 "stage {k} ('{}'): until_steady watches the energy rows: give it energy_every > 0",
                 st.name
