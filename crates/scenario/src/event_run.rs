@@ -54,7 +54,7 @@
 //! soft law's contact time: with everything a soft run has (walls, dumps, samples,
 //! checkpoints). There is no TC model there: a time-driven bed cannot collapse.
 
-use crate::build::{ResolvedStage, lsd_models};
+use crate::build::ResolvedStage;
 use crate::driver::{DriverError, Fresh};
 use crate::output::atomic_write;
 use crate::progress::Progress;
@@ -101,23 +101,11 @@ fn parameters(s: &Scenario, source: &str) -> Result<WaltonParameters, ScenarioEr
     parameters_of_table(&s.contact.parameters, "walton", source)
 }
 
-/// β₀ from the soft `lsd` contact of `[contact]`: the pair table's value at its largest X.
+/// β₀ from the soft `lsd` contact of `[contact]`: the fitted pair table's value at its
+/// largest X ([`crate::registry::fit_operator`], the fit `walton-fitted` runs).
 fn fitted_beta0(s: &Scenario, source: &str) -> Result<f64, ScenarioError> {
-    let laws = lsd_models(s, source)?;
-    let restitution = s.contact.restitution.unwrap_or(0.95);
-    let tables = dem_core::fit::fit_tables(
-        &laws.particle,
-        dem_core::collision::Target::sphere_at_rest(0.5, 1.0),
-        s.contact.mu,
-        s.contact.kappa,
-        restitution,
-        &dem_core::fit::FitOptions::default(),
-    )
-    .map_err(|e| ScenarioError::Inconsistent {
-        source_name: source.into(),
-        message: format!("contact.parameters.beta0 from the lsd contact of [contact]: {e}"),
-    })?;
-    Ok(tables.beta.last().copied().unwrap_or(-1.0))
+    let operator = crate::registry::fit_operator::<Lsd>(&as_lsd(s), source, &FitOptions::default())?;
+    Ok(operator.pair().tables().beta.last().copied().unwrap_or(-1.0))
 }
 
 impl ModelEngine for Walton {
@@ -208,19 +196,18 @@ impl ModelEngine for Walton {
         progress: &mut dyn Progress,
         observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError> {
-        let rule = walton_rule(s, source).map_err(|e| DriverError::Refused(e.to_string()))?;
-        if engine_of(s, source).map_err(|e| DriverError::Refused(e.to_string()))? == Engine::TimeDriven {
-            let laws = self.impulse_laws(s, source, rule).map_err(|e| DriverError::Refused(e.to_string()))?;
+        let refused = |e: ScenarioError| DriverError::Refused(e.to_string());
+        let rule = walton_rule(s, source).map_err(refused)?;
+        if engine_of(s, source).map_err(refused)? == Engine::TimeDriven {
+            let laws = self.impulse_laws(s, source, rule).map_err(refused)?;
             return run_laws(s, source, "walton", laws, s.contact.kappa, fresh, progress, observer);
         }
         refuse_stop_after(fresh, "walton")?;
-        let p = parameters(s, source).map_err(|e| DriverError::Refused(e.to_string()))?;
+        let p = parameters(s, source).map_err(refused)?;
         let (tc, beta0) = (p.tc.unwrap_or(0.0), p.beta0.unwrap_or(-1.0));
         let restitution = s.contact.restitution.unwrap_or(0.95);
         // The stages of the lsd run, whose contact time their dt_over_tc report.
-        let (contact_time, stages) = TimeDriven::<Lsd>::default()
-            .build_stages(&as_lsd(s), source)
-            .map_err(|e| DriverError::Refused(e.to_string()))?;
+        let (contact_time, stages) = TimeDriven::<Lsd>::default().build_stages(&as_lsd(s), source).map_err(refused)?;
         let setup = EventSetup {
             rule,
             collapse_time: tc,

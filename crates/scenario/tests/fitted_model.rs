@@ -9,43 +9,10 @@ use dem_scenario::progress::Quiet;
 use dem_scenario::registry::{Laws, Registry, ScenarioModel, TimeDriven};
 use dem_scenario::run::RunControl;
 use dem_scenario::scenario::{DEFAULT_PRESET, Scenario, ScenarioError, parse_scenario};
-use dem_scenario::validate::Checker;
-use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// A linear spring–dashpot of its own stiffness, `[contact.parameters] stiffness`.
-struct Stiff;
-
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-struct StiffParameters {
-    stiffness: f64,
-}
-
-impl Default for StiffParameters {
-    fn default() -> Self {
-        Self { stiffness: 4.0e8 }
-    }
-}
-
-impl ScenarioModel for Stiff {
-    const NAME: &'static str = "stiff";
-    type Model = dem_contact::LinearSpringDashpot;
-    type Parameters = StiffParameters;
-
-    fn validate(_: &Scenario, p: &StiffParameters, check: &Checker<'_>) -> Result<(), ScenarioError> {
-        check.positive("contact.parameters.stiffness", p.stiffness)
-    }
-
-    fn laws(s: &Scenario, p: &StiffParameters, source: &str) -> Result<Laws<Self::Model>, ScenarioError> {
-        let mut lsd = dem_scenario::build::particle_lsd(s);
-        lsd.normal_stiffness = p.stiffness;
-        let law = lsd
-            .build()
-            .map_err(|e| ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() })?;
-        Laws::uniform(s, source, law)
-    }
-}
+mod support;
+use support::Stiff;
 
 /// A contact that pulls the bodies together once they touch: its collision never ends.
 #[derive(Clone, Debug)]
@@ -136,4 +103,21 @@ fn a_law_whose_collision_never_ends_is_refused_before_anything_is_written() {
     assert!(e.to_string().contains("did not end"), "{e}");
     assert!(e.to_string().contains("contact.model = \"glue\""), "{e}");
     assert!(!out.exists(), "the run directory was created");
+}
+
+/// The wall tables are fitted to the base's law, with `[base]`'s mu, kappa and restitution
+/// where it overrides them, the pair tables to the particles' `[contact]`: each table records
+/// the μ and ê its X was defined with, and restitutes its own e_n.
+#[test]
+fn the_wall_tables_follow_the_base_and_the_pair_tables_the_particles() {
+    let r = registry();
+    let s = load(&r, &["contact.restitution=0.9", "contact.mu=0.5", "base.restitution=0.7", "base.mu=0.2"]).unwrap();
+    let op =
+        dem_scenario::registry::fit_operator::<dem_scenario::registry::Lsd>(&s, "test", &Default::default()).unwrap();
+    let (pair, wall) = (op.pair().tables(), op.wall().tables());
+    assert_eq!((pair.friction, pair.nominal_restitution), (0.5, 0.9));
+    assert_eq!((wall.friction, wall.nominal_restitution), (0.2, 0.7));
+    // A linear spring–dashpot restitutes its target e_n at every speed (to the fit's Δt = t_c/1000).
+    assert!((op.pair().restitution(1.0) - 0.9).abs() < 1e-3, "{}", op.pair().restitution(1.0));
+    assert!((op.wall().restitution(1.0) - 0.7).abs() < 1e-3, "{}", op.wall().restitution(1.0));
 }
