@@ -250,12 +250,14 @@ struct RunArgs {
     /// Continue the run in DIR from its last checkpoint (no FILE, --preset, --set or --out).
     #[arg(long, value_name = "DIR", conflicts_with_all = ["file", "preset", "set", "out", "overwrite", "print_config"])]
     resume: Option<PathBuf>,
-    /// Stop after this many steps in total (counted from the start of the run), writing a
-    /// checkpoint: continue later with --resume (for job time limits).
+    /// Stop after this many steps in total (counted from the start of the run; events for an
+    /// event-driven run), writing a checkpoint: continue later with --resume (for job time
+    /// limits).
     #[arg(long, value_name = "STEPS")]
     stop_after: Option<u64>,
     /// Stop at the first step that reaches this simulated time (tau, counted from the start of
-    /// the run), writing a checkpoint as --stop-after does.
+    /// the run; an event-driven run stops with its clock at it), writing a checkpoint as
+    /// --stop-after does.
     #[arg(long, value_name = "TIME")]
     stop_at_time: Option<f64>,
     /// Stepping threads: 1 or 2 (bit-identical trajectories; steps with in-run collision

@@ -71,6 +71,16 @@ fn a_walton_bed_runs_event_driven_and_its_collisions_obey_the_operator() {
         let (t, z): (f64, f64) = (r[1].parse().unwrap(), r[2].parse().unwrap());
         assert!((z - 0.3 * (std::f64::consts::TAU * f * t).sin()).abs() < 1e-9, "base_z {z} at {t}");
     }
+    // `step` is the soft run's step at the row's time (the dumps' numbering): t / dt, every
+    // energy_every = 4000 steps, so that `dem analyze` can relate rows and frames.
+    let dt = summary["stages"][0]["dt"].as_f64().unwrap();
+    for (k, r) in rows.iter().enumerate() {
+        let (step, t): (u64, f64) = (r[0].parse().unwrap(), r[1].parse().unwrap());
+        assert_eq!(step as f64, (t / dt).round(), "row {k}: step {step} at time {t}");
+        if k > 0 && k + 1 < rows.len() {
+            assert_eq!(step, 4000 * k as u64, "row {k}");
+        }
+    }
 
     let text = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
     let mut lines = text.lines();

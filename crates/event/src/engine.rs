@@ -30,6 +30,10 @@ use crate::queue::{CalendarQueue, MAX_INDEX};
 type Queue = CalendarQueue;
 use dem_contact::{CollisionBody, CollisionOperator};
 use dem_core::{Particle, Vec3, WallFacing, WallMotion};
+use serde::{Deserialize, Serialize};
+
+mod snapshot;
+pub use snapshot::EventState;
 
 /// The smallest gap between two particles at the start, as a fraction of their contact
 /// distance ([`EventError::Touching`]).
@@ -96,6 +100,13 @@ pub enum EventError {
         target: f64,
         /// The engine's time.
         now: f64,
+    },
+    /// A saved state ([`EventState`]) that does not fit the engine's settings or is not
+    /// consistent in itself.
+    #[error("the saved event-driven state cannot be restored: {reason}")]
+    State {
+        /// What is wrong.
+        reason: String,
     },
 }
 
@@ -165,7 +176,7 @@ impl HardPlane {
 /// A body's stored state: its free flight starts at `time`. The fields a pair search reads of
 /// every neighbour (position, velocity, time, radius) fill the record's first cache line (it is
 /// aligned to 64 bytes); the counter, read only when a contact is found, begins the second.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[repr(C, align(64))]
 struct Body {
     position: Vec3,
@@ -198,7 +209,7 @@ struct Body {
 }
 
 /// What an event is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[repr(u8)]
 enum Kind {
     Pair = 0,
@@ -220,7 +231,7 @@ impl Kind {
 
 /// A pair contact a body found: with `partner` at `time`, valid while the partner's counter
 /// is still `partner_counter` (the owner's list is emptied when the owner collides).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 struct PairContact {
     time: f64,
     partner: u32,
@@ -231,7 +242,7 @@ struct PairContact {
 const NONE: u32 = u32::MAX;
 
 /// Counts of what the engine did.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EventCounts {
     /// Particle–particle collisions.
     pub pair_collisions: u64,
@@ -328,64 +339,8 @@ impl<R: CollisionOperator> EventSimulation<R> {
         rule: R,
         collapse_time: f64,
     ) -> Result<Self, EventError> {
-        if !(collapse_time >= 0.0 && collapse_time.is_finite()) {
-            return Err(EventError::OutOfRange { name: "tc", value: collapse_time, allowed: "a finite time >= 0" });
-        }
-        if particles.len() > MAX_INDEX as usize || walls.len() > MAX_INDEX as usize {
-            return Err(EventError::OutOfRange {
-                name: "particles",
-                value: particles.len() as f64,
-                allowed: "at most 2^31 - 1 particles and walls",
-            });
-        }
         let diameter = particles.iter().map(|p| 2.0 * p.radius).fold(0.0, f64::max);
-        let mut cells_per_axis = [1u32; 3];
-        let mut cell_width = Vec3::zeros();
-        for k in 0..3 {
-            let length = domain.lengths[k];
-            if !(length > 0.0 && length.is_finite()) {
-                return Err(EventError::OutOfRange {
-                    name: "box length",
-                    value: length,
-                    allowed: "a finite length > 0",
-                });
-            }
-            let n = if diameter > 0.0 { (length / diameter).floor().min(1.0e6) as u32 } else { 1 };
-            if domain.periodic[k] && n < 3 {
-                return Err(EventError::OutOfRange {
-                    name: "periodic box length",
-                    value: length,
-                    allowed: "at least three largest particle diameters",
-                });
-            }
-            cells_per_axis[k] = n.max(1);
-            cell_width[k] = length / cells_per_axis[k] as f64;
-        }
-        let cell_count = cells_per_axis.iter().map(|&n| n as usize).product();
-        let n = particles.len();
-        let mut sim = Self {
-            bodies: Vec::with_capacity(n),
-            walls,
-            rule,
-            gravity,
-            weightless: gravity == Vec3::zeros(),
-            domain,
-            half_lengths: Vec3::from_fn(
-                |k, _| if domain.periodic[k] { 0.5 * domain.lengths[k] } else { f64::INFINITY },
-            ),
-            cells_per_axis,
-            cell_width,
-            cell_head: vec![NONE; cell_count],
-            cell_next: vec![NONE; n],
-            cell_prev: vec![NONE; n],
-            contacts: vec![Vec::new(); n],
-            earliest_contact: vec![0; n],
-            queue: Queue::new(n),
-            now: 0.0,
-            collapse_time,
-            counts: EventCounts::default(),
-            record: None,
-        };
+        let mut sim = Self::empty(particles.len(), diameter, domain, walls, gravity, rule, collapse_time)?;
         for p in particles {
             let mut position = p.position;
             sim.wrap(&mut position);
@@ -420,6 +375,75 @@ impl<R: CollisionOperator> EventSimulation<R> {
             sim.predict(i);
         }
         Ok(sim)
+    }
+
+    /// The engine with room for `n` bodies of largest diameter `diameter` and none placed:
+    /// the cell grid, the lists and the queue, the settings checked.
+    fn empty(
+        n: usize,
+        diameter: f64,
+        domain: EventBox,
+        walls: Vec<HardPlane>,
+        gravity: Vec3,
+        rule: R,
+        collapse_time: f64,
+    ) -> Result<Self, EventError> {
+        if !(collapse_time >= 0.0 && collapse_time.is_finite()) {
+            return Err(EventError::OutOfRange { name: "tc", value: collapse_time, allowed: "a finite time >= 0" });
+        }
+        if n > MAX_INDEX as usize || walls.len() > MAX_INDEX as usize {
+            return Err(EventError::OutOfRange {
+                name: "particles",
+                value: n as f64,
+                allowed: "at most 2^31 - 1 particles and walls",
+            });
+        }
+        let mut cells_per_axis = [1u32; 3];
+        let mut cell_width = Vec3::zeros();
+        for k in 0..3 {
+            let length = domain.lengths[k];
+            if !(length > 0.0 && length.is_finite()) {
+                return Err(EventError::OutOfRange {
+                    name: "box length",
+                    value: length,
+                    allowed: "a finite length > 0",
+                });
+            }
+            let n = if diameter > 0.0 { (length / diameter).floor().min(1.0e6) as u32 } else { 1 };
+            if domain.periodic[k] && n < 3 {
+                return Err(EventError::OutOfRange {
+                    name: "periodic box length",
+                    value: length,
+                    allowed: "at least three largest particle diameters",
+                });
+            }
+            cells_per_axis[k] = n.max(1);
+            cell_width[k] = length / cells_per_axis[k] as f64;
+        }
+        let cell_count = cells_per_axis.iter().map(|&n| n as usize).product();
+        Ok(Self {
+            bodies: Vec::with_capacity(n),
+            walls,
+            rule,
+            gravity,
+            weightless: gravity == Vec3::zeros(),
+            domain,
+            half_lengths: Vec3::from_fn(
+                |k, _| if domain.periodic[k] { 0.5 * domain.lengths[k] } else { f64::INFINITY },
+            ),
+            cells_per_axis,
+            cell_width,
+            cell_head: vec![NONE; cell_count],
+            cell_next: vec![NONE; n],
+            cell_prev: vec![NONE; n],
+            contacts: vec![Vec::new(); n],
+            earliest_contact: vec![0; n],
+            queue: Queue::new(n),
+            now: 0.0,
+            collapse_time,
+            counts: EventCounts::default(),
+            record: None,
+        })
     }
 
     /// Keeps a record of every collision from now on ([`EventSimulation::take_collisions`]).
@@ -481,6 +505,28 @@ impl<R: CollisionOperator> EventSimulation<R> {
         }
         self.now = t_end;
         Ok(())
+    }
+
+    /// Processes events up to time `t_end` while fewer than `event_limit` events in all
+    /// ([`EventCounts::events`]) have run. Returns `true` when it reached `t_end` (the clock is
+    /// then `t_end`), `false` when it stopped at the limit (the clock at the last event run,
+    /// the next event not yet popped). Stopping here and going on with [`Self::run_until`]
+    /// runs the same events as one call of it: a stop changes nothing of the trajectory.
+    pub fn run_until_or_after(&mut self, t_end: f64, event_limit: u64) -> Result<bool, EventError> {
+        if t_end < self.now {
+            return Err(EventError::Backwards { target: t_end, now: self.now });
+        }
+        while let Some(slot) = self.queue.top() {
+            if slot.time > t_end {
+                break;
+            }
+            if self.counts.events() >= event_limit {
+                return Ok(false);
+            }
+            self.process(slot.owner(), slot.time, Kind::from_code(slot.kind()), slot.second() as usize);
+        }
+        self.now = t_end;
+        Ok(true)
     }
 
     /// Processes the next `n` valid events (stale ones are skipped and not counted); returns

@@ -28,5 +28,5 @@ pub mod flight;
 mod queue;
 pub mod start;
 
-pub use engine::{CollisionRecord, EventBox, EventCounts, EventError, EventSimulation, HardPlane};
+pub use engine::{CollisionRecord, EventBox, EventCounts, EventError, EventSimulation, EventState, HardPlane};
 pub use start::{fcc_gas, lattice_gas};

@@ -149,11 +149,10 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     hash
 }
 
-/// The bytes of a checkpoint file for `head` and `state`.
-pub fn encode<H: Serialize, B: Serialize, W: Serialize>(
-    head: &CheckpointHead,
-    state: &SimulationState<H, B, W>,
-) -> Result<Vec<u8>, OutputError> {
+/// The bytes of a checkpoint file for `head` and `state`: the soft engine's
+/// [`SimulationState`], or the event-driven engine's state and position
+/// (`crate::event_run`), which the head's `model` names.
+pub fn encode<S: Serialize>(head: &CheckpointHead, state: &S) -> Result<Vec<u8>, OutputError> {
     let mut payload = postcard::to_stdvec(head).map_err(|e| OutputError::Invalid(format!("checkpoint head: {e}")))?;
     payload.extend(postcard::to_stdvec(state).map_err(|e| OutputError::Invalid(format!("checkpoint state: {e}")))?);
     let mut bytes = Vec::with_capacity(HEADER_LEN + payload.len());
@@ -211,11 +210,15 @@ pub fn decode<H: DeserializeOwned, B: DeserializeOwned, W: DeserializeOwned>(
     bytes: &[u8],
     path: &Path,
 ) -> Result<(CheckpointHead, SimulationState<H, B, W>), CheckpointError> {
+    decode_as(bytes, path)
+}
+
+/// Reads the head and a state of type `S` (what [`encode`] wrote).
+pub fn decode_as<S: DeserializeOwned>(bytes: &[u8], path: &Path) -> Result<(CheckpointHead, S), CheckpointError> {
     let invalid = |reason: String| CheckpointError::Invalid { path: path.to_path_buf(), reason };
     let data = payload(bytes, path)?;
     let (head, rest) = postcard::take_from_bytes::<CheckpointHead>(data).map_err(|e| invalid(format!("head: {e}")))?;
-    let (state, rest) =
-        postcard::take_from_bytes::<SimulationState<H, B, W>>(rest).map_err(|e| invalid(format!("state: {e}")))?;
+    let (state, rest) = postcard::take_from_bytes::<S>(rest).map_err(|e| invalid(format!("state: {e}")))?;
     if !rest.is_empty() {
         return Err(invalid(format!("{} bytes after the state", rest.len())));
     }

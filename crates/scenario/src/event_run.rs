@@ -41,13 +41,18 @@
 //! them, a base (its sinusoid or a built-in motion) and a smooth elastic lid, the periodic box;
 //! each stage lasts as long in time as the `lsd` run's (its steps × dt), energy rows at the
 //! same times as that run's (every `energy_every` × dt), `energy.csv` with the soft run's
-//! columns (`step` counts events; `contacts` and `wall_contacts` are 0: hard spheres have no
+//! columns (`step` the soft run's step at the row's time, as in the dumps; `contacts` and `wall_contacts` are 0: hard spheres have no
 //! lasting contacts), `collisions.csv` with `time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,
 //! e_n_measured,regime,tc` when `analysis.collisions` is on, and `summary.json`, dumps at the soft run's dump steps (copies of the particles advanced to
 //! those instants), in-situ profiles and distributions sampled likewise (stresses kinetic
-//! only), collisions and samples in the analysed stages. Not yet:
-//! `[[walls]]`, checkpoints and `--resume`, `--stop-after` (refused
-//! with a message, before anything is written) event-driven.
+//! only), collisions and samples in the analysed stages. Checkpoints (`checkpoint.bin`, as
+//! the soft engine writes them: at the start, every `checkpoint.every_steps` *events* or
+//! `checkpoint.every_minutes`, at a stop and at the end) hold the engine's whole state
+//! ([`EventState`]: each body's local time, flight, counter and predicted events, the cell
+//! lists; the queue is rebuilt from them) and the instant reached; `--stop-after N` stops after
+//! N events, `--stop-at-time T` with the clock at T, a signal between events; `--resume`
+//! continues to the same bytes as a run never stopped (`crates/cli/tests/event_restart.rs`).
+//! Not yet: `[[walls]]` (refused with a message, before anything is written).
 //!
 //! `contact.engine = "time-driven"` runs either model in the soft engine instead, the operator
 //! as a contact law ([`ImpulseLaw`], velocity Verlet only; docs/physics.md §10) timed by the
@@ -55,26 +60,29 @@
 //! checkpoints). There is no TC model there: a time-driven bed cannot collapse.
 
 use crate::build::ResolvedStage;
+use crate::checkpoint::{
+    CHECKPOINT_FILE, CheckpointHead, PREVIOUS_CHECKPOINT_FILE, RunPosition, decode_as, encode, write_rotating,
+};
 use crate::driver::{DriverError, Fresh};
-use crate::output::atomic_write;
+use crate::output::{EnergyLog, OutputError, atomic_write};
 use crate::progress::Progress;
 use crate::registry::{
     Laws, Lsd, ModelEngine, RunObserver, ScenarioModel, TimeDriven, parameters_of_table, resume_laws, run_laws,
     write_parameters,
 };
-use crate::run::{ENERGY_HEADER, RunControl, RunSummary, StageSummary};
-use crate::rundir::prepare_fresh;
+use crate::run::{ENERGY_HEADER, RunControl, RunError, RunSummary, StageSummary};
+use crate::rundir::{DirWatch, RunIdentity, prepare_fresh};
 use crate::scenario::{Scenario, ScenarioError};
+use crate::signals::StopRequest;
 use crate::validate::Checker;
 use dem_analysis::EnergySample;
 use dem_analysis::profiles::BaseState;
 use dem_contact::{CollisionOperator, CollisionQuantities, FittedOperator, FittedTables, ImpulseLaw, WaltonOperator};
 use dem_core::fit::FitOptions;
 use dem_core::{WallFacing, WallMotion};
-use dem_event::{EventBox, EventSimulation, HardPlane};
+use dem_event::{EventBox, EventSimulation, EventState, HardPlane};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::Path;
 
 /// The header of the event-driven `collisions.csv` (issue contract).
@@ -202,23 +210,17 @@ impl ModelEngine for Walton {
             let laws = self.impulse_laws(s, source, rule).map_err(refused)?;
             return run_laws(s, source, "walton", laws, s.contact.kappa, fresh, progress, observer);
         }
-        refuse_stop_after(fresh, "walton")?;
-        let p = parameters(s, source).map_err(refused)?;
-        let (tc, beta0) = (p.tc.unwrap_or(0.0), p.beta0.unwrap_or(-1.0));
-        let restitution = s.contact.restitution.unwrap_or(0.95);
-        // The stages of the lsd run, whose contact time their dt_over_tc report.
-        let (contact_time, stages) = TimeDriven::<Lsd>::default().build_stages(&as_lsd(s), source).map_err(refused)?;
-        let setup = EventSetup {
-            rule,
-            collapse_time: tc,
-            contact_time,
-            stages,
-            restitution,
-            kappa: s.contact.kappa,
-            label: format!("walton (e_n {restitution}, beta0 {beta0}, mu {}, TC tc = {tc:e})", s.contact.mu),
-            extra: serde_json::Map::new(),
-        };
-        run_event_driven(s, source, fresh, progress, setup)
+        let setup = self.event_setup(s, source, rule).map_err(refused)?;
+        drive(
+            s,
+            source,
+            &fresh.out,
+            setup,
+            Start::Fresh { overwrite: fresh.overwrite },
+            &fresh.control,
+            progress,
+            |_| Ok(()),
+        )
     }
 
     fn resume(
@@ -232,10 +234,13 @@ impl ModelEngine for Walton {
         observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError> {
         let refused = |e: ScenarioError| DriverError::Refused(e.to_string());
+        let rule = walton_rule(s, source).map_err(refused)?;
         if engine_of(s, source).map_err(refused)? != Engine::TimeDriven {
-            return Err(refuse_resume(dir, "walton"));
+            let start = resume_start(checkpoint)?;
+            let setup = self.event_setup(s, source, rule).map_err(refused)?;
+            return drive(s, source, dir, setup, start, control, progress, |_| Ok(()));
         }
-        let laws = self.impulse_laws(s, source, walton_rule(s, source).map_err(refused)?).map_err(refused)?;
+        let laws = self.impulse_laws(s, source, rule).map_err(refused)?;
         resume_laws(s, source, "walton", laws, s.contact.kappa, dir, checkpoint, control, progress, observer)
     }
 }
@@ -262,6 +267,31 @@ fn impulse_laws_of<O: CollisionOperator + Clone + std::fmt::Debug + Send + Sync>
 }
 
 impl Walton {
+    /// The event-driven run of `rule`: the TC time `tc`, the stages of the `lsd` run.
+    fn event_setup(
+        &self,
+        s: &Scenario,
+        source: &str,
+        rule: WaltonOperator,
+    ) -> Result<EventSetup<WaltonOperator>, ScenarioError> {
+        let p = parameters(s, source)?;
+        let (tc, beta0) = (p.tc.unwrap_or(0.0), p.beta0.unwrap_or(-1.0));
+        let restitution = s.contact.restitution.unwrap_or(0.95);
+        // The stages of the lsd run, whose contact time their dt_over_tc report.
+        let (contact_time, stages) = TimeDriven::<Lsd>::default().build_stages(&as_lsd(s), source)?;
+        Ok(EventSetup {
+            model: "walton",
+            rule,
+            collapse_time: tc,
+            contact_time,
+            stages,
+            restitution,
+            kappa: s.contact.kappa,
+            label: format!("walton (e_n {restitution}, beta0 {beta0}, mu {}, TC tc = {tc:e})", s.contact.mu),
+            extra: serde_json::Map::new(),
+        })
+    }
+
     /// The time-driven laws: `rule` as an impulse law timed by the `lsd` contact time.
     fn impulse_laws(
         &self,
@@ -319,21 +349,11 @@ fn event_driven_limits(s: &Scenario, check: &Checker<'_>, model: &str) -> Result
     Ok(())
 }
 
-/// `--stop-after` and `--resume` are the soft engine's for now.
-fn refuse_stop_after(fresh: &Fresh, model: &str) -> Result<(), DriverError> {
-    if fresh.control.stop_after.is_some() || fresh.control.stop_at_time.is_some() {
-        return Err(DriverError::Refused(format!(
-            "--stop-after and --stop-at-time stop a run with a checkpoint to resume from; contact.model = \"{model}\" runs event-driven, which writes no checkpoints yet (contact.engine = \"time-driven\" does)"
-        )));
-    }
-    Ok(())
-}
-
-fn refuse_resume(dir: &Path, model: &str) -> DriverError {
-    DriverError::Refused(format!(
-        "{}: contact.model = \"{model}\" runs event-driven, which writes no checkpoints yet: nothing to resume",
-        dir.display()
-    ))
+/// The start of an event-driven run resumed from `checkpoint` (its bytes and file).
+fn resume_start(checkpoint: (&[u8], &Path)) -> Result<Start, DriverError> {
+    let (head, payload) = decode_as::<EventCheckpoint>(checkpoint.0, checkpoint.1)
+        .map_err(|e| DriverError::Refused(format!("{e} (an event-driven run's checkpoint was expected)")))?;
+    Ok(Start::Resume { head: Box::new(head), checkpoint: Box::new(payload) })
 }
 
 /// The name of the fitted tables' file in a run directory.
@@ -431,6 +451,41 @@ impl WaltonFitted {
             mass: s.particles.density * std::f64::consts::PI * d.powi(3) / 6.0,
             ..FitOptions::default()
         }
+    }
+
+    /// The event-driven run of the fitted operator `rule` (tables `record`, read from the run
+    /// directory if `reused`): the soft law's contact time as the TC time, its stages.
+    fn event_setup(
+        &self,
+        s: &Scenario,
+        source: &str,
+        rule: FittedOperator,
+        record: &FittedRecord,
+        reused: bool,
+    ) -> Result<EventSetup<FittedOperator>, ScenarioError> {
+        let (contact_time, stages) = self.build_stages(s, source)?;
+        let restitution = s.contact.restitution.unwrap_or(1.0);
+        let beta_max_x = record.pair.beta.last().copied().unwrap_or(-1.0);
+        let mut extra = serde_json::Map::new();
+        extra.insert("fit_model".into(), Self::fit_model_name(s).into());
+        extra.insert("fitted_operator".into(), FITTED_OPERATOR_FILE.into());
+        extra.insert("fit_reused".into(), reused.into());
+        Ok(EventSetup {
+            model: Self::NAME,
+            rule,
+            collapse_time: contact_time,
+            contact_time,
+            stages,
+            restitution,
+            kappa: self.stiffness_ratio(s),
+            label: format!(
+                "walton-fitted to {} (pair beta {beta_max_x:.4} at X = {:.0}; TC tc = {contact_time:e}; tables {})",
+                Self::fit_model_name(s),
+                record.pair.x.last().copied().unwrap_or(f64::NAN),
+                if reused { "read from the run directory" } else { "fitted now" }
+            ),
+            extra,
+        })
     }
 
     /// The fitted operator of `s` and its tables' record: read from `cached` (the
@@ -582,36 +637,15 @@ impl ModelEngine for WaltonFitted {
             }
             return summary;
         }
-        refuse_stop_after(fresh, Self::NAME)?;
-        let (contact_time, stages) = self.build_stages(s, source).map_err(refused)?;
-        let restitution = s.contact.restitution.unwrap_or(1.0);
-        let beta_max_x = record.pair.beta.last().copied().unwrap_or(-1.0);
-        let mut extra = serde_json::Map::new();
-        extra.insert("fit_model".into(), Self::fit_model_name(s).into());
-        extra.insert("fitted_operator".into(), FITTED_OPERATOR_FILE.into());
-        extra.insert("fit_reused".into(), reused.into());
-        let setup = EventSetup {
-            rule,
-            collapse_time: contact_time,
-            contact_time,
-            stages,
-            restitution,
-            kappa: self.stiffness_ratio(s),
-            label: format!(
-                "walton-fitted to {} (pair beta {beta_max_x:.4} at X = {:.0}; TC tc = {contact_time:e}; tables {})",
-                Self::fit_model_name(s),
-                record.pair.x.last().copied().unwrap_or(f64::NAN),
-                if reused { "read from the run directory" } else { "fitted now" }
-            ),
-            extra,
-        };
-        run_event_driven_with(s, source, fresh, progress, setup, |out| {
+        let setup = self.event_setup(s, source, rule, &record, reused).map_err(refused)?;
+        let start = Start::Fresh { overwrite: fresh.overwrite };
+        drive(s, source, &fresh.out, setup, start, &fresh.control, progress, |out| {
             atomic_write(&out.join(FITTED_OPERATOR_FILE), record_json.as_bytes())
         })
     }
 
-    /// Time-driven runs resume with the tables of the run directory's `fitted-operator.json`
-    /// (fitted again if it is missing or for another parameter set).
+    /// Runs resume with the tables of the run directory's `fitted-operator.json` (fitted
+    /// again, to the same bits, if it is missing or for another parameter set).
     fn resume(
         &self,
         s: &Scenario,
@@ -623,11 +657,16 @@ impl ModelEngine for WaltonFitted {
         observer: Option<&mut dyn RunObserver>,
     ) -> Result<RunSummary, DriverError> {
         let refused = |e: ScenarioError| DriverError::Refused(e.to_string());
-        if engine_of(s, source).map_err(refused)? != Engine::TimeDriven {
-            return Err(refuse_resume(dir, Self::NAME));
-        }
         let cached = std::fs::read(dir.join(FITTED_OPERATOR_FILE)).ok();
-        let (rule, _, _) = self.operator(s, source, cached.as_deref()).map_err(refused)?;
+        let (rule, record, reused) = self.operator(s, source, cached.as_deref()).map_err(refused)?;
+        if engine_of(s, source).map_err(refused)? != Engine::TimeDriven {
+            let start = resume_start(checkpoint)?;
+            let record_json = serde_json::to_string_pretty(&record).map_err(|e| DriverError::Refused(e.to_string()))?;
+            let setup = self.event_setup(s, source, rule, &record, reused).map_err(refused)?;
+            return drive(s, source, dir, setup, start, control, progress, |out| {
+                atomic_write(&out.join(FITTED_OPERATOR_FILE), record_json.as_bytes())
+            });
+        }
         let laws = impulse_laws_of(s, source, rule, self.contact_time(s, source).map_err(refused)?).map_err(refused)?;
         resume_laws(s, source, Self::NAME, laws, self.stiffness_ratio(s), dir, checkpoint, control, progress, observer)
     }
@@ -646,6 +685,8 @@ impl ModelEngine for WaltonFitted {
 /// time, the stages (from the soft run whose times it keeps) and the collision analysis'
 /// constants.
 struct EventSetup<R> {
+    /// The registered model's name (the checkpoints').
+    model: &'static str,
     rule: R,
     /// The TC model's time (the summary's `contact_time`).
     collapse_time: f64,
@@ -711,6 +752,39 @@ pub struct EventBed<R> {
     pub velocity_scale: f64,
 }
 
+/// The settings of a scenario's event-driven engine (what a restored state needs again) and
+/// the particles of its start.
+struct BedFrame {
+    particles: Vec<dem_core::Particle>,
+    domain: EventBox,
+    walls: Vec<HardPlane>,
+    gravity: dem_core::Vec3,
+    velocity_scale: f64,
+}
+
+fn bed_frame(s: &Scenario, source: &str) -> Result<BedFrame, ScenarioError> {
+    // The placement of the soft run (it does not depend on the law).
+    let soft = as_lsd(s);
+    let built = crate::registry::build_model::<Lsd, dem_integrators::VelocityVerlet>(
+        &soft,
+        source,
+        dem_integrators::VelocityVerlet,
+    )?;
+    let base_motion = s.base_wall_motion();
+    let walls = vec![
+        HardPlane { name: "base".into(), height: s.base.height, facing: WallFacing::Up, motion: base_motion.clone() },
+        HardPlane { name: "lid".into(), height: s.lid.height, facing: WallFacing::Down, motion: WallMotion::Fixed },
+    ];
+    let domain = EventBox::bed(s.domain.lx, s.domain.ly, s.base.height - base_motion.peak_displacement(), s.lid.height);
+    Ok(BedFrame {
+        particles: built.simulation.particles().to_vec(),
+        domain,
+        walls,
+        gravity: built.simulation.gravity(),
+        velocity_scale: built.velocity_scale,
+    })
+}
+
 /// The bed of `s` with collision rule `rule` and TC time `collapse_time` (τ; 0: no TC).
 /// Refuses a start where spheres touch or overlap (hard spheres need a gap).
 pub fn event_bed<R: CollisionOperator>(
@@ -719,23 +793,11 @@ pub fn event_bed<R: CollisionOperator>(
     rule: R,
     collapse_time: f64,
 ) -> Result<EventBed<R>, ScenarioError> {
-    // The placement of the soft run (it does not depend on the law).
-    let soft = as_lsd(s);
-    let built = crate::registry::build_model::<Lsd, dem_integrators::VelocityVerlet>(
-        &soft,
-        source,
-        dem_integrators::VelocityVerlet,
-    )?;
-    let particles = built.simulation.particles().to_vec();
-    let base_motion = s.base_wall_motion();
-    let walls = vec![
-        HardPlane { name: "base".into(), height: s.base.height, facing: WallFacing::Up, motion: base_motion.clone() },
-        HardPlane { name: "lid".into(), height: s.lid.height, facing: WallFacing::Down, motion: WallMotion::Fixed },
-    ];
-    let domain = EventBox::bed(s.domain.lx, s.domain.ly, s.base.height - base_motion.peak_displacement(), s.lid.height);
-    let simulation = EventSimulation::new(&particles, domain, walls, built.simulation.gravity(), rule, collapse_time)
-        .map_err(|e| ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() })?;
-    Ok(EventBed { simulation, velocity_scale: built.velocity_scale })
+    let frame = bed_frame(s, source)?;
+    let simulation =
+        EventSimulation::new(&frame.particles, frame.domain, frame.walls, frame.gravity, rule, collapse_time)
+            .map_err(|e| ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() })?;
+    Ok(EventBed { simulation, velocity_scale: frame.velocity_scale })
 }
 
 impl WaltonFitted {
@@ -758,70 +820,299 @@ fn as_lsd(s: &Scenario) -> Scenario {
     soft
 }
 
-fn run_event_driven<R: CollisionOperator>(
-    s: &Scenario,
-    source: &str,
-    fresh: &Fresh,
-    progress: &mut dyn Progress,
-    setup: EventSetup<R>,
-) -> Result<RunSummary, DriverError> {
-    run_event_driven_with(s, source, fresh, progress, setup, |_| Ok(()))
+/// Where an event-driven run stood at a checkpoint, besides the head's [`RunPosition`].
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+struct EventPosition {
+    /// Instants ([`stage_marks`]) of the stage in progress already done.
+    marks_done: usize,
+    /// The soft run's step of the last dump written at an instant (for `output.dump_final`).
+    last_dump: Option<u64>,
+    /// The `step` of the last energy row written.
+    last_row_step: u64,
 }
 
-/// Runs the bed event-driven with `setup`; `write_inputs` writes the run's own input files
-/// into the prepared run directory (before the run).
-fn run_event_driven_with<R: CollisionOperator>(
+/// What an event-driven checkpoint holds after its head: the position and the engine's state.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct EventCheckpoint {
+    position: EventPosition,
+    state: EventState,
+}
+
+/// How an event-driven run starts: afresh into a directory to prepare, or from a checkpoint of
+/// the (locked) run directory.
+enum Start {
+    Fresh { overwrite: bool },
+    Resume { head: Box<CheckpointHead>, checkpoint: Box<EventCheckpoint> },
+}
+
+/// The instants of stage `stage` (number `k`, starting at `t_stage`): (time, the soft run's
+/// step there if it is one, whether an energy row is due), in time order, each once. Energy
+/// rows at every `output.energy_every_time` from the stage's start, or at the soft run's every
+/// `energy_every` steps; always at the stage's end; dumps and samples (every `sample_every`
+/// steps) at the soft run's steps.
+fn stage_marks(
+    s: &Scenario,
+    k: usize,
+    stage: &ResolvedStage,
+    t_stage: f64,
+    sample_every: u64,
+) -> Vec<(f64, Option<u64>, bool)> {
+    let at_step = |steps: u64| t_stage + steps as f64 * stage.dt;
+    let stage_end = at_step(stage.steps);
+    let mut marks: Vec<(f64, Option<u64>, bool)> = vec![(stage_end, Some(stage.steps), true)];
+    match s.output.energy_every_time.filter(|_| s.stages[k].energy_every.is_none()) {
+        Some(interval) => {
+            marks.extend(
+                (1..).map(|j| t_stage + j as f64 * interval).take_while(|&t| t < stage_end).map(|t| (t, None, true)),
+            );
+        }
+        None => {
+            let every = if stage.energy_every > 0 { stage.energy_every } else { stage.steps.max(1) };
+            marks.extend((1..=stage.steps / every).map(|j| (at_step(j * every), Some(j * every), true)));
+        }
+    }
+    for every in [stage.dump_every, sample_every] {
+        if let Some(count) = stage.steps.checked_div(every) {
+            marks.extend((1..=count).map(|j| (at_step(j * every), Some(j * every), false)));
+        }
+    }
+    marks.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // One instant once: an energy row if any mark there asks for one.
+    marks.dedup_by(|later, earlier| {
+        let same = later.0 == earlier.0;
+        if same {
+            earlier.1 = earlier.1.or(later.1);
+            earlier.2 |= later.2;
+        }
+        same
+    });
+    marks
+}
+
+/// The constants of the collision rows.
+struct CollisionColumns<'a> {
+    kappa: f64,
+    mu: f64,
+    restitution: f64,
+    wall_names: &'a [String],
+}
+
+/// The rows of `collisions.csv` for the collisions `sim` recorded since they were last taken.
+fn collision_rows<R: CollisionOperator>(sim: &mut EventSimulation<R>, columns: &CollisionColumns<'_>) -> String {
+    let mut lines = String::new();
+    for c in sim.take_collisions() {
+        let q = CollisionQuantities::measure(
+            (&c.before.0, &c.before.1),
+            (&c.after.0, &c.after.1),
+            &c.normal,
+            columns.kappa,
+            columns.mu,
+            columns.restitution,
+        );
+        let j = match c.second {
+            Some(id) => id.to_string(),
+            None => columns.wall_names.get(c.wall).cloned().unwrap_or_default(),
+        };
+        let regime = if c.tc {
+            "tc"
+        } else if c.sticking {
+            "sticking"
+        } else {
+            "sliding"
+        };
+        let _ = writeln!(
+            lines,
+            "{},{},{j},true,{},{},{},{},{},{},{},{},{regime},{}",
+            c.time, c.first, q.v_n, q.v_s, q.v_s_post, q.beta, q.psi1, q.psi2, q.x, q.e_n_measured, c.tc
+        );
+    }
+    lines
+}
+
+/// The run's CSV series and what every checkpoint records besides the state.
+struct EventOutputs<'a> {
+    out: &'a Path,
+    energy: EnergyLog,
+    collisions: Option<EnergyLog>,
+    columns: CollisionColumns<'a>,
+    identity: RunIdentity,
+    scenario_text: String,
+    model: &'static str,
+    integrator: &'static str,
+}
+
+impl EventOutputs<'_> {
+    /// Writes the collisions recorded so far to `collisions.csv`.
+    fn drain<R: CollisionOperator>(&mut self, sim: &mut EventSimulation<R>) -> Result<(), OutputError> {
+        if let Some(log) = self.collisions.as_mut() {
+            let rows = collision_rows(sim, &self.columns);
+            if !rows.is_empty() {
+                log.append(&rows)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the checkpoint `name` of `sim` at `position` (the series flushed first, so that
+    /// the byte counts it records hold exactly the rows up to it).
+    fn checkpoint<R: CollisionOperator>(
+        &mut self,
+        sim: &mut EventSimulation<R>,
+        mut position: RunPosition,
+        event_position: EventPosition,
+        sampler: &Option<dem_analysis::insitu::Sampler>,
+        name: &str,
+    ) -> Result<(), OutputError> {
+        self.drain(sim)?;
+        self.energy.flush()?;
+        if let Some(log) = self.collisions.as_mut() {
+            log.flush()?;
+        }
+        position.energy_bytes = self.energy.bytes();
+        position.collisions_bytes = self.collisions.as_ref().map_or(0, EnergyLog::bytes);
+        let head = CheckpointHead {
+            dem_version: env!("CARGO_PKG_VERSION").into(),
+            identity: self.identity.clone(),
+            threads: 1,
+            model: self.model.into(),
+            integrator: self.integrator.into(),
+            scenario: self.scenario_text.clone(),
+            position,
+            tracker: None,
+            sampler: sampler.clone(),
+        };
+        let payload = EventCheckpoint { position: event_position, state: sim.state() };
+        let bytes = encode(&head, &payload)?;
+        let previous = (name == CHECKPOINT_FILE).then_some(PREVIOUS_CHECKPOINT_FILE);
+        write_rotating(self.out, name, previous, &bytes)
+    }
+}
+
+/// Events between two looks at the stop request, the directory and the checkpoint clock
+/// (about a tenth of a second of the bed's events).
+const POLL_EVENTS: u64 = 100_000;
+
+/// Runs (or resumes, `start`) the bed of `s` event-driven with `setup` into `out`, stopping
+/// with a checkpoint as `control` says (`stop_after` counts events; `stop_at_time` stops with
+/// the clock at that time; a stop request between events); `write_inputs` writes the run's own
+/// input files into the run directory before the run.
+///
+/// Checkpoints, at the start, every `checkpoint.every_steps` events or
+/// `checkpoint.every_minutes` minutes, at a stop and at the end, hold the engine's state
+/// ([`EventState`]), the instant reached and the series' lengths: a resumed run writes the
+/// same bytes as one never stopped. Dumps, energy rows and samples read copies of the
+/// particles, so neither they nor the checkpoints change the trajectory.
+#[allow(clippy::too_many_arguments)]
+fn drive<R: CollisionOperator>(
     s: &Scenario,
     source: &str,
-    fresh: &Fresh,
-    progress: &mut dyn Progress,
+    out: &Path,
     setup: EventSetup<R>,
-    write_inputs: impl FnOnce(&Path) -> Result<(), crate::output::OutputError>,
+    start: Start,
+    control: &RunControl,
+    progress: &mut dyn Progress,
+    write_inputs: impl FnOnce(&Path) -> Result<(), OutputError>,
 ) -> Result<RunSummary, DriverError> {
     let refused = |e: String| DriverError::Refused(e);
-    let EventSetup { rule, collapse_time: tc, contact_time, stages, restitution, kappa, label, extra } = setup;
-    let EventBed { mut simulation, velocity_scale } =
-        event_bed(s, source, rule, tc).map_err(|e| refused(e.to_string()))?;
-    let sim = &mut simulation;
-    let particles = sim.particles_at(0.0);
-    let base_motion = s.base_wall_motion();
+    let failed = |e: OutputError| DriverError::Failed { source: RunError::Output(e), out: out.to_path_buf() };
+    let EventSetup { model, rule, collapse_time: tc, contact_time, stages, restitution, kappa, label, extra } = setup;
+    let frame = bed_frame(s, source).map_err(|e| refused(e.to_string()))?;
+    let n_particles = frame.particles.len();
+    let wall_names: Vec<String> = frame.walls.iter().map(|w| w.name.clone()).collect();
+    let u = frame.velocity_scale;
     let collisions = s.analysis.collisions;
     // Collisions and in-situ samples in the analysed stages (`analysis.stages`, default the
     // last), as in the soft engine.
     let analysed = crate::run::analysed_stages(&stages, s);
-    let mut sampler = (s.analysis.sample_every > 0)
-        .then(|| crate::run::new_sampler(s, &stages, &analysed, velocity_scale, (s.domain.lx, s.domain.ly)));
+    let scenario_text = s.to_string();
+    let energy_path = out.join("energy.csv");
+    let collisions_path = out.join("collisions.csv");
+    let resumed = matches!(start, Start::Resume { .. });
+    let (mut sim, mut sampler, first, mut event_position, wall_before, _lock, identity, energy, collision_log) =
+        match start {
+            Start::Fresh { overwrite } => {
+                let sim = EventSimulation::new(&frame.particles, frame.domain, frame.walls, frame.gravity, rule, tc)
+                    .map_err(|e| {
+                        refused(
+                            ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() }
+                                .to_string(),
+                        )
+                    })?;
+                let sampler = (s.analysis.sample_every > 0)
+                    .then(|| crate::run::new_sampler(s, &stages, &analysed, u, (s.domain.lx, s.domain.ly)));
+                let lock = prepare_fresh(out, overwrite).map_err(refused)?;
+                atomic_write(&out.join("scenario.toml"), scenario_text.as_bytes())
+                    .map_err(|e| refused(e.to_string()))?;
+                write_inputs(out).map_err(|e| refused(e.to_string()))?;
+                let identity = RunIdentity::new(&scenario_text);
+                identity.write(out).map_err(|e| refused(e.to_string()))?;
+                let energy = EnergyLog::create_with_header(&energy_path, ENERGY_HEADER).map_err(failed)?;
+                let log = collisions
+                    .then(|| EnergyLog::create_with_header(&collisions_path, EVENT_COLLISIONS_HEADER))
+                    .transpose()
+                    .map_err(failed)?;
+                (sim, sampler, (0, 0), EventPosition::default(), 0.0, Some(lock), identity, energy, log)
+            }
+            Start::Resume { head, checkpoint } => {
+                let EventCheckpoint { position, state } = *checkpoint;
+                let sim = EventSimulation::from_state(state, frame.domain, frame.walls, frame.gravity, rule, tc)
+                    .map_err(|e| refused(format!("{}: {e}", out.join(CHECKPOINT_FILE).display())))?;
+                let sampler = match (s.analysis.sample_every > 0, head.sampler) {
+                    (true, Some(sampler)) => Some(sampler),
+                    (false, _) => None,
+                    (true, None) => {
+                        return Err(refused(format!(
+                            "{}: the checkpoint holds no in-situ samples, but the scenario samples (analysis.sample_every = {})",
+                            out.display(),
+                            s.analysis.sample_every
+                        )));
+                    }
+                };
+                write_inputs(out).map_err(|e| refused(e.to_string()))?;
+                let identity = RunIdentity::read(out).map_err(refused)?;
+                let energy = EnergyLog::open_at(&energy_path, head.position.energy_bytes).map_err(failed)?;
+                let log = collisions
+                    .then(|| EnergyLog::open_at(&collisions_path, head.position.collisions_bytes))
+                    .transpose()
+                    .map_err(failed)?;
+                let first = (head.position.stage, position.marks_done);
+                (sim, sampler, first, position, head.position.wall_s, None, identity, energy, log)
+            }
+        };
+    let watch = DirWatch::new(out).map_err(failed)?;
+    let mut outputs = EventOutputs {
+        out,
+        energy,
+        collisions: collision_log,
+        columns: CollisionColumns { kappa, mu: s.contact.mu, restitution, wall_names: &wall_names },
+        identity,
+        scenario_text,
+        model,
+        integrator: s.integrator.scheme.name(),
+    };
+    let base_motion = s.base_wall_motion();
     let (frequency, phase_offset) = s.base_phase_reference();
-
-    let out = fresh.out.as_path();
-    let _lock = prepare_fresh(out, fresh.overwrite).map_err(refused)?;
-    atomic_write(&out.join("scenario.toml"), s.to_string().as_bytes()).map_err(|e| refused(e.to_string()))?;
-    write_inputs(out).map_err(|e| refused(e.to_string()))?;
-    let total_time: f64 = stages.iter().map(|st| st.steps as f64 * st.dt).sum();
+    // Each stage's origin in time and in the soft run's steps, summed in order (the times of
+    // its instants are computed from these, on every start alike).
+    let mut origins = Vec::with_capacity(stages.len());
+    let (mut t_end, mut total_steps) = (0.0f64, 0u64);
+    for st in &stages {
+        origins.push((t_end, total_steps));
+        t_end += st.steps as f64 * st.dt;
+        total_steps += st.steps;
+    }
     progress.note(&format!(
-        "{}: {} particles, {label}, event-driven, {} stage(s), {total_time:.6} tau; writing to {}",
+        "{}: {n_particles} particles, {label}, event-driven, {} stage(s), {t_end:.6} tau; {} {}",
         s.name,
-        particles.len(),
         stages.len(),
+        if resumed { "resuming in" } else { "writing to" },
         out.display()
     ));
-    let u = velocity_scale;
-    let write_error = |e: std::io::Error| DriverError::Refused(format!("writing to {}: {e}", out.display()));
-    let energy_path = out.join("energy.csv");
-    let mut energy = std::io::BufWriter::new(std::fs::File::create(&energy_path).map_err(write_error)?);
-    energy.write_all(ENERGY_HEADER.as_bytes()).map_err(write_error)?;
-    let mut collision_file = if collisions {
-        let mut f = std::io::BufWriter::new(std::fs::File::create(out.join("collisions.csv")).map_err(write_error)?);
-        f.write_all(EVENT_COLLISIONS_HEADER.as_bytes()).map_err(write_error)?;
-        Some(f)
-    } else {
-        None
-    };
-    let energy_row = |sim: &EventSimulation<R>, t: f64, stage: &str| {
+    // A row at time t, numbered by the soft run's step there (as the dumps are).
+    let energy_row = |sim: &EventSimulation<R>, step: u64, t: f64, stage: &str| {
         let e = EnergySample::measure(&sim.particles_at(t), u);
         format!(
-            "{},{},{},{},{},{},{},0,{},0,{stage}\n",
-            sim.counts().events(),
+            "{step},{},{},{},{},{},{},0,{},0,{stage}\n",
             t,
             s.base.height + base_motion.displacement(t),
             e.ke_trans,
@@ -831,63 +1122,95 @@ fn run_event_driven_with<R: CollisionOperator>(
             e.z_cm
         )
     };
-    energy.write_all(energy_row(sim, 0.0, "initial").as_bytes()).map_err(write_error)?;
-    // Progress in the soft run's steps: the same bar and rates as for the other laws.
-    let total_steps: u64 = stages.iter().map(|st| st.steps).sum();
-    progress.start(total_steps, 0, s.output.progress_every_s);
-    let mut steps_before = 0u64;
+    // The soft run's steps done by the clock `t` in each stage, the stage in progress
+    // being `at` (for the summary, the checkpoints and the progress bar).
+    let steps_done = |at: usize, t: f64| -> Vec<u64> {
+        stages
+            .iter()
+            .zip(&origins)
+            .enumerate()
+            .map(|(k, (st, &(t0, _)))| match k.cmp(&at) {
+                std::cmp::Ordering::Less => st.steps,
+                std::cmp::Ordering::Equal => (((t - t0) / st.dt).round().max(0.0) as u64).min(st.steps),
+                std::cmp::Ordering::Greater => 0,
+            })
+            .collect()
+    };
     let wall_start = std::time::Instant::now();
-    let mut stage_summaries = Vec::new();
-    let mut t_stage = 0.0;
-    let mut last_dump = None;
-    for (k_stage, (stage, &analysed)) in stages.iter().zip(&analysed).enumerate() {
+    let position_at = |at: (usize, usize), t: f64| {
+        let done = steps_done(at.0, t);
+        RunPosition {
+            stage: at.0,
+            done_in_stage: done.get(at.0).copied().unwrap_or(0),
+            stage_steps_done: done,
+            wall_s: wall_before + wall_start.elapsed().as_secs_f64(),
+            energy_bytes: 0,
+            collisions_bytes: 0,
+            collision_tally: None,
+        }
+    };
+    if !resumed {
+        outputs.energy.append(&energy_row(&sim, 0, 0.0, "initial")).map_err(failed)?;
+        let at = position_at((0, 0), 0.0);
+        outputs.checkpoint(&mut sim, at, event_position.clone(), &sampler, CHECKPOINT_FILE).map_err(failed)?;
+    }
+    progress.start(total_steps, steps_done(first.0, sim.time()).iter().sum(), s.output.progress_every_s);
+    let mut checkpoints = crate::run::Checkpointer::new(&s.checkpoint, sim.counts().events());
+    let mut next_poll = sim.counts().events() + POLL_EVENTS;
+    let (mut stopped, mut stop_signal) = (false, None);
+    let mut current = first;
+    'stages: for (k, (stage, &analysed)) in stages.iter().zip(&analysed).enumerate().skip(first.0) {
+        let (t_stage, steps_before) = origins[k];
+        let skip = if k == first.0 { first.1 } else { 0 };
         progress.stage(&stage.name, steps_before);
         sim.record_collisions(collisions && analysed);
         let sample_every = if analysed { s.analysis.sample_every } else { 0 };
-        if stage.until_steady {
+        if stage.until_steady && skip == 0 {
             progress.note(&format!(
                 "stage '{}' runs until steady with the soft engine; event-driven it runs its minimum length, {} steps' time",
                 stage.name, stage.steps
             ));
         }
-        // The instants of this stage: (time, the soft run's step there if it is one, whether
-        // an energy row is due). Energy rows at every `output.energy_every_time` from the
-        // stage's start, or at the soft run's every `energy_every` steps; always at the
-        // stage's end; dumps and samples at the soft run's steps.
-        let at_step = |steps: u64| t_stage + steps as f64 * stage.dt;
-        let stage_end = at_step(stage.steps);
-        let mut marks: Vec<(f64, Option<u64>, bool)> = vec![(stage_end, Some(stage.steps), true)];
-        match s.output.energy_every_time.filter(|_| s.stages[k_stage].energy_every.is_none()) {
-            Some(interval) => {
-                marks.extend(
-                    (1..)
-                        .map(|k| t_stage + k as f64 * interval)
-                        .take_while(|&t| t < stage_end)
-                        .map(|t| (t, None, true)),
-                );
+        for (m, &(t, step, energy_due)) in stage_marks(s, k, stage, t_stage, sample_every).iter().enumerate().skip(skip)
+        {
+            current = (k, m);
+            // Events up to the instant, stopping where control says and looking at the stop
+            // request and the checkpoint clock every POLL_EVENTS events.
+            loop {
+                let events = sim.counts().events();
+                let time_up = control.stop_at_time.is_some_and(|ts| ts <= sim.time());
+                if control.stop_after.is_some_and(|n| events >= n) || time_up {
+                    stopped = true;
+                    break 'stages;
+                }
+                let target = control.stop_at_time.filter(|&ts| ts < t).unwrap_or(t);
+                let limit = control.stop_after.unwrap_or(u64::MAX).min(next_poll);
+                let limit = checkpoints.next_step().map_or(limit, |c| limit.min(c));
+                let reached = sim.run_until_or_after(target, limit).map_err(|e| refused(e.to_string()))?;
+                if reached && target == t {
+                    break;
+                }
+                if reached {
+                    continue; // at stop_at_time: the loop's first test stops
+                }
+                let events = sim.counts().events();
+                if checkpoints.due(events) {
+                    let at = position_at(current, sim.time());
+                    outputs
+                        .checkpoint(&mut sim, at, event_position.clone(), &sampler, CHECKPOINT_FILE)
+                        .map_err(failed)?;
+                    checkpoints.written(events);
+                }
+                if events >= next_poll {
+                    next_poll = events + POLL_EVENTS;
+                    watch.check().map_err(failed)?;
+                    if let Some(signal) = control.stop.as_ref().and_then(StopRequest::requested) {
+                        (stopped, stop_signal) = (true, Some(signal));
+                        break 'stages;
+                    }
+                    progress.advance(steps_done(k, sim.time()).iter().sum(), total_steps, &stage.name);
+                }
             }
-            None => {
-                let every = if stage.energy_every > 0 { stage.energy_every } else { stage.steps.max(1) };
-                marks.extend((1..=stage.steps / every).map(|k| (at_step(k * every), Some(k * every), true)));
-            }
-        }
-        for every in [stage.dump_every, sample_every] {
-            if let Some(count) = stage.steps.checked_div(every) {
-                marks.extend((1..=count).map(|k| (at_step(k * every), Some(k * every), false)));
-            }
-        }
-        marks.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // One instant once: an energy row if any mark there asks for one.
-        marks.dedup_by(|later, earlier| {
-            let same = later.0 == earlier.0;
-            if same {
-                earlier.1 = earlier.1.or(later.1);
-                earlier.2 |= later.2;
-            }
-            same
-        });
-        for (t, step, energy_due) in marks {
-            sim.run_until(t).map_err(|e| refused(e.to_string()))?;
             let steps = step.unwrap_or(u64::MAX);
             if let Some(sampler) =
                 sampler.as_mut().filter(|_| step.is_some() && sample_every > 0 && steps % sample_every == 0)
@@ -904,88 +1227,73 @@ fn run_event_driven_with<R: CollisionOperator>(
                 sampler.sample(&particles, base, phase);
             }
             if step.is_some() && stage.dump_every > 0 && steps % stage.dump_every == 0 {
-                write_event_dump(s, &sim.particles_at(t), steps_before + steps, &out.join("dumps"))
-                    .map_err(|e| refused(e.to_string()))?;
-                last_dump = Some(steps_before + steps);
+                write_event_dump(s, &sim.particles_at(t), steps_before + steps, &out.join("dumps")).map_err(failed)?;
+                event_position.last_dump = Some(steps_before + steps);
             }
-            if !energy_due {
-                continue;
+            if energy_due {
+                // The soft step of a row at a time between steps (output.energy_every_time) is the
+                // nearest, and always after the row before's (an interval under one step).
+                let at = step.unwrap_or_else(|| (((t - t_stage) / stage.dt).round() as u64).min(stage.steps));
+                let row_step = (steps_before + at).max(event_position.last_row_step + 1);
+                outputs.energy.append(&energy_row(&sim, row_step, t, &stage.name)).map_err(failed)?;
+                event_position.last_row_step = row_step;
+                outputs.drain(&mut sim).map_err(failed)?;
+                progress.advance(steps_done(k, t).iter().sum(), total_steps, &stage.name);
             }
-            energy.write_all(energy_row(sim, t, &stage.name).as_bytes()).map_err(write_error)?;
-            if let Some(f) = collision_file.as_mut() {
-                let mut lines = String::new();
-                for c in sim.take_collisions() {
-                    let q = CollisionQuantities::measure(
-                        (&c.before.0, &c.before.1),
-                        (&c.after.0, &c.after.1),
-                        &c.normal,
-                        kappa,
-                        s.contact.mu,
-                        restitution,
-                    );
-                    let j = match c.second {
-                        Some(id) => id.to_string(),
-                        None => sim.walls()[c.wall].name.clone(),
-                    };
-                    let regime = if c.tc {
-                        "tc"
-                    } else if c.sticking {
-                        "sticking"
-                    } else {
-                        "sliding"
-                    };
-                    let _ = writeln!(
-                        lines,
-                        "{},{},{j},true,{},{},{},{},{},{},{},{},{regime},{}",
-                        c.time, c.first, q.v_n, q.v_s, q.v_s_post, q.beta, q.psi1, q.psi2, q.x, q.e_n_measured, c.tc
-                    );
-                }
-                f.write_all(lines.as_bytes()).map_err(write_error)?;
+            current = (k, m + 1);
+            event_position.marks_done = m + 1;
+            if let Some(signal) = control.stop.as_ref().and_then(StopRequest::requested) {
+                (stopped, stop_signal) = (true, Some(signal));
+                break 'stages;
             }
-            let done = step.unwrap_or_else(|| (((t - t_stage) / stage.dt).round() as u64).min(stage.steps));
-            progress.advance(steps_before + done, total_steps, &stage.name);
         }
-        t_stage += stage.steps as f64 * stage.dt;
-        steps_before += stage.steps;
-        stage_summaries.push(StageSummary {
+        current = (k + 1, 0);
+        event_position.marks_done = 0;
+    }
+    // The instants done of the stage in progress (a stop inside one leaves them as they were).
+    event_position.marks_done = current.1;
+    progress.finish();
+    outputs.drain(&mut sim).map_err(failed)?;
+    if s.output.dump_final && !stopped && event_position.last_dump != Some(total_steps) {
+        write_event_dump(s, &sim.particles_at(sim.time()), total_steps, &out.join("dumps")).map_err(failed)?;
+    }
+    let position = position_at(current, sim.time());
+    let stage_steps_done = position.stage_steps_done.clone();
+    watch.check().map_err(failed)?;
+    outputs.checkpoint(&mut sim, position, event_position, &sampler, CHECKPOINT_FILE).map_err(failed)?;
+    let insitu = match &sampler {
+        Some(sampler) => Some(crate::run::write_insitu(sampler, out).map_err(failed)?),
+        None => None,
+    };
+    let wall_s = wall_before + wall_start.elapsed().as_secs_f64();
+    let counts = sim.counts();
+    let collisions_total = counts.pair_collisions + counts.wall_collisions;
+    let stage_summaries = stages
+        .iter()
+        .zip(&stage_steps_done)
+        .map(|(stage, &done)| StageSummary {
             name: stage.name.clone(),
             dt: stage.dt,
             dt_over_tc: contact_time / stage.dt,
             steps: stage.steps,
-            steps_done: stage.steps,
+            steps_done: done,
             steady_state_step: None,
             ended_by: None,
             threads: Some(1),
-        });
-    }
-    energy.flush().map_err(write_error)?;
-    if let Some(f) = collision_file.as_mut() {
-        f.flush().map_err(write_error)?;
-    }
-    if s.output.dump_final && last_dump != Some(steps_before) {
-        write_event_dump(s, &sim.particles_at(t_stage), steps_before, &out.join("dumps"))
-            .map_err(|e| refused(e.to_string()))?;
-    }
-    let insitu = match &sampler {
-        Some(sampler) => Some(crate::run::write_insitu(sampler, out).map_err(|e| refused(e.to_string()))?),
-        None => None,
-    };
-    progress.finish();
-    let wall_s = wall_start.elapsed().as_secs_f64();
-    let counts = sim.counts();
-    let collisions_total = counts.pair_collisions + counts.wall_collisions;
+        })
+        .collect();
     let summary = RunSummary {
         scenario: s.name.clone(),
-        status: "completed".into(),
-        signal: None,
+        status: if stopped { "stopped" } else { "completed" }.into(),
+        signal: stop_signal.map(crate::signals::signal_name),
         error: None,
-        particles: particles.len(),
+        particles: n_particles,
         steps: counts.events(),
-        simulated_time: t_stage,
+        simulated_time: sim.time(),
         wall_s,
         // The rate the soft engine would need for the same run (its steps are the stages'):
         // comparable with the other laws' runs.
-        particle_steps_per_s: particles.len() as f64 * total_steps as f64 / wall_s.max(1e-9),
+        particle_steps_per_s: n_particles as f64 * stage_steps_done.iter().sum::<u64>() as f64 / wall_s.max(1e-9),
         neighbour_rebuilds: 0,
         contact_time: tc,
         energy_unit: format!("m u_b^2 per particle, u_b = 2 pi A f = {u} sqrt(g d)"),
@@ -1002,7 +1310,7 @@ fn run_event_driven_with<R: CollisionOperator>(
         "rechecks": counts.rechecks,
         "stale": counts.stale,
         "events_per_s": counts.events() as f64 / wall_s.max(1e-9),
-        "simulated_time_per_wall_s": t_stage / wall_s.max(1e-9),
+        "simulated_time_per_wall_s": sim.time() / wall_s.max(1e-9),
     });
     for (key, value) in extra {
         json[key] = value;
@@ -1010,6 +1318,6 @@ fn run_event_driven_with<R: CollisionOperator>(
     json["tc_fraction"] =
         (if collisions_total > 0 { counts.tc_collisions as f64 / collisions_total as f64 } else { 0.0 }).into();
     let text = serde_json::to_string_pretty(&json).map_err(|e| refused(e.to_string()))?;
-    atomic_write(&out.join("summary.json"), text.as_bytes()).map_err(|e| refused(e.to_string()))?;
+    atomic_write(&out.join("summary.json"), text.as_bytes()).map_err(failed)?;
     Ok(summary)
 }

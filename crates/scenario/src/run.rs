@@ -851,8 +851,8 @@ pub(crate) fn write_insitu(sampler: &Sampler, out_dir: &Path) -> Result<InSituSu
     })
 }
 
-/// When the next checkpoint is due.
-struct Checkpointer {
+/// When the next checkpoint is due (in the run's steps: the event-driven engine counts events).
+pub(crate) struct Checkpointer {
     every_steps: u64,
     every: Option<Duration>,
     last_step: u64,
@@ -860,17 +860,22 @@ struct Checkpointer {
 }
 
 impl Checkpointer {
-    fn new(settings: &CheckpointSettings, step: u64) -> Self {
+    pub(crate) fn new(settings: &CheckpointSettings, step: u64) -> Self {
         let every = (settings.every_minutes > 0.0).then(|| Duration::from_secs_f64(settings.every_minutes * 60.0));
         Self { every_steps: settings.every_steps, every, last_step: step, last_time: Instant::now() }
     }
 
-    fn due(&self, step: u64) -> bool {
+    pub(crate) fn due(&self, step: u64) -> bool {
         (self.every_steps > 0 && step >= self.last_step + self.every_steps)
             || self.every.is_some_and(|every| self.last_time.elapsed() >= every)
     }
 
-    fn written(&mut self, step: u64) {
+    /// The step at which the next checkpoint is due by steps, if they are counted.
+    pub(crate) fn next_step(&self) -> Option<u64> {
+        (self.every_steps > 0).then(|| self.last_step.saturating_add(self.every_steps))
+    }
+
+    pub(crate) fn written(&mut self, step: u64) {
         self.last_step = step;
         self.last_time = Instant::now();
     }
