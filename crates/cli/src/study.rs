@@ -69,6 +69,12 @@ pub struct StudyArgs {
     /// Replace the mu list: comma-separated numbers.
     #[arg(long, value_delimiter = ',')]
     pub mu: Vec<String>,
+    /// Replace the list of contact models, each point (kappa, mu) run once per model:
+    /// comma-separated registered names (lsd, hertz-mindlin, walton-fitted, walton). The
+    /// hard-sphere models fit their operators to (walton-fitted) or take their TC time from
+    /// (walton) the same soft contact as the lsd point.
+    #[arg(long, value_delimiter = ',')]
+    pub models: Vec<String>,
     /// An override for every point's scenario (after the study file's `set`), as in `dem run --set`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
@@ -79,7 +85,7 @@ pub struct StudyArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Continue the study in DIR: finished points are kept, interrupted ones resumed.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["file", "preset", "kappa", "mu", "set", "out", "collect"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["file", "preset", "kappa", "mu", "models", "set", "out", "collect"])]
     pub resume: Option<PathBuf>,
     /// Rerun failed points (from scratch) when resuming.
     #[arg(long, requires = "resume")]
@@ -89,7 +95,7 @@ pub struct StudyArgs {
     pub emit_jobs: Option<String>,
     /// Build the report of DIR from the points that finished, wherever they ran (analysing any
     /// completed run that lacks its analysis).
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["file", "preset", "kappa", "mu", "set", "out", "emit_jobs"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["file", "preset", "kappa", "mu", "models", "set", "out", "emit_jobs"])]
     pub collect: Option<PathBuf>,
     /// Print the resolved study file and the points, and exit.
     #[arg(long)]
@@ -221,6 +227,10 @@ pub struct StudyFile {
     pub kappa: Vec<Number>,
     /// μ values.
     pub mu: Vec<Number>,
+    /// Contact models (registered names), each point (κ, μ) run once per model; the first is
+    /// the reference of the model comparison. Default `["lsd"]`.
+    #[serde(default = "default_models")]
+    pub models: Vec<String>,
     /// Points at the same time.
     pub jobs: Option<usize>,
     /// Per-point extra overrides.
@@ -240,11 +250,20 @@ fn default_study_name() -> String {
     "study".into()
 }
 
+fn default_models() -> Vec<String> {
+    vec![LSD.into()]
+}
+
+/// The soft model whose points keep the plain names `kappa<κ>_mu<μ>`.
+pub const LSD: &str = "lsd";
+
 /// One point of the grid.
 #[derive(Clone, Debug)]
 pub struct Point {
-    /// `kappa<κ>_mu<μ>`.
+    /// `kappa<κ>_mu<μ>` for `lsd`, `<model>_kappa<κ>_mu<μ>` for the other models.
     pub name: String,
+    /// The contact model (`contact.model`).
+    pub model: String,
     /// κ.
     pub kappa: f64,
     /// μ.
@@ -262,7 +281,9 @@ pub struct Study {
     pub kappas: Vec<f64>,
     /// μ values.
     pub mus: Vec<f64>,
-    /// The points, κ-major.
+    /// The contact models, the reference first.
+    pub models: Vec<String>,
+    /// The points, model-major, then κ, then μ.
     pub points: Vec<Point>,
 }
 
@@ -275,6 +296,12 @@ fn short(v: f64) -> String {
 /// Name of the point (κ, μ).
 pub fn point_name(kappa: f64, mu: f64) -> String {
     format!("kappa{}_mu{}", short(kappa), short(mu))
+}
+
+/// Name of the point (κ, μ) of `model`: [`point_name`] for `lsd` (the names of studies
+/// before models were a list), prefixed by the model's name otherwise.
+pub fn model_point_name(model: &str, kappa: f64, mu: f64) -> String {
+    if model == LSD { point_name(kappa, mu) } else { format!("{model}_{}", point_name(kappa, mu)) }
 }
 
 fn err_key(source: &str, key: &str, value: impl std::fmt::Display, allowed: &str) -> String {
@@ -291,11 +318,14 @@ pub fn load_study(text: &str, source: &str, dir: &Path, args: &StudyArgs) -> Res
     if !args.mu.is_empty() {
         file.mu = args.mu.iter().map(|s| Number::Text(s.clone())).collect();
     }
+    if !args.models.is_empty() {
+        file.models = args.models.iter().map(|m| m.trim().to_string()).collect();
+    }
     // kappa and mu are the grid's axes: an override of either would be silently replaced by
     // the grid (in `set`) or would replace it (in --set).
     let axis = |entry: &str| {
         let key = entry.split_once('=').map_or(entry, |(k, _)| k).trim();
-        ["contact.kappa", "contact.mu"].contains(&key).then(|| key.to_string())
+        ["contact.kappa", "contact.mu", "contact.model"].contains(&key).then(|| key.to_string())
     };
     for (entry, place) in args
         .set
@@ -306,6 +336,7 @@ pub fn load_study(text: &str, source: &str, dir: &Path, args: &StudyArgs) -> Res
     {
         if let Some(key) = axis(entry) {
             let flag = key.trim_start_matches("contact.");
+            let flag = if flag == "model" { "models" } else { flag };
             return Err(format!(
                 "{source}: {place} {entry}: {key} is an axis of the study grid (every point sets it); give its values with --{flag} or `{flag} = [...]` in the study file"
             ));
@@ -336,6 +367,27 @@ pub fn load_study(text: &str, source: &str, dir: &Path, args: &StudyArgs) -> Res
     let mus = values(&file.mu, "mu", -1e-300, 10.0, "numbers in [0, 10]")?;
     file.kappa = kappas.iter().map(|&v| Number::Float(v)).collect();
     file.mu = mus.iter().map(|&v| Number::Float(v)).collect();
+    let registry = dem_scenario::registry::Registry::builtin();
+    if file.models.is_empty() {
+        return Err(err_key(source, "models", "[]", "a non-empty list of registered contact models"));
+    }
+    for (k, model) in file.models.iter().enumerate() {
+        if !registry.contains(model) {
+            let names = registry.names();
+            let hint = crate::scenario::closest_name(model, &names)
+                .map(|c| format!(" (did you mean \"{c}\"?)"))
+                .unwrap_or_default();
+            return Err(err_key(
+                source,
+                &format!("models[{k}]"),
+                format!("\"{model}\""),
+                &format!("a registered contact model: {}{hint}", names.join(", ")),
+            ));
+        }
+        if file.models[..k].contains(model) {
+            return Err(err_key(source, &format!("models[{k}]"), format!("\"{model}\""), "each model once"));
+        }
+    }
     if let Some(j) = file.jobs.filter(|j| !(1..=1024).contains(j)) {
         return Err(err_key(source, "jobs", j, "1 to 1024"));
     }
@@ -392,48 +444,79 @@ pub fn load_study(text: &str, source: &str, dir: &Path, args: &StudyArgs) -> Res
         }
     };
     let mut points = Vec::new();
-    for &kappa in &kappas {
-        for &mu in &mus {
-            let name = point_name(kappa, mu);
-            if points.iter().any(|p: &Point| p.name == name) {
-                return Err(format!(
-                    "{source}: two points would be named {name}: give kappa and mu values differing in their first 4 decimals"
-                ));
+    for model in &file.models {
+        for &kappa in &kappas {
+            for &mu in &mus {
+                points.push(study_point(&file, &base_text, source, model, kappa, mu, &points)?);
             }
-            let mut sets = file.set.clone();
-            sets.push(format!("contact.kappa={kappa:?}"));
-            sets.push(format!("contact.mu={mu:?}"));
-            for o in &file.overrides {
-                let matches = |n: &Option<Number>, v: f64| {
-                    n.as_ref().is_none_or(|n| n.value("").is_ok_and(|x| (x - v).abs() < 1e-9))
-                };
-                if matches(&o.kappa, kappa) && matches(&o.mu, mu) {
-                    sets.extend(o.set.iter().cloned());
-                }
-            }
-            let psource = format!("{source}, point {name}");
-            let mut scenario =
-                crate::scenario::parse_scenario(&base_text, &psource, &sets).map_err(|e| e.to_string())?;
-            scenario.name = name.clone();
-            if let Some(w) = file.collision_window.as_ref().filter(|w| w.steps > 0) {
-                let last = scenario.stages.last().map(|s| s.dt_over_tc).unwrap_or(100.0);
-                scenario.stages.push(Stage {
-                    name: COLLISION_STAGE.into(),
-                    dt_over_tc: last,
-                    steps: Some(w.steps),
-                    cycles: None,
-                    energy_every: None,
-                    dump_every: Some(w.dump_every),
-                    until_steady: false,
-                    max_steps: None,
-                });
-            }
-            scenario.resolve();
-            crate::validate::validate(&scenario, &psource).map_err(|e| e.to_string())?;
-            points.push(Point { name, kappa, mu, scenario });
         }
     }
-    Ok(Study { file, kappas, mus, points })
+    let models = file.models.clone();
+    Ok(Study { file, kappas, mus, models, points })
+}
+
+/// The point (κ, μ) of `model`: the base scenario with the study's overrides, κ and μ, the
+/// per-point overrides, and the model. A hard-sphere model keeps the soft contact's keys
+/// (`walton-fitted` fits its operator to them); plain `walton` takes as its TC time the contact
+/// time of the `lsd` point's contact, which `walton-fitted` uses too.
+fn study_point(
+    file: &StudyFile,
+    base_text: &str,
+    source: &str,
+    model: &str,
+    kappa: f64,
+    mu: f64,
+    points: &[Point],
+) -> Result<Point, String> {
+    let name = model_point_name(model, kappa, mu);
+    if points.iter().any(|p: &Point| p.name == name) {
+        return Err(format!(
+            "{source}: two points would be named {name}: give kappa and mu values differing in their first 4 decimals"
+        ));
+    }
+    let mut sets = file.set.clone();
+    sets.push(format!("contact.kappa={kappa:?}"));
+    sets.push(format!("contact.mu={mu:?}"));
+    for o in &file.overrides {
+        let matches =
+            |n: &Option<Number>, v: f64| n.as_ref().is_none_or(|n| n.value("").is_ok_and(|x| (x - v).abs() < 1e-9));
+        if matches(&o.kappa, kappa) && matches(&o.mu, mu) {
+            sets.extend(o.set.iter().cloned());
+        }
+    }
+    let psource = format!("{source}, point {name}");
+    let mut scenario = crate::scenario::parse_scenario(base_text, &psource, &sets).map_err(|e| e.to_string())?;
+    if model != scenario.contact.model {
+        if model == "walton" {
+            // The TC time: the soft contact time of the point's own contact, as lsd.
+            let mut soft = scenario.clone();
+            soft.contact.model = LSD.into();
+            soft.resolve();
+            let tc = dem_scenario::registry::Registry::builtin()
+                .contact_time(&soft, &psource)
+                .map_err(|e| format!("{psource}: the TC time of walton (the lsd contact time): {e}"))?;
+            scenario.contact.parameters = toml::Table::new();
+            scenario.contact.parameters.insert("tc".into(), toml::Value::Float(tc));
+        }
+        scenario.contact.model = model.to_string();
+    }
+    scenario.name = name.clone();
+    if let Some(w) = file.collision_window.as_ref().filter(|w| w.steps > 0) {
+        let last = scenario.stages.last().map(|s| s.dt_over_tc).unwrap_or(100.0);
+        scenario.stages.push(Stage {
+            name: COLLISION_STAGE.into(),
+            dt_over_tc: last,
+            steps: Some(w.steps),
+            cycles: None,
+            energy_every: None,
+            dump_every: Some(w.dump_every),
+            until_steady: false,
+            max_steps: None,
+        });
+    }
+    scenario.resolve();
+    crate::validate::validate(&scenario, &psource).map_err(|e| e.to_string())?;
+    Ok(Point { name, model: model.to_string(), kappa, mu, scenario })
 }
 
 /// Status of a point in `study.json`.
@@ -441,6 +524,9 @@ pub fn load_study(text: &str, source: &str, dir: &Path, args: &StudyArgs) -> Res
 pub struct PointState {
     /// Point name.
     pub name: String,
+    /// Contact model (absent in studies before models were a list: `lsd`).
+    #[serde(default = "lsd_name")]
+    pub model: String,
     /// κ.
     pub kappa: f64,
     /// μ.
@@ -474,6 +560,10 @@ pub struct StudyState {
     pub updated: f64,
     /// Each point.
     pub points: Vec<PointState>,
+}
+
+fn lsd_name() -> String {
+    LSD.into()
 }
 
 fn now() -> f64 {
@@ -703,7 +793,7 @@ fn load_dir_study(dir: &Path, args: &StudyArgs) -> Result<Study, String> {
     let path = dir.join("study.toml");
     let text =
         std::fs::read_to_string(&path).map_err(|e| format!("{} is not a study directory: {e}", dir.display()))?;
-    let a = StudyArgs { kappa: vec![], mu: vec![], set: vec![], ..args.clone() };
+    let a = StudyArgs { kappa: vec![], mu: vec![], models: vec![], set: vec![], ..args.clone() };
     load_study(&text, &path.display().to_string(), dir, &a)
 }
 
@@ -719,7 +809,14 @@ fn new_state(study: &Study, jobs: usize, old: Option<StudyState>) -> StudyState 
             .iter()
             .map(|p| {
                 let o = old.iter().find(|o| o.name == p.name).cloned().unwrap_or_default();
-                PointState { name: p.name.clone(), kappa: p.kappa, mu: p.mu, status: "pending".into(), ..o }
+                PointState {
+                    name: p.name.clone(),
+                    model: p.model.clone(),
+                    kappa: p.kappa,
+                    mu: p.mu,
+                    status: "pending".into(),
+                    ..o
+                }
             })
             .collect(),
     }
@@ -782,7 +879,7 @@ pub fn study(args: &StudyArgs, stop: Option<&StopRequest>) -> Result<Option<i32>
     if args.print_config {
         print!("{}", toml::to_string_pretty(&study.file).map_err(|e| e.to_string())?);
         for p in &study.points {
-            println!("# point {}: kappa {}, mu {}", p.name, p.kappa, p.mu);
+            println!("# point {}: model {}, kappa {}, mu {}", p.name, p.model, p.kappa, p.mu);
         }
         return Ok(None);
     }

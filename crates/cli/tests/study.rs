@@ -411,3 +411,145 @@ fn a_grid_axis_cannot_be_set() {
     assert!(!out.exists(), "nothing written");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The mean and the standard error of `n` equal consecutive blocks of `values` (the rest
+/// left out), written here apart from the report's code.
+fn blocked(values: &[f64], n: usize) -> (f64, f64) {
+    let n = n.min(values.len() / 2);
+    let size = values.len() / n;
+    let means: Vec<f64> = (0..n).map(|b| values[b * size..(b + 1) * size].iter().sum::<f64>() / size as f64).collect();
+    let mean = means.iter().sum::<f64>() / n as f64;
+    let var = means.iter().map(|m| (m - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    (mean, (var / n as f64).sqrt())
+}
+
+/// The value and error of `quantity` at the point `name` of the study in `dir`, from the
+/// point's own files.
+fn recomputed(dir: &Path, name: &str, quantity: &str) -> (f64, f64) {
+    let run = dir.join("points").join(name);
+    let summary = json(&run.join("analysis/summary.json"));
+    let val = |k: &str| (summary[k].as_f64().unwrap(), summary[&format!("{k}_err")].as_f64().unwrap());
+    let csv = |path: PathBuf| -> (Vec<String>, Vec<Vec<String>>) {
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut lines = text.lines();
+        let header = lines.next().unwrap().split(',').map(str::to_string).collect();
+        (header, lines.filter(|l| !l.is_empty()).map(|l| l.split(',').map(str::to_string).collect()).collect())
+    };
+    let column = |header: &[String], c: &str| header.iter().position(|h| h == c).unwrap();
+    match quantity {
+        "ke_t" | "ke_r" | "skew_vz_std" => val(quantity),
+        "s_z_over_s_x" => {
+            let ((x, ex), (z, ez)) = (val("s_x"), val("s_z"));
+            (z / x, (z / x).abs() * ((ex / x).powi(2) + (ez / z).powi(2)).sqrt())
+        }
+        "t_near_base" => {
+            let (h, rows) = csv(run.join("analysis/profiles.csv"));
+            let (t, e) = (column(&h, "T"), column(&h, "T_err"));
+            let row = rows.iter().find(|r| r[t].parse::<f64>().is_ok_and(f64::is_finite)).unwrap();
+            (row[t].parse().unwrap(), row[e].parse().unwrap())
+        }
+        "z_cm" => {
+            // The production stage: the last of the point's stages before the collision window.
+            let scenario: toml::Table =
+                toml::from_str(&std::fs::read_to_string(dir.join("scenarios").join(format!("{name}.toml"))).unwrap())
+                    .unwrap();
+            let stages = scenario["stages"].as_array().unwrap();
+            let stage = stages.iter().rev().map(|s| s["name"].as_str().unwrap()).find(|&s| s != "collisions").unwrap();
+            let (h, rows) = csv(run.join("energy.csv"));
+            let (z, st) = (column(&h, "z_cm"), column(&h, "stage"));
+            let values: Vec<f64> = rows.iter().filter(|r| r[st] == stage).map(|r| r[z].parse().unwrap()).collect();
+            blocked(&values, 10)
+        }
+        other => panic!("unknown quantity {other}"),
+    }
+}
+
+/// `dem study --models lsd,walton-fitted` at a tiny size: each point runs under both models,
+/// and every number of `model_comparison.csv` is recomputed here from the points' own outputs
+/// (analysis summaries, profiles, energy rows), with its verdict (agrees within 3 combined
+/// standard errors), so that the report's table cannot drift from its data.
+#[test]
+fn two_models_are_compared_from_their_own_outputs() {
+    let dir = scratch("models");
+    let out = dir.join("study");
+    let mut cmd = dem();
+    cmd.args(["study", "--preset", "quick", "--kappa", "3/4", "--mu", "0.3,0.5", "--models", "lsd,walton-fitted"]);
+    for s in [
+        "particles.count=300",
+        "particles.placement=random",
+        "box.lx=10",
+        "box.ly=10",
+        "stages.0.steps=40000",
+        "stages.0.max_steps=40000",
+        "stages.1.cycles=3",
+    ] {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd.args(["--jobs", "2", "--out"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let state = json(&out.join("study.json"));
+    let names =
+        ["kappa0.75_mu0.3", "kappa0.75_mu0.5", "walton-fitted_kappa0.75_mu0.3", "walton-fitted_kappa0.75_mu0.5"];
+    for name in names {
+        assert_eq!(point_status(&state, name), "finished", "{name}");
+    }
+    let point = state["points"].as_array().unwrap().iter().find(|p| p["name"] == names[2]).unwrap();
+    assert_eq!(point["model"], "walton-fitted");
+    let walton_summary = json(&out.join("points").join(names[2]).join("summary.json"));
+    assert_eq!(walton_summary["engine"], "event-driven");
+
+    let table = std::fs::read_to_string(out.join("report/model_comparison.csv")).unwrap();
+    let mut lines = table.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "reference,model,kappa,mu,quantity,reference_value,reference_err,value,value_err,difference,sigmas,percent,verdict"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2 * 6, "{table}");
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-300);
+    for r in &rows {
+        assert_eq!((r[0], r[1], r[2]), ("lsd", "walton-fitted", "0.75"));
+        let mu = r[3];
+        let (a, ea) = recomputed(&out, &format!("kappa0.75_mu{mu}"), r[4]);
+        let (b, eb) = recomputed(&out, &format!("walton-fitted_kappa0.75_mu{mu}"), r[4]);
+        let number = |k: usize| r[k].parse::<f64>().unwrap();
+        for (k, ours) in [(5, a), (6, ea), (7, b), (8, eb)] {
+            assert!(close(number(k), ours), "{} at mu {mu}: column {k} is {}, recomputed {ours}", r[4], r[k]);
+        }
+        let combined = (ea * ea + eb * eb).sqrt();
+        assert!(close(number(10), (b - a).abs() / combined), "{r:?}");
+        assert!(close(number(11), 100.0 * (b - a) / a.abs()), "{r:?}");
+        let verdict = if (b - a).abs() <= 3.0 * combined { "agrees" } else { "differs" };
+        assert_eq!(r[12], verdict, "{r:?}");
+    }
+    let report = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    assert!(report.contains("## Models compared: walton-fitted against lsd"), "no comparison section");
+    assert!(report.contains("TC collisions"), "no TC fraction");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A model that is not registered is refused before anything runs, with the allowed names and
+/// the closest one; `contact.model` cannot be set per point (it is the models axis).
+#[test]
+fn bad_model_lists_are_refused() {
+    let dir = scratch("bad-models");
+    let o = dem()
+        .args(["study", "--preset", "quick", "--models", "lsd,walton-fited", "--out"])
+        .arg(dir.join("s"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains("models[1] = \"walton-fited\"") && err.contains("did you mean \"walton-fitted\""), "{err}");
+    assert!(!dir.join("s").exists(), "a refused study wrote {}", dir.join("s").display());
+    let o =
+        dem().args(["study", "--preset", "quick", "--models", "lsd,lsd", "--out"]).arg(dir.join("s")).output().unwrap();
+    assert!(stderr(&o).contains("each model once"), "{}", stderr(&o));
+    let o = dem()
+        .args(["study", "--preset", "quick", "--set", "contact.model=walton", "--out"])
+        .arg(dir.join("s"))
+        .output()
+        .unwrap();
+    assert!(stderr(&o).contains("--models"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

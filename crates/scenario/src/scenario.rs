@@ -901,7 +901,7 @@ fn with_suggestion(message: &str) -> String {
 
 /// The name of `candidates` closest to `given`, if within two edits (and fewer edits than
 /// `given` has characters), for "did you mean" suggestions.
-pub(crate) fn closest_name<'a>(given: &str, candidates: &[&'a str]) -> Option<&'a str> {
+pub fn closest_name<'a>(given: &str, candidates: &[&'a str]) -> Option<&'a str> {
     let best = candidates.iter().map(|c| (strsim::levenshtein(given, c), *c)).min_by_key(|(d, _)| *d);
     best.filter(|(d, _)| *d <= 2 && *d < given.chars().count()).map(|(_, c)| c)
 }

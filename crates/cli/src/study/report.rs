@@ -14,6 +14,8 @@ use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+pub mod compare;
+
 const TWO_SEVENTHS: f64 = 2.0 / 7.0;
 
 /// A CSV file: header and rows.
@@ -119,6 +121,65 @@ fn verdict(ours: f64, err: f64, paper: f64, tol: f64) -> String {
     } else {
         format!("differs by {d:+.3}{rel}")
     }
+}
+
+/// The paper's "% difference between κ = 3/4 and 2/7" of a quantity whose values are `a ± ea`
+/// at κ = 2/7 and `b ± eb` at κ = 3/4, read both ways: `[100 (a − b)/a, 100 (a − b)/b]`
+/// (relative to κ = 2/7, relative to κ = 3/4), each with its error propagated (independent
+/// errors).
+fn differences((a, ea): (f64, f64), (b, eb): (f64, f64)) -> [(f64, f64); 2] {
+    let rel_two_sevenths = (100.0 * (a - b) / a, 100.0 * ((eb / a).powi(2) + (b * ea / (a * a)).powi(2)).sqrt());
+    let rel_three_quarters = (100.0 * (a - b) / b, 100.0 * ((ea / b).powi(2) + (a * eb / (b * b)).powi(2)).sqrt());
+    [rel_two_sevenths, rel_three_quarters]
+}
+
+/// The paper's two claims at μ = 0.5, KE_T differing by 30 % and KE_R by 52 % between κ = 3/4
+/// and 2/7, against `ke_t` and `ke_r` ([`differences`]: relative to 2/7, relative to 3/4). A
+/// convention is adopted only if both claims fit it within 2σ; otherwise both are shown and
+/// the claims judged under each.
+fn convention_claims(ke_t: [(f64, f64); 2], ke_r: [(f64, f64); 2]) -> Vec<Claim> {
+    const NAMES: [&str; 2] = ["κ = 2/7", "κ = 3/4"];
+    let fits = |c: usize| {
+        [(ke_t[c], 30.0), (ke_r[c], 52.0)]
+            .iter()
+            .all(|&((d, e), paper): &((f64, f64), f64)| e.is_finite() && (d - paper).abs() <= 2.0 * e)
+    };
+    let fitting: Vec<usize> = (0..2).filter(|&c| fits(c)).collect();
+    [("KE_T", 30.0, ke_t), ("KE_R", 52.0, ke_r)]
+        .iter()
+        .map(|&(label, paper, d)| {
+            let c = format!("{label} difference between κ = 3/4 and 2/7 at μ = 0.5");
+            let ours = format!(
+                "relative to {}: {} %; relative to {}: {} %",
+                NAMES[0],
+                pm(d[0].0, d[0].1),
+                NAMES[1],
+                pm(d[1].0, d[1].1)
+            );
+            let v = match fitting.as_slice() {
+                [one] => format!(
+                    "convention relative to {} adopted (both claims fit it within 2σ, not the other): {}",
+                    NAMES[*one],
+                    verdict(d[*one].0, d[*one].1, paper, 0.10)
+                ),
+                [_, _] => format!(
+                    "both conventions fit both claims within 2σ (none adopted): relative to {}: {}; relative to {}: {}",
+                    NAMES[0],
+                    verdict(d[0].0, d[0].1, paper, 0.10),
+                    NAMES[1],
+                    verdict(d[1].0, d[1].1, paper, 0.10)
+                ),
+                _ => format!(
+                    "no convention fits both claims within 2σ (none adopted): relative to {}: {}; relative to {}: {}",
+                    NAMES[0],
+                    verdict(d[0].0, d[0].1, paper, 0.10),
+                    NAMES[1],
+                    verdict(d[1].0, d[1].1, paper, 0.10)
+                ),
+            };
+            claim(&c, &format!("{paper} %"), ours, v)
+        })
+        .collect()
 }
 
 fn pm(v: f64, e: f64) -> String {
@@ -258,7 +319,12 @@ pub fn write_report(dir: &Path, study: &Study, quiet: bool) -> Result<PathBuf, S
             run_summary: read_json(&paths.run.join("summary.json")),
         });
     }
-    let get = |kappa: f64, mu: f64| data.iter().find(|d| near(d.point.kappa, kappa) && near(d.point.mu, mu));
+    // The figures and claims of the κ study are the reference model's (the first of
+    // `models`); the others are compared with it in sections of their own.
+    let reference = study.models.first().map(String::as_str).unwrap_or(super::LSD);
+    let get = |kappa: f64, mu: f64| {
+        data.iter().find(|d| d.point.model == reference && near(d.point.kappa, kappa) && near(d.point.mu, mu))
+    };
     let mut sections = Vec::new();
     let mut claims = Vec::new();
 
@@ -298,23 +364,25 @@ pub fn write_report(dir: &Path, study: &Study, quiet: bool) -> Result<PathBuf, S
             &mut s,
         );
     }
-    // % difference between 2/7 and 3/4.
-    let diff = |key: &str, m: f64| -> Option<(f64, f64)> {
-        let (a, ea) = get(TWO_SEVENTHS, m)?.val(key)?;
-        let (b, eb) = get(0.75, m)?.val(key)?;
-        let d = 100.0 * (a - b) / b;
-        let e = 100.0 * ((ea / b).powi(2) + (a * eb / (b * b)).powi(2)).sqrt();
-        Some((d, e))
+    // % difference between 2/7 and 3/4, both readings ([`differences`]).
+    let diff = |key: &str, m: f64| -> Option<[(f64, f64); 2]> {
+        Some(differences(get(TWO_SEVENTHS, m)?.val(key)?, get(0.75, m)?.val(key)?))
     };
     let mut series = Vec::new();
     for (c, (key, label)) in [("ke_t", "KE_T"), ("ke_r", "KE_R")].iter().enumerate() {
-        let pts: Vec<(f64, f64, f64)> =
-            study.mus.iter().filter_map(|&m| diff(key, m).map(|(d, e)| (m, d, e))).collect();
-        if !pts.is_empty() {
-            series.push(
-                Series::new(*label, SeriesKind::LineAndMarkers, pts.iter().map(|p| (p.0, p.1)).collect()).with_color(c),
-            );
-            series.push(error_bars(&pts, c));
+        for (convention, name, kind) in [
+            (1, "relative to kappa 3/4", SeriesKind::LineAndMarkers),
+            (0, "relative to kappa 2/7", SeriesKind::DashedLine),
+        ] {
+            let pts: Vec<(f64, f64, f64)> =
+                study.mus.iter().filter_map(|&m| diff(key, m).map(|d| (m, d[convention].0, d[convention].1))).collect();
+            if !pts.is_empty() {
+                series.push(
+                    Series::new(format!("{label} {name}"), kind, pts.iter().map(|p| (p.0, p.1)).collect())
+                        .with_color(c),
+                );
+                series.push(error_bars(&pts, c));
+            }
         }
     }
     if series.is_empty() {
@@ -323,7 +391,7 @@ pub fn write_report(dir: &Path, study: &Study, quiet: bool) -> Result<PathBuf, S
         );
     } else {
         let fig = Figure {
-            title: "100 (KE(kappa 2/7) - KE(kappa 3/4)) / KE(kappa 3/4)".into(),
+            title: "100 (KE(kappa 2/7) - KE(kappa 3/4)) / KE(kappa 3/4 or 2/7)".into(),
             x_label: "mu".into(),
             y_label: "difference (%)".into(),
             series,
@@ -334,20 +402,26 @@ pub fn write_report(dir: &Path, study: &Study, quiet: bool) -> Result<PathBuf, S
             fig,
             &out,
             "ke_difference_mu",
-            "% difference of KE_T and KE_R between κ = 2/7 and 3/4, relative to κ = 3/4",
+            "% difference of KE_T and KE_R between κ = 2/7 and 3/4, relative to κ = 3/4 (solid) and to κ = 2/7 (dashed)",
             &mut s,
         );
     }
     sections.push(s);
     let mu5 = main_mu(study);
-    for (key, label, paper) in [("ke_t", "KE_T", 30.0), ("ke_r", "KE_R", 52.0)] {
-        let c = format!("{label} difference between κ = 3/4 and 2/7 at μ = 0.5");
-        match mu5.filter(|&m| near(m, 0.5)).and_then(|m| diff(key, m)) {
-            Some((d, e)) => {
-                claims.push(claim(&c, &format!("{paper} %"), format!("{} %", pm(d, e)), verdict(d, e, paper, 0.10)))
-            }
-            None => {
-                claims.push(not_measured(&c, &format!("{paper} %"), "needs finished points κ = 2/7 and 3/4 at μ = 0.5"))
+    let at_half = |key: &str| -> Option<[(f64, f64); 2]> {
+        let m = mu5.filter(|&m| near(m, 0.5))?;
+        Some(differences(get(TWO_SEVENTHS, m)?.val(key)?, get(0.75, m)?.val(key)?))
+    };
+    match (at_half("ke_t"), at_half("ke_r")) {
+        (Some(t), Some(r)) => claims.extend(convention_claims(t, r)),
+        _ => {
+            for (label, paper) in [("KE_T", 30.0), ("KE_R", 52.0)] {
+                let c = format!("{label} difference between κ = 3/4 and 2/7 at μ = 0.5");
+                claims.push(not_measured(
+                    &c,
+                    &format!("{paper} %"),
+                    "needs finished points κ = 2/7 and 3/4 at μ = 0.5",
+                ));
             }
         }
     }
@@ -681,7 +755,7 @@ pub fn write_report(dir: &Path, study: &Study, quiet: bool) -> Result<PathBuf, S
     for (c, &k) in study.kappas.iter().enumerate() {
         let mut pts = Vec::new();
         let mut psi = Vec::new();
-        for d in data.iter().filter(|d| near(d.point.kappa, k)) {
+        for d in data.iter().filter(|d| d.point.model == reference && near(d.point.kappa, k)) {
             let Some(cs) = &d.collisions else { continue };
             let (Some(bi), Some(ji)) = (cs.idx("binary"), cs.idx("j")) else { continue };
             let (Some(x), Some(b), Some(p1), Some(p2)) = (cs.col("x"), cs.col("beta"), cs.col("psi1"), cs.col("psi2"))
@@ -836,6 +910,7 @@ pub fn write_report(dir: &Path, study: &Study, quiet: bool) -> Result<PathBuf, S
     }
     sections.push(s);
 
+    sections.extend(compare::sections(study, &data, dir, &out)?);
     let md = markdown(study, &status_rows, &sections, &claims);
     atomic_write(&out.join("report.md"), md.as_bytes()).map_err(|e| e.to_string())?;
     let html = html(study, &status_rows, &sections, &claims);
@@ -1022,8 +1097,17 @@ fn intro(study: &Study) -> Vec<String> {
         .unwrap_or_default();
     vec![
         format!(
-            "Study `{}`: κ ∈ {{{}}} × μ ∈ {{{}}}, {} points, {} particles per point.",
+            "Study `{}`: {}κ ∈ {{{}}} × μ ∈ {{{}}}, {} points, {} particles per point.",
             study.file.name,
+            if study.models.len() > 1 {
+                format!(
+                    "models {} (the figures and claims below are {}'s; the others are compared with it at the end) × ",
+                    study.models.join(", "),
+                    study.models[0]
+                )
+            } else {
+                String::new()
+            },
             study.kappas.iter().map(|&k| super::short(k)).collect::<Vec<_>>().join(", "),
             study.mus.iter().map(|&m| super::short(m)).collect::<Vec<_>>().join(", "),
             study.points.len(),
@@ -1083,6 +1167,33 @@ fn markdown(
     m
 }
 
+/// A paragraph of a section as HTML: a markdown table (lines `| a | b |`, the second the
+/// separator) as a table, anything else as a paragraph.
+fn html_block(t: &str) -> String {
+    if !t.starts_with("| ") {
+        return format!("<p>{}</p>", esc(t));
+    }
+    let cells = |line: &str| -> Vec<String> {
+        line.trim().trim_start_matches('|').trim_end_matches('|').split('|').map(|c| esc(c.trim())).collect()
+    };
+    let mut out = String::from("<table>");
+    for (k, line) in t.lines().filter(|l| !l.trim().is_empty()).enumerate() {
+        match k {
+            0 => {
+                let _ =
+                    write!(out, "<tr>{}</tr>", cells(line).iter().map(|c| format!("<th>{c}</th>")).collect::<String>());
+            }
+            1 => {} // the separator
+            _ => {
+                let _ =
+                    write!(out, "<tr>{}</tr>", cells(line).iter().map(|c| format!("<td>{c}</td>")).collect::<String>());
+            }
+        }
+    }
+    out.push_str("</table>");
+    out
+}
+
 fn html(
     study: &Study,
     status: &[(String, f64, f64, String, String)],
@@ -1133,7 +1244,7 @@ fn html(
     for s in sections {
         let _ = writeln!(h, "<h2>{}</h2>", esc(&s.title));
         for t in &s.text {
-            let _ = writeln!(h, "<p>{}</p>", esc(t));
+            let _ = writeln!(h, "{}", html_block(t));
         }
         for (f, c) in &s.figures {
             let _ = writeln!(
@@ -1151,7 +1262,41 @@ fn html(
 
 #[cfg(test)]
 mod tests {
-    use super::Csv;
+    use super::{Csv, convention_claims, differences};
+
+    /// Both readings of the paper's % difference, against a computation here: KE_R 1.95 at
+    /// κ = 2/7 and 1.0 at 3/4 is +95 % relative to 3/4 and +48.7 % relative to 2/7.
+    #[test]
+    fn the_two_conventions_of_the_percent_difference() {
+        let [two, three] = differences((1.95, 0.0), (1.0, 0.02));
+        assert!((three.0 - 95.0).abs() < 1e-12 && (two.0 - 100.0 * 0.95 / 1.95).abs() < 1e-12);
+        // d/db of 100 (a − b)/b is −100 a/b²; of 100 (a − b)/a it is −100/a.
+        assert!((three.1 - 100.0 * 1.95 * 0.02).abs() < 1e-12);
+        assert!((two.1 - 100.0 * 0.02 / 1.95).abs() < 1e-12);
+    }
+
+    /// The convention is adopted only when both claims fit it within 2σ: KE_T 30.1 ± 1.2 % and
+    /// KE_R 48.7 ± 2.7 % relative to 2/7 fit the paper's 30 % and 52 %; relative to 3/4 they are
+    /// 43 ± 2.5 % and 95 ± 10 %, which do not. With larger differences neither fits, and both
+    /// are shown.
+    #[test]
+    fn a_convention_is_adopted_only_when_both_claims_fit_it() {
+        let t = differences((1.43, 0.02), (1.0, 0.01));
+        let r = differences((1.95, 0.1), (1.0, 0.01));
+        let claims = convention_claims(t, r);
+        assert_eq!(claims.len(), 2);
+        for c in &claims {
+            assert!(c.verdict.starts_with("convention relative to κ = 2/7 adopted"), "{}", c.verdict);
+            assert!(c.ours.contains("relative to κ = 3/4"), "both are shown: {}", c.ours);
+        }
+        assert!(claims[1].verdict.contains("reproduced"), "{}", claims[1].verdict);
+        let t = differences((2.0, 0.001), (1.0, 0.001));
+        let r = differences((3.0, 0.001), (1.0, 0.001));
+        for c in convention_claims(t, r) {
+            assert!(c.verdict.starts_with("no convention fits both claims"), "{}", c.verdict);
+            assert!(c.verdict.contains("differs"), "{}", c.verdict);
+        }
+    }
     use std::path::PathBuf;
 
     /// `text` written as `name` in a scratch folder of this test process.

@@ -1,0 +1,412 @@
+//! The model comparison of a study run with several contact models (`models = [...]`): for
+//! each model against the reference (the first), the bed's numbers at every point (κ, μ) side
+//! by side with a verdict decided by a rule fixed before the runs ([`verdict`]), the height
+//! above which their temperature profiles agree, the collisions the beds produced (β against X,
+//! e_n) and the fraction of TC collisions; written into the report and as
+//! `report/model_comparison.csv`, one row per (model pair, point, quantity).
+//!
+//! The numbers come from each point's own outputs only: `analysis/summary.json` (block
+//! standard errors of `dem analyze`), `analysis/profiles.csv`, the run's `energy.csv` and
+//! `collisions.csv` and `summary.json`.
+
+use super::{Csv, Data, Section, draw, kappa_label, near};
+use crate::output::atomic_write;
+use dem_analysis::plot::{Figure, LegendPosition, Series, SeriesKind};
+use serde_json::Value;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Differences within this many combined standard errors agree.
+pub const AGREE_SIGMAS: f64 = 3.0;
+
+/// The header of `model_comparison.csv`.
+pub const COMPARISON_HEADER: &str =
+    "reference,model,kappa,mu,quantity,reference_value,reference_err,value,value_err,difference,sigmas,percent,verdict";
+
+/// A comparison of a model's value `b ± eb` with the reference's `a ± ea`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Comparison {
+    /// `b − a`.
+    pub difference: f64,
+    /// `|b − a|` over the combined standard error `√(ea² + eb²)` (NaN without errors).
+    pub sigmas: f64,
+    /// `100 (b − a)/|a|`.
+    pub percent: f64,
+    /// Whether the difference is within [`AGREE_SIGMAS`] combined standard errors.
+    pub agrees: bool,
+}
+
+/// The rule, stated in the report before any number: `b` agrees with `a` when
+/// `|b − a| ≤ 3 √(ea² + eb²)`; otherwise the difference is given in combined standard errors
+/// and in percent of `a`. Without a finite error on both sides nothing is decided (`None`).
+pub fn verdict(a: (f64, f64), b: (f64, f64)) -> Option<Comparison> {
+    let ((a, ea), (b, eb)) = (a, b);
+    if !(a.is_finite() && b.is_finite() && ea.is_finite() && eb.is_finite()) {
+        return None;
+    }
+    let combined = (ea * ea + eb * eb).sqrt();
+    let difference = b - a;
+    let sigmas = if combined > 0.0 { difference.abs() / combined } else { f64::INFINITY };
+    let percent = if a != 0.0 { 100.0 * difference / a.abs() } else { f64::NAN };
+    Some(Comparison { difference, sigmas, percent, agrees: difference.abs() <= AGREE_SIGMAS * combined })
+}
+
+/// The verdict's words.
+pub fn verdict_text(c: Option<Comparison>) -> String {
+    match c {
+        None => "undecided (no standard error)".into(),
+        Some(c) if c.agrees => format!("agrees ({:.1} σ)", c.sigmas),
+        Some(c) => format!("differs by {:.1} σ ({:+.1} %)", c.sigmas, c.percent),
+    }
+}
+
+/// The mean of `values` and its standard error from `blocks` consecutive blocks of equal
+/// length (the rest left out); NaN error with fewer than two blocks.
+pub fn block_mean(values: &[f64], blocks: usize) -> (f64, f64) {
+    let blocks = blocks.min(values.len() / 2);
+    if values.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean_all = values.iter().sum::<f64>() / values.len() as f64;
+    if blocks < 2 {
+        return (mean_all, f64::NAN);
+    }
+    let size = values.len() / blocks;
+    let means: Vec<f64> = values.chunks_exact(size).take(blocks).map(|c| c.iter().sum::<f64>() / size as f64).collect();
+    let m = means.iter().sum::<f64>() / blocks as f64;
+    let var = means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (blocks - 1) as f64;
+    (m, (var / blocks as f64).sqrt())
+}
+
+/// Blocks of the z_cm mean.
+const Z_BLOCKS: usize = 10;
+
+/// The quantities compared, by the name in `model_comparison.csv`.
+pub const QUANTITIES: [&str; 6] = ["ke_t", "ke_r", "z_cm", "s_z_over_s_x", "skew_vz_std", "t_near_base"];
+
+/// A point's value and error of `quantity` (one of [`QUANTITIES`]).
+fn quantity(d: &Data, run: &Path, stage: Option<&str>, quantity: &str) -> Option<(f64, f64)> {
+    match quantity {
+        "ke_t" | "ke_r" | "skew_vz_std" => d.val(quantity),
+        "s_z_over_s_x" => {
+            // Errors propagated as if independent (they come from the same frames: an
+            // overestimate when they are positively correlated).
+            let (x, ex) = d.val("s_x")?;
+            let (z, ez) = d.val("s_z")?;
+            let r = z / x;
+            Some((r, r.abs() * ((ex / x).powi(2) + (ez / z).powi(2)).sqrt()))
+        }
+        "t_near_base" => {
+            let p = d.profiles.as_ref()?;
+            let (t, e) = (p.col("T")?, p.col("T_err")?);
+            t.iter().zip(&e).find(|(t, _)| t.is_finite()).map(|(&t, &e)| (t, e))
+        }
+        "z_cm" => {
+            let energy = Csv::read(&run.join("energy.csv"))?;
+            let (zi, si) = (energy.idx("z_cm")?, energy.idx("stage")?);
+            let values: Vec<f64> = energy
+                .rows
+                .iter()
+                .filter(|r| stage.is_none_or(|s| r.get(si).map(String::as_str) == Some(s)))
+                .filter_map(|r| r.get(zi)?.parse().ok())
+                .collect();
+            (!values.is_empty()).then(|| block_mean(&values, Z_BLOCKS))
+        }
+        _ => None,
+    }
+}
+
+/// The lowest height from which on the two temperature profiles agree bin by bin (same `h`,
+/// both finite with errors), if they do anywhere; `None` if they share no bin.
+fn agreement_height(a: &Csv, b: &Csv) -> Option<Result<f64, ()>> {
+    let bins = |p: &Csv| -> Option<Vec<(f64, f64, f64)>> {
+        let (h, t, e) = (p.col("h")?, p.col("T")?, p.col("T_err")?);
+        Some(h.iter().zip(&t).zip(&e).map(|((&h, &t), &e)| (h, t, e)).collect())
+    };
+    let (a, b) = (bins(a)?, bins(b)?);
+    let shared: Vec<(f64, bool)> = a
+        .iter()
+        .filter_map(|&(h, t, e)| {
+            let &(_, tb, eb) = b.iter().find(|q| (q.0 - h).abs() < 1e-9)?;
+            verdict((t, e), (tb, eb)).map(|c| (h, c.agrees))
+        })
+        .collect();
+    if shared.is_empty() {
+        return None;
+    }
+    // From the top down, the bins that agree without a break.
+    let mut height = Err(());
+    for &(h, agrees) in shared.iter().rev() {
+        if !agrees {
+            break;
+        }
+        height = Ok(h);
+    }
+    Some(height)
+}
+
+/// The stage whose energy rows the z_cm mean is taken over: the last before the collision
+/// window (the production stage).
+fn production_stage(d: &Data) -> Option<String> {
+    let stages = &d.point.scenario.stages;
+    stages.iter().rev().find(|s| s.name != crate::study::COLLISION_STAGE).map(|s| s.name.clone())
+}
+
+/// The model comparison sections (one per model against the reference) and the rows of
+/// `model_comparison.csv`, written into `out`.
+pub(super) fn sections(
+    study: &crate::study::Study,
+    data: &[Data],
+    dir: &Path,
+    out: &Path,
+) -> Result<Vec<Section>, String> {
+    let Some(reference) = study.models.first() else { return Ok(Vec::new()) };
+    if study.models.len() < 2 {
+        return Ok(Vec::new());
+    }
+    let run_dir = |d: &Data| crate::study::point_paths(dir, &d.point.name).run;
+    let get = |model: &str, kappa: f64, mu: f64| {
+        data.iter().find(|d| d.point.model == model && near(d.point.kappa, kappa) && near(d.point.mu, mu))
+    };
+    let mut csv = format!("{COMPARISON_HEADER}\n");
+    let mut sections = Vec::new();
+    for model in &study.models[1..] {
+        let mut s = Section::new(&format!("Models compared: {model} against {reference}"));
+        s.text.push(format!(
+            "The rule, fixed before the runs: at each point (κ, μ) and for each quantity, {model} agrees with \
+             {reference} when the two differ by at most {AGREE_SIGMAS} combined standard errors \
+             (√(σ_a² + σ_b²), block standard errors of `dem analyze`; for z_cm, {Z_BLOCKS} blocks of the \
+             production stage's energy rows); otherwise the difference is given in standard errors and in percent \
+             of {reference}'s value. No verdict without an error on both sides. KE_T and KE_R are the height \
+             averages of `dem analyze`, S_z/S_x the ratio of the V_z and V_x variances, the skewness the \
+             standardised one of V_z, T near the base the lowest profile bin's temperature."
+        ));
+        let mut table = format!("| κ | μ | quantity | {reference} | {model} | verdict |\n|---|---|---|---|---|---|\n");
+        let mut compared = 0;
+        for &kappa in &study.kappas {
+            for &mu in &study.mus {
+                let (Some(a), Some(b)) = (get(reference, kappa, mu), get(model, kappa, mu)) else { continue };
+                compared += 1;
+                for q in QUANTITIES {
+                    let va = quantity(a, &run_dir(a), production_stage(a).as_deref(), q);
+                    let vb = quantity(b, &run_dir(b), production_stage(b).as_deref(), q);
+                    let (Some(va), Some(vb)) = (va, vb) else { continue };
+                    let c = verdict(va, vb);
+                    let text = verdict_text(c);
+                    let _ = writeln!(
+                        table,
+                        "| {} | {mu} | {q} | {} | {} | {text} |",
+                        super::super::short(kappa),
+                        super::pm(va.0, va.1),
+                        super::pm(vb.0, vb.1)
+                    );
+                    let (diff, sig, pct) =
+                        c.map_or((vb.0 - va.0, f64::NAN, f64::NAN), |c| (c.difference, c.sigmas, c.percent));
+                    let _ = writeln!(
+                        csv,
+                        "{reference},{model},{kappa},{mu},{q},{},{},{},{},{diff},{sig},{pct},{}",
+                        va.0,
+                        va.1,
+                        vb.0,
+                        vb.1,
+                        match c {
+                            None => "undecided",
+                            Some(c) if c.agrees => "agrees",
+                            Some(_) => "differs",
+                        }
+                    );
+                }
+                if let (Some(pa), Some(pb)) = (&a.profiles, &b.profiles) {
+                    let line = match agreement_height(pa, pb) {
+                        None => "no shared profile bins with errors".to_string(),
+                        Some(Err(())) => "the temperature profiles differ in the top bin already".to_string(),
+                        Some(Ok(h)) => format!("the temperature profiles agree from h = {h} d upwards"),
+                    };
+                    s.text.push(format!("{}, μ = {mu}: {line}.", kappa_label(kappa)));
+                }
+                for (d, name) in [(a, reference), (b, model)] {
+                    let tc = d.run_summary.as_ref().and_then(|v| v.get("tc_fraction")).and_then(Value::as_f64);
+                    let binary = d.collisions.as_ref().and_then(binary_fraction);
+                    s.text.push(format!(
+                        "{}, μ = {mu}, {name}: TC collisions {}; binary collisions among those recorded {}.",
+                        kappa_label(kappa),
+                        tc.map_or("— (a soft contact has no TC model)".into(), |f| format!("{:.4}", f)),
+                        binary.map_or("— (no collision records)".into(), |f| format!("{f:.4}"))
+                    ));
+                }
+            }
+        }
+        if compared == 0 {
+            s.text.push(format!("No point (κ, μ) has finished under both {reference} and {model}: nothing compared."));
+        } else {
+            s.text.push(table);
+            collision_figures(study, data, reference, model, out, &mut s);
+        }
+        sections.push(s);
+    }
+    atomic_write(&out.join("model_comparison.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
+    Ok(sections)
+}
+
+/// The fraction of the records in `collisions` marked binary.
+fn binary_fraction(collisions: &Csv) -> Option<f64> {
+    let bi = collisions.idx("binary")?;
+    let n = collisions.rows.len();
+    let binary = collisions.rows.iter().filter(|r| matches!(r.get(bi).map(String::as_str), Some("true" | "1"))).count();
+    (n > 0).then(|| binary as f64 / n as f64)
+}
+
+/// β binned in log X (20 bins per decade pair from 1e-2 to 1e2) and the e_n histogram of the
+/// particle–particle collisions of each model at the main μ, per κ.
+fn collision_figures(
+    study: &crate::study::Study,
+    data: &[Data],
+    reference: &str,
+    model: &str,
+    out: &Path,
+    s: &mut Section,
+) {
+    let Some(mu) = super::main_mu(study) else { return };
+    for &kappa in &study.kappas {
+        let (mut beta, mut e_n) = (Vec::new(), Vec::new());
+        for (c, name) in [reference, model].iter().enumerate() {
+            let Some(d) =
+                data.iter().find(|d| d.point.model == *name && near(d.point.kappa, kappa) && near(d.point.mu, mu))
+            else {
+                continue;
+            };
+            let Some(cs) = &d.collisions else { continue };
+            let (Some(x), Some(b), Some(e), Some(ji)) =
+                (cs.col("x"), cs.col("beta"), cs.col("e_n_measured"), cs.idx("j"))
+            else {
+                continue;
+            };
+            let pair = |r: usize| cs.rows[r].get(ji).is_some_and(|j| j.parse::<u64>().is_ok());
+            let (bins, lo, hi) = (40usize, -2.0f64, 2.0f64);
+            let mut sums = vec![(0.0f64, 0usize); bins];
+            let mut hist = vec![0usize; 30];
+            let mut pairs = 0usize;
+            for r in 0..x.len() {
+                if !pair(r) {
+                    continue;
+                }
+                pairs += 1;
+                if x[r] > 0.0 && b[r].is_finite() {
+                    let k = ((x[r].log10() - lo) / (hi - lo) * bins as f64).floor();
+                    if (0.0..bins as f64).contains(&k) {
+                        sums[k as usize].0 += b[r];
+                        sums[k as usize].1 += 1;
+                    }
+                }
+                if e[r].is_finite() {
+                    let k = (e[r] / 1.2 * hist.len() as f64).floor();
+                    if (0.0..hist.len() as f64).contains(&k) {
+                        hist[k as usize] += 1;
+                    }
+                }
+            }
+            let points: Vec<(f64, f64)> = sums
+                .iter()
+                .enumerate()
+                .filter(|(_, (_, n))| *n >= 5)
+                .map(|(k, (sum, n))| (10f64.powf(lo + (k as f64 + 0.5) * (hi - lo) / bins as f64), sum / *n as f64))
+                .collect();
+            if !points.is_empty() {
+                beta.push(Series::new(*name, SeriesKind::LineAndMarkers, points).with_color(c));
+            }
+            if pairs > 0 {
+                let width = 1.2 / hist.len() as f64;
+                let density: Vec<(f64, f64)> = hist
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &n)| ((k as f64 + 0.5) * width, n as f64 / (pairs as f64 * width)))
+                    .collect();
+                e_n.push(Series::new(*name, SeriesKind::Line, density).with_color(c));
+            }
+        }
+        let tag = format!("{model}_kappa{}_mu{mu}", super::super::short(kappa));
+        if beta.is_empty() {
+            s.text.push(format!(
+                "β against X at {}, μ = {mu}: no particle collision records; left out.",
+                kappa_label(kappa)
+            ));
+        } else {
+            let fig = Figure {
+                title: format!("mean beta in bins of X, {}, mu = {mu}", kappa_label(kappa)),
+                x_label: "X = (7/2) mu (1 + e_n) v_n / v_s (log scale)".into(),
+                y_label: "beta".into(),
+                series: beta,
+                log_x: true,
+                legend: LegendPosition::LowerRight,
+                ..Figure::default()
+            };
+            draw(
+                fig,
+                out,
+                &format!("beta_x_{tag}"),
+                &format!(
+                    "β against X in the bed, {reference} and {model}, {}, μ = {mu} (bins of at least 5 particle collisions)",
+                    kappa_label(kappa)
+                ),
+                s,
+            );
+        }
+        if !e_n.is_empty() {
+            let fig = Figure {
+                title: format!("e_n of the particle collisions, {}, mu = {mu}", kappa_label(kappa)),
+                x_label: "e_n measured".into(),
+                y_label: "probability density".into(),
+                series: e_n,
+                legend: LegendPosition::UpperLeft,
+                ..Figure::default()
+            };
+            draw(
+                fig,
+                out,
+                &format!("e_n_{tag}"),
+                &format!("distribution of e_n in the bed, {reference} and {model}, {}, μ = {mu}", kappa_label(kappa)),
+                s,
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rule at its boundary: a difference of exactly 3 combined standard errors agrees, a
+    /// hair more does not; the combined error is √(σ_a² + σ_b²) (3-4-5: 5).
+    #[test]
+    fn the_verdict_rule_at_its_boundary() {
+        let at = verdict((10.0, 3.0), (25.0, 4.0)).unwrap();
+        assert!(at.agrees, "{at:?}");
+        assert_eq!(at.sigmas, 3.0);
+        assert_eq!(at.difference, 15.0);
+        assert_eq!(at.percent, 150.0);
+        let past = verdict((10.0, 3.0), (25.000001, 4.0)).unwrap();
+        assert!(!past.agrees && past.sigmas > 3.0);
+        assert_eq!(verdict_text(Some(past)), "differs by 3.0 σ (+150.0 %)");
+        let below = verdict((-2.0, 0.1), (-2.2, 0.0)).unwrap();
+        assert!(below.agrees && (below.percent + 10.0).abs() < 1e-9, "{below:?}");
+        assert!(verdict((1.0, f64::NAN), (1.0, 0.1)).is_none());
+        assert_eq!(verdict_text(None), "undecided (no standard error)");
+        // No error at all: only equality agrees.
+        assert!(verdict((1.0, 0.0), (1.0, 0.0)).unwrap().agrees);
+        assert!(!verdict((1.0, 0.0), (1.5, 0.0)).unwrap().agrees);
+    }
+
+    /// Block means: the mean of the blocks; the standard error of their spread.
+    #[test]
+    fn block_mean_of_known_blocks() {
+        // Blocks of two: means 1, 2, 3, 4 (a 9th value left out).
+        let v = [1.0, 1.0, 2.0, 2.0, 3.0, 3.0, 4.0, 4.0, 100.0];
+        let (m, e) = block_mean(&v, 4);
+        assert_eq!(m, 2.5);
+        // Sample variance of 1..4 is 5/3; over 4 blocks.
+        assert!((e - (5.0f64 / 3.0 / 4.0).sqrt()).abs() < 1e-15);
+        let (m, e) = block_mean(&[2.0], 10);
+        assert_eq!(m, 2.0);
+        assert!(e.is_nan());
+    }
+}
