@@ -21,7 +21,10 @@
 //! * events at equal times run in a fixed order (kind, then first body, then second), so a run
 //!   is the same bit for bit whatever the order in which the events were found.
 
-use crate::flight::{Contact, Gap, first_contact, pair_contact, position_after, quadratic_roots, velocity_after};
+use crate::flight::{
+    Contact, Gap, accelerated_pair_contact, first_contact, pair_contact, position_after, quadratic_roots,
+    velocity_after,
+};
 use crate::queue::{CalendarQueue, MAX_INDEX};
 
 /// The queue the engine uses: the calendar, which took 10–15 % fewer instructions and fewer
@@ -34,6 +37,8 @@ use serde::{Deserialize, Serialize};
 
 mod snapshot;
 pub use snapshot::EventState;
+
+pub mod resting;
 
 /// The smallest gap between two particles at the start, as a fraction of their contact
 /// distance ([`EventError::Touching`]).
@@ -141,7 +146,7 @@ impl EventBox {
 
 /// A horizontal plane the hard spheres collide with: its reference height (length), the side
 /// the particles are on and its motion (its acceleration bound is what the contact search
-/// needs).
+/// needs), the rule of its collisions, and the speed below which a body comes to rest on it.
 #[derive(Clone, Debug)]
 pub struct HardPlane {
     /// Name, for messages and outputs.
@@ -152,6 +157,27 @@ pub struct HardPlane {
     pub facing: WallFacing,
     /// Motion about `height`.
     pub motion: WallMotion,
+    /// How its collisions are resolved: by the simulation's rule (the default) or elastic and
+    /// smooth (the soft engine's lid).
+    pub rule: PlaneRule,
+    /// Rest speed `v_rest` (length/time; 0, the default, turns resting off): a body leaving
+    /// a collision with this plane slower than this along its normal is put at rest on it,
+    /// if the plane is fixed and faces against gravity (`g·n̂ < 0`, a base under gravity);
+    /// while such a plane exists, pair collisions slower than the largest such `v_rest` are
+    /// elastic and smooth. The rule in full: [`crate::engine::resting`].
+    pub rest_speed: f64,
+}
+
+/// How a [`HardPlane`]'s collisions are resolved.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum PlaneRule {
+    /// The simulation's collision rule, as between particles (with the TC model if on).
+    #[default]
+    Particles,
+    /// Elastic and smooth: the normal velocity relative to the plane reversed, the tangential
+    /// velocity and the spin unchanged (the soft engine's smooth elastic lid). Never counted
+    /// as a TC collision, since it is elastic and smooth already.
+    ElasticSmooth,
 }
 
 impl HardPlane {
@@ -159,6 +185,13 @@ impl HardPlane {
     #[inline]
     pub fn height_at(&self, t: f64) -> f64 {
         self.height + self.motion.displacement(t)
+    }
+
+    /// Whether a body can come to rest on this plane under `gravity` (length/time²): resting
+    /// is on (`rest_speed > 0`), the plane is fixed and faces against gravity, `s g_z < 0`
+    /// with `s = ±1` the side of its particles (a base under downward gravity).
+    pub fn supports_rest(&self, gravity: &Vec3) -> bool {
+        self.rest_speed > 0.0 && matches!(self.motion, WallMotion::Fixed) && self.facing.sign() * gravity.z < 0.0
     }
 
     /// Peak acceleration of the motion (length/time²).
@@ -197,6 +230,11 @@ struct Body {
     /// crossing changes only its own axis's.
     axis_crossing: [f64; 3],
     axis_up: [bool; 3],
+    /// The plane it rests on ([`NONE`]: flying): a resting body's flight has no acceleration
+    /// along the plane's normal (the plane's reaction balances gravity's normal component),
+    /// so its stored normal velocity is 0 and its height that of contact. It fills the padding
+    /// before the next field: the record stays three cache lines.
+    rest_wall: u32,
     /// Its first wall contact before `next_crossing` (∞ if none), its kind and wall.
     wall_time: f64,
     wall_kind: Kind,
@@ -256,6 +294,12 @@ pub struct EventCounts {
     pub rechecks: u64,
     /// Events popped that were stale.
     pub stale: u64,
+    /// Times a body was put at rest on a plane ([`HardPlane::rest_speed`]; at the start
+    /// included). Not events: each came with a wall collision or the construction.
+    pub rests: u64,
+    /// Pair collisions made elastic and smooth for being slower than the planes' largest rest
+    /// speed (and not already by the TC model; see [`HardPlane::rest_speed`]).
+    pub slow_collisions: u64,
 }
 
 impl EventCounts {
@@ -282,7 +326,8 @@ pub struct CollisionRecord {
     pub before: (CollisionBody, CollisionBody),
     /// The bodies after.
     pub after: (CollisionBody, CollisionBody),
-    /// Whether the TC model made it elastic and smooth.
+    /// Whether it was made elastic and smooth: by the TC model, or as a slow pair collision
+    /// while bodies may rest ([`HardPlane::rest_speed`]).
     pub tc: bool,
     /// Whether it stuck (the operator's word; false under TC).
     pub sticking: bool,
@@ -298,6 +343,16 @@ pub struct EventSimulation<R> {
     gravity: Vec3,
     /// Whether `gravity` is zero (the gas): free flight is then straight.
     weightless: bool,
+    /// Whether some plane supports resting ([`HardPlane::supports_rest`]; derived from the
+    /// walls at construction): without one no body rests and every flight is under `gravity`.
+    can_rest: bool,
+    /// The acceleration of a resting body: `gravity` less its component along the (vertical)
+    /// normal, `(g_x, g_y, 0)` (length/time²).
+    rest_gravity: Vec3,
+    /// The approach speed below which a pair collision is elastic and smooth while resting is
+    /// on: the largest rest speed of the planes that support resting (length/time; derived from
+    /// the walls at construction, 0 without resting).
+    slow_speed: f64,
     domain: EventBox,
     /// Half the box length along each periodic axis, infinity along the others (length).
     half_lengths: Vec3,
@@ -356,6 +411,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 next_crossing: f64::INFINITY,
                 axis_crossing: [f64::INFINITY; 3],
                 axis_up: [false; 3],
+                rest_wall: NONE,
                 wall_time: f64::INFINITY,
                 wall_kind: Kind::Wall,
                 wall_index: 0,
@@ -371,6 +427,11 @@ impl<R: CollisionOperator> EventSimulation<R> {
             sim.link(i);
         }
         sim.check_start()?;
+        if sim.can_rest {
+            for i in 0..sim.bodies.len() {
+                sim.rest_at_start(i);
+            }
+        }
         for i in 0..sim.bodies.len() {
             sim.predict(i);
         }
@@ -421,12 +482,15 @@ impl<R: CollisionOperator> EventSimulation<R> {
             cell_width[k] = length / cells_per_axis[k] as f64;
         }
         let cell_count = cells_per_axis.iter().map(|&n| n as usize).product();
-        Ok(Self {
+        let mut sim = Self {
             bodies: Vec::with_capacity(n),
             walls,
             rule,
             gravity,
             weightless: gravity == Vec3::zeros(),
+            can_rest: false,
+            rest_gravity: Vec3::zeros(),
+            slow_speed: 0.0,
             domain,
             half_lengths: Vec3::from_fn(
                 |k, _| if domain.periodic[k] { 0.5 * domain.lengths[k] } else { f64::INFINITY },
@@ -443,7 +507,10 @@ impl<R: CollisionOperator> EventSimulation<R> {
             collapse_time,
             counts: EventCounts::default(),
             record: None,
-        })
+        };
+        sim.check_rest_speeds()?;
+        sim.set_up_resting();
+        Ok(sim)
     }
 
     /// Keeps a record of every collision from now on ([`EventSimulation::take_collisions`]).
@@ -479,10 +546,11 @@ impl<R: CollisionOperator> EventSimulation<R> {
             .iter()
             .map(|b| {
                 let dt = t - b.time;
+                let g = self.body_gravity(b);
                 let mut p = Particle::solid_sphere(
                     b.id,
-                    position_after(&b.position, &b.velocity, &self.gravity, dt),
-                    velocity_after(&b.velocity, &self.gravity, dt),
+                    position_after(&b.position, &b.velocity, g, dt),
+                    velocity_after(&b.velocity, g, dt),
                     b.radius,
                     b.mass,
                 );
@@ -607,7 +675,8 @@ impl<R: CollisionOperator> EventSimulation<R> {
             // The same flight without the terms in g = 0 (they add zeros).
             return (b.position + b.velocity * dt, b.velocity);
         }
-        (position_after(&b.position, &b.velocity, &self.gravity, dt), velocity_after(&b.velocity, &self.gravity, dt))
+        let g = self.body_gravity(b);
+        (position_after(&b.position, &b.velocity, g, dt), velocity_after(&b.velocity, g, dt))
     }
 
     /// The periodic image of `r` nearest the origin, for separations of bodies whose stored
@@ -767,11 +836,15 @@ impl<R: CollisionOperator> EventSimulation<R> {
     fn predict(&mut self, i: usize) {
         self.predict_crossing(i);
         self.predict_walls(i, self.now);
-        let mut found = std::mem::take(&mut self.contacts[i]);
-        found.clear();
-        let me = self.state_at(i, self.now);
-        self.for_each_neighbour_cell(self.bodies[i].cell_xyz, |cell| self.search_cell(i, &me, cell, &mut found));
-        self.contacts[i] = found;
+        if self.can_rest {
+            self.search_neighbours_resting(i);
+        } else {
+            let mut found = std::mem::take(&mut self.contacts[i]);
+            found.clear();
+            let me = self.state_at(i, self.now);
+            self.for_each_neighbour_cell(self.bodies[i].cell_xyz, |cell| self.search_cell(i, &me, cell, &mut found));
+            self.contacts[i] = found;
+        }
         self.schedule(i);
     }
 
@@ -847,7 +920,8 @@ impl<R: CollisionOperator> EventSimulation<R> {
         } else {
             // The coordinate and speed along k at the clock (the free flight of one axis).
             let dt = now - b.time;
-            let g = self.gravity[k];
+            // A resting body has no acceleration along the (vertical) normal of its plane.
+            let g = if k == 2 && b.rest_wall != NONE { 0.0 } else { self.gravity[k] };
             let x = b.position[k] + b.velocity[k] * dt + g * (0.5 * dt * dt);
             let v = b.velocity[k] + g * dt;
             let c = b.cell_xyz[k];
@@ -895,7 +969,11 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 (self.domain.origin.z + cz * self.cell_width.z, self.domain.origin.z + (cz + 1.0) * self.cell_width.z);
             let body = &self.bodies[i];
             let horizon = body.next_crossing;
+            let gravity_z = self.body_gravity(body).z;
             for (w, wall) in self.walls.iter().enumerate() {
+                if w as u32 == body.rest_wall {
+                    continue; // resting on it: no contact until a collision lifts it off
+                }
                 // Reached from the cells a centre at contact can be in: a centre R above the
                 // base's highest position or below it, R below the lid's lowest (the outer cells
                 // extend to infinity, so the lowest cell always reaches a base).
@@ -907,7 +985,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 if !reachable {
                     continue;
                 }
-                let gap = PlaneGap { body, wall, gravity: self.gravity.z, peak: wall.peak_acceleration() };
+                let gap = PlaneGap { body, wall, gravity: gravity_z, peak: wall.peak_acceleration() };
                 let found = if matches!(wall.motion, WallMotion::Fixed) {
                     gap.first_contact_fixed(from).map_or(Contact::None, Contact::At)
                 } else {
@@ -995,6 +1073,27 @@ impl<R: CollisionOperator> EventSimulation<R> {
         }
     }
 
+    /// Body `i`'s collision with plane `w` (`first` the body, `second` the plane, along
+    /// `normal`) by the plane's rule ([`PlaneRule`]): the body after, whether the TC model
+    /// made it elastic and smooth, and whether it stuck.
+    fn resolve_wall(
+        &self,
+        i: usize,
+        w: usize,
+        first: &CollisionBody,
+        second: &CollisionBody,
+        normal: &Vec3,
+    ) -> (CollisionBody, bool, bool) {
+        match self.walls[w].rule {
+            PlaneRule::Particles => {
+                let tc = self.tc_applies(&[i]);
+                let (after, _, sticking) = self.resolve(first, second, normal, tc);
+                (after, tc, sticking)
+            }
+            PlaneRule::ElasticSmooth => (elastic_smooth(first, second, normal).0, false, false),
+        }
+    }
+
     /// Body `i` leaves its collision at the clock with the velocities of `after`: the pair
     /// contacts predicted with it before are stale.
     fn settle(&mut self, i: usize, after: &CollisionBody) {
@@ -1014,11 +1113,26 @@ impl<R: CollisionOperator> EventSimulation<R> {
         let normal = r / r.norm();
         let (first, second) = (self.collision_body(i), self.collision_body(j));
         let tc = self.tc_applies(&[i, j]);
-        let (after_first, after_second, sticking) = self.resolve(&first, &second, &normal, tc);
+        if self.can_rest && self.receding_with_resting(i, j, &normal) {
+            return;
+        }
+        // While bodies may rest, slow collisions are elastic and smooth as well (`resting`).
+        let slow = self.can_rest && !tc && self.is_slow(&first, &second, &normal);
+        let elastic = tc || slow;
+        let (after_first, after_second, sticking) = if self.can_rest {
+            self.resolve_supported(i, j, &first, &second, &normal, elastic)
+        } else {
+            self.resolve(&first, &second, &normal, tc)
+        };
         self.settle(i, &after_first);
         self.settle(j, &after_second);
+        if self.can_rest {
+            self.lift_off(i);
+            self.lift_off(j);
+        }
         self.counts.pair_collisions += 1;
         self.counts.tc_collisions += tc as u64;
+        self.counts.slow_collisions += slow as u64;
         if let Some(record) = &mut self.record {
             let (a, b) = (&self.bodies[i], &self.bodies[j]);
             record.push(CollisionRecord {
@@ -1029,7 +1143,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 normal,
                 before: (first, second),
                 after: (after_first, after_second),
-                tc,
+                tc: elastic,
                 sticking,
             });
         }
@@ -1053,9 +1167,9 @@ impl<R: CollisionOperator> EventSimulation<R> {
             self.predict(i);
             return;
         }
-        let tc = self.tc_applies(&[i]);
-        let (after, _, sticking) = self.resolve(&first, &second, &normal, tc);
+        let (after, tc, sticking) = self.resolve_wall(i, w, &first, &second, &normal);
         self.settle(i, &after);
+        let after = if self.can_rest { self.rest_after_wall(i, w) } else { after };
         self.counts.wall_collisions += 1;
         self.counts.tc_collisions += tc as u64;
         if let Some(record) = &mut self.record {
@@ -1109,10 +1223,14 @@ impl<R: CollisionOperator> EventSimulation<R> {
         self.predict_axis(i, axis);
         self.earliest_axis(i);
         self.predict_walls(i, self.now);
-        let mut found = std::mem::take(&mut self.contacts[i]);
-        let me = self.state_at(i, self.now);
-        self.for_each_new_cell(old, new, axis, up, |cell| self.search_cell(i, &me, cell, &mut found));
-        self.contacts[i] = found;
+        if self.can_rest {
+            self.search_new_cells_resting(i, old, new, axis, up);
+        } else {
+            let mut found = std::mem::take(&mut self.contacts[i]);
+            let me = self.state_at(i, self.now);
+            self.for_each_new_cell(old, new, axis, up, |cell| self.search_cell(i, &me, cell, &mut found));
+            self.contacts[i] = found;
+        }
         self.schedule(i);
     }
 }
@@ -1210,13 +1328,21 @@ impl PlaneGap<'_> {
     }
 
     /// The first contact with a fixed plane after `from`, closing: the roots of the quadratic
-    /// `s (z(t) − h) − R = 0` with the rate `s ż < 0` there.
+    /// `s (z(t) − h) − R = 0` with the rate `s ż < 0` there. A body touching or overlapping
+    /// by rounding (`c ≤ 0`, as after its collision with the plane) touches at once if closing;
+    /// if receding, when gravity has brought it back to the same gap, after the flight's
+    /// return time `−2 ż/g` (the quadratic's roots would miss a return to a gap `c < 0`, or
+    /// find the collision just made at `c = 0`).
     fn first_contact_fixed(&self, from: f64) -> Option<f64> {
         let s = self.wall.facing.sign();
         let (z, vz) = self.z(from);
         let c = s * (z - self.wall.height) - self.body.radius;
         if c <= 0.0 {
-            return (s * vz < 0.0).then_some(from);
+            if s * vz < 0.0 {
+                return Some(from);
+            }
+            let back = -2.0 * vz / self.gravity;
+            return (s * vz > 0.0 && back > 0.0).then_some(from + back);
         }
         let (r1, r2) = roots(s * self.gravity, s * vz, c)?;
         [r1, r2].into_iter().find(|&t| t >= 0.0 && s * (vz + self.gravity * t) < 0.0).map(|t| from + t)

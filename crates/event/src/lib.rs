@@ -3,7 +3,9 @@
 //! resolves (Walton's operator, [`dem_contact::WaltonOperator`], or one of one's own); the
 //! engine predicts each next event exactly ([`flight`]), keeps them in one queue invalidated by
 //! per-body counters, and advances the clock from event to event. Optional TC model against
-//! inelastic collapse (Luding and McNamara 1998).
+//! inelastic collapse (Luding and McNamara 1998). A plane ([`HardPlane`]) collides by the
+//! simulation's rule or elastic and smooth ([`PlaneRule`]), and a fixed base can bring bouncing
+//! bodies to rest on it ([`HardPlane::rest_speed`], the rule in [`engine::resting`]).
 //!
 //! ```
 //! use dem_contact::WaltonOperator;
@@ -28,5 +30,7 @@ pub mod flight;
 mod queue;
 pub mod start;
 
-pub use engine::{CollisionRecord, EventBox, EventCounts, EventError, EventSimulation, EventState, HardPlane};
+pub use engine::{
+    CollisionRecord, EventBox, EventCounts, EventError, EventSimulation, EventState, HardPlane, PlaneRule,
+};
 pub use start::{fcc_gas, lattice_gas};

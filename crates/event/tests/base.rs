@@ -6,7 +6,7 @@
 
 use dem_contact::WaltonOperator;
 use dem_core::{Particle, Vec3, WallFacing, WallMotion};
-use dem_event::{EventBox, EventSimulation, HardPlane};
+use dem_event::{EventBox, EventSimulation, HardPlane, PlaneRule};
 use std::f64::consts::TAU;
 
 const AMPLITUDE: f64 = 0.3;
@@ -69,6 +69,8 @@ fn first_impacts_on_the_shaken_base_equal_the_reference() {
         height: 0.0,
         facing: WallFacing::Up,
         motion: WallMotion::Sinusoidal { amplitude: AMPLITUDE, frequency: frequency(), phase: 0.0 },
+        rule: PlaneRule::Particles,
+        rest_speed: 0.0,
     };
     let rule = WaltonOperator::new(restitution, -1.0, 0.0).unwrap();
     let domain = EventBox::bed(4.0, 4.0, -AMPLITUDE, 40.0);
@@ -120,6 +122,8 @@ fn a_ball_locks_onto_the_period_one_orbit() {
         height: 0.0,
         facing: WallFacing::Up,
         motion: WallMotion::Sinusoidal { amplitude, frequency, phase: plate_phase },
+        rule: PlaneRule::Particles,
+        rest_speed: 0.0,
     };
     let rule = WaltonOperator::new(restitution, -1.0, 0.0).unwrap();
     let domain = EventBox::bed(4.0, 4.0, -amplitude, 20.0);

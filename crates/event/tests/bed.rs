@@ -7,7 +7,7 @@
 
 use dem_contact::WaltonOperator;
 use dem_core::{Particle, Rng, Vec3, WallFacing, WallMotion};
-use dem_event::{EventBox, EventSimulation, HardPlane};
+use dem_event::{EventBox, EventSimulation, HardPlane, PlaneRule};
 use std::f64::consts::TAU;
 
 #[test]
@@ -35,8 +35,17 @@ fn a_shaken_bed_fluidises_without_overlaps() {
             height: 0.0,
             facing: WallFacing::Up,
             motion: WallMotion::Sinusoidal { amplitude, frequency, phase: 0.0 },
+            rule: PlaneRule::Particles,
+            rest_speed: 0.0,
         },
-        HardPlane { name: "lid".into(), height: lid_height, facing: WallFacing::Down, motion: WallMotion::Fixed },
+        HardPlane {
+            name: "lid".into(),
+            height: lid_height,
+            facing: WallFacing::Down,
+            motion: WallMotion::Fixed,
+            rule: PlaneRule::Particles,
+            rest_speed: 0.0,
+        },
     ];
     let rule = WaltonOperator::new(0.95, 0.35, 0.5).unwrap();
     let domain = EventBox::bed(lx, ly, -amplitude, lid_height);

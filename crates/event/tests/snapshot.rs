@@ -2,12 +2,12 @@
 //! postcard, as `dem run` checkpoints it), the engine dropped and a new one built from those
 //! bytes, is the run that never stopped: the same collisions in the same order, the same
 //! counts and the same particles at the end, bit for bit. On a shaken bed under gravity with
-//! the TC model (walls, cell crossings, rechecks) and in a gas periodic along all three axes
-//! (crossings through the periodic faces).
+//! the TC model (walls, cell crossings, rechecks), on a fixed plate where the spheres come to
+//! rest, and in a gas periodic along all three axes (crossings through the periodic faces).
 
 use dem_contact::WaltonOperator;
 use dem_core::{Particle, Rng, Vec3, WallFacing, WallMotion};
-use dem_event::{CollisionRecord, EventBox, EventSimulation, EventState, HardPlane};
+use dem_event::{CollisionRecord, EventBox, EventSimulation, EventState, HardPlane, PlaneRule};
 use std::f64::consts::TAU;
 
 /// What a test system is made of (the settings a restore needs again).
@@ -59,8 +59,17 @@ fn shaken_bed() -> System {
             height: 0.0,
             facing: WallFacing::Up,
             motion: WallMotion::Sinusoidal { amplitude, frequency, phase: 0.0 },
+            rule: PlaneRule::Particles,
+            rest_speed: 0.0,
         },
-        HardPlane { name: "lid".into(), height: 30.0, facing: WallFacing::Down, motion: WallMotion::Fixed },
+        HardPlane {
+            name: "lid".into(),
+            height: 30.0,
+            facing: WallFacing::Down,
+            motion: WallMotion::Fixed,
+            rule: PlaneRule::ElasticSmooth,
+            rest_speed: 0.0,
+        },
     ];
     System {
         particles,
@@ -68,6 +77,36 @@ fn shaken_bed() -> System {
         walls,
         gravity: Vec3::new(0.0, 0.0, -1.0),
         collapse_time: 3e-4,
+    }
+}
+
+/// 64 spheres dropped on a fixed plate where they come to rest (`rest_speed`), under a lid.
+fn resting_bed() -> System {
+    let mut rng = Rng::seed_from(8);
+    let mut particles = Vec::new();
+    for ix in 0..4 {
+        for iy in 0..4 {
+            for iz in 0..4 {
+                let position = Vec3::new(1.5 + 3.0 * ix as f64, 1.5 + 3.0 * iy as f64, 1.0 + 1.5 * iz as f64);
+                let velocity = 0.5 * Vec3::new(rng.normal(), rng.normal(), rng.normal());
+                particles.push(Particle::solid_sphere(particles.len() as u64, position, velocity, 0.5, 1.0));
+            }
+        }
+    }
+    let plane = |name: &str, height: f64, facing: WallFacing, rest_speed: f64| HardPlane {
+        name: name.into(),
+        height,
+        facing,
+        motion: WallMotion::Fixed,
+        rule: PlaneRule::Particles,
+        rest_speed,
+    };
+    System {
+        particles,
+        domain: EventBox::bed(12.0, 12.0, 0.0, 20.0),
+        walls: vec![plane("base", 0.0, WallFacing::Up, 1e-3), plane("lid", 20.0, WallFacing::Down, 0.0)],
+        gravity: Vec3::new(0.0, 0.0, -1.0),
+        collapse_time: 0.0,
     }
 }
 
@@ -118,7 +157,7 @@ fn run(system: &System, t_end: f64, stops: &[u64]) -> (Vec<CollisionRecord>, dem
 fn stopped_runs_equal_the_uninterrupted_one(system: System, t_end: f64) {
     let (reference, counts, particles) = run(&system, t_end, &[]);
     let events = counts.events();
-    assert!(events > 10_000 && counts.pair_collisions > 2000, "too short a run: {counts:?}");
+    assert!(events > 10_000 && counts.pair_collisions > 500, "too short a run: {counts:?}");
     // Stops at events drawn at random over the run, and at the first events.
     let mut rng = Rng::seed_from(2026);
     let mut stops: Vec<u64> = (0..6).map(|_| 1 + (rng.uniform() * (events - 2) as f64) as u64).collect();
@@ -143,6 +182,11 @@ fn a_shaken_bed_stopped_and_restored_at_random_events_is_the_same_run() {
         _ => unreachable!(),
     };
     stopped_runs_equal_the_uninterrupted_one(system, 100.0 / frequency);
+}
+
+#[test]
+fn a_bed_coming_to_rest_stopped_and_restored_at_random_events_is_the_same_run() {
+    stopped_runs_equal_the_uninterrupted_one(resting_bed(), 150.0);
 }
 
 #[test]

@@ -772,8 +772,23 @@ fn bed_frame(s: &Scenario, source: &str) -> Result<BedFrame, ScenarioError> {
     )?;
     let base_motion = s.base_wall_motion();
     let walls = vec![
-        HardPlane { name: "base".into(), height: s.base.height, facing: WallFacing::Up, motion: base_motion.clone() },
-        HardPlane { name: "lid".into(), height: s.lid.height, facing: WallFacing::Down, motion: WallMotion::Fixed },
+        HardPlane {
+            name: "base".into(),
+            height: s.base.height,
+            facing: WallFacing::Up,
+            motion: base_motion.clone(),
+            rule: dem_event::PlaneRule::Particles,
+            rest_speed: 0.0,
+        },
+        // The soft engine's lid is smooth and elastic (issue 18).
+        HardPlane {
+            name: "lid".into(),
+            height: s.lid.height,
+            facing: WallFacing::Down,
+            motion: WallMotion::Fixed,
+            rule: dem_event::PlaneRule::ElasticSmooth,
+            rest_speed: 0.0,
+        },
     ];
     let domain = EventBox::bed(s.domain.lx, s.domain.ly, s.base.height - base_motion.peak_displacement(), s.lid.height);
     Ok(BedFrame {

@@ -3,7 +3,8 @@
 //! it had never stopped.
 //!
 //! What it holds is everything a later event depends on: each body's stored flight (its local
-//! time, position, velocity, spin), its collision counter and last collision (the TC model),
+//! time, position, velocity, spin, the plane it rests on), its collision counter and last
+//! collision (the TC model),
 //! its predicted crossing and wall events, its list of pair contacts with their partners'
 //! counters, the cell lists' order, the clock and the counts. The queue is not stored: it
 //! holds exactly each body's earliest event, which [`EventSimulation::schedule`] recomputes
@@ -123,6 +124,12 @@ impl<R: CollisionOperator> EventSimulation<R> {
                     b.id,
                     b.wall_index,
                     sim.walls.len()
+                )));
+            }
+            if b.rest_wall != NONE && !sim.walls.get(b.rest_wall as usize).is_some_and(|w| w.supports_rest(&gravity)) {
+                return Err(invalid(format!(
+                    "body {i} (particle {}) rests on wall {}, which is not a plane it can rest on here",
+                    b.id, b.rest_wall
                 )));
             }
             if let Some(c) = state.contacts[i].iter().find(|c| c.partner as usize >= n) {
