@@ -228,8 +228,9 @@ pub struct StudyFile {
     /// μ values.
     pub mu: Vec<Number>,
     /// Contact models (registered names), each point (κ, μ) run once per model; the first is
-    /// the reference of the model comparison. Default `["lsd"]`.
-    #[serde(default = "default_models")]
+    /// the reference of the model comparison. Default (absent or empty): the base scenario's
+    /// `contact.model` alone.
+    #[serde(default)]
     pub models: Vec<String>,
     /// Points at the same time.
     pub jobs: Option<usize>,
@@ -248,10 +249,6 @@ pub struct StudyFile {
 
 fn default_study_name() -> String {
     "study".into()
-}
-
-fn default_models() -> Vec<String> {
-    vec![LSD.into()]
 }
 
 /// The soft model whose points keep the plain names `kappa<κ>_mu<μ>`.
@@ -296,12 +293,6 @@ fn short(v: f64) -> String {
 /// Name of the point (κ, μ).
 pub fn point_name(kappa: f64, mu: f64) -> String {
     format!("kappa{}_mu{}", short(kappa), short(mu))
-}
-
-/// Name of the point (κ, μ) of `model`: [`point_name`] for `lsd` (the names of studies
-/// before models were a list), prefixed by the model's name otherwise.
-pub fn model_point_name(model: &str, kappa: f64, mu: f64) -> String {
-    if model == LSD { point_name(kappa, mu) } else { format!("{model}_{}", point_name(kappa, mu)) }
 }
 
 fn err_key(source: &str, key: &str, value: impl std::fmt::Display, allowed: &str) -> String {
@@ -367,27 +358,6 @@ pub fn load_study(text: &str, source: &str, dir: &Path, args: &StudyArgs) -> Res
     let mus = values(&file.mu, "mu", -1e-300, 10.0, "numbers in [0, 10]")?;
     file.kappa = kappas.iter().map(|&v| Number::Float(v)).collect();
     file.mu = mus.iter().map(|&v| Number::Float(v)).collect();
-    let registry = dem_scenario::registry::Registry::builtin();
-    if file.models.is_empty() {
-        return Err(err_key(source, "models", "[]", "a non-empty list of registered contact models"));
-    }
-    for (k, model) in file.models.iter().enumerate() {
-        if !registry.contains(model) {
-            let names = registry.names();
-            let hint = crate::scenario::closest_name(model, &names)
-                .map(|c| format!(" (did you mean \"{c}\"?)"))
-                .unwrap_or_default();
-            return Err(err_key(
-                source,
-                &format!("models[{k}]"),
-                format!("\"{model}\""),
-                &format!("a registered contact model: {}{hint}", names.join(", ")),
-            ));
-        }
-        if file.models[..k].contains(model) {
-            return Err(err_key(source, &format!("models[{k}]"), format!("\"{model}\""), "each model once"));
-        }
-    }
     if let Some(j) = file.jobs.filter(|j| !(1..=1024).contains(j)) {
         return Err(err_key(source, "jobs", j, "1 to 1024"));
     }
@@ -443,11 +413,36 @@ pub fn load_study(text: &str, source: &str, dir: &Path, args: &StudyArgs) -> Res
             t
         }
     };
+    let registry = dem_scenario::registry::Registry::builtin();
+    if file.models.is_empty() {
+        // The base scenario's own model (what a study ran before models were a list).
+        let base = crate::scenario::parse_scenario(&base_text, source, &file.set).map_err(|e| e.to_string())?;
+        file.models = vec![base.contact.model];
+    }
+    for (k, model) in file.models.iter().enumerate() {
+        if !registry.contains(model) {
+            let names = registry.names();
+            let hint = crate::scenario::closest_name(model, &names)
+                .map(|c| format!(" (did you mean \"{c}\"?)"))
+                .unwrap_or_default();
+            return Err(err_key(
+                source,
+                &format!("models[{k}]"),
+                format!("\"{model}\""),
+                &format!("a registered contact model: {}{hint}", names.join(", ")),
+            ));
+        }
+        if file.models[..k].contains(model) {
+            return Err(err_key(source, &format!("models[{k}]"), format!("\"{model}\""), "each model once"));
+        }
+    }
+    let base_model =
+        crate::scenario::parse_scenario(&base_text, source, &file.set).map_err(|e| e.to_string())?.contact.model;
     let mut points = Vec::new();
     for model in &file.models {
         for &kappa in &kappas {
             for &mu in &mus {
-                points.push(study_point(&file, &base_text, source, model, kappa, mu, &points)?);
+                points.push(study_point(&file, &base_text, source, model, &base_model, kappa, mu, &points)?);
             }
         }
     }
@@ -457,18 +452,22 @@ pub fn load_study(text: &str, source: &str, dir: &Path, args: &StudyArgs) -> Res
 
 /// The point (κ, μ) of `model`: the base scenario with the study's overrides, κ and μ, the
 /// per-point overrides, and the model. A hard-sphere model keeps the soft contact's keys
-/// (`walton-fitted` fits its operator to them); plain `walton` takes as its TC time the contact
-/// time of the `lsd` point's contact, which `walton-fitted` uses too.
+/// (`walton-fitted` fits its operator to them); plain `walton` takes as its TC time, unless
+/// the overrides give `contact.parameters.tc`, the contact time of the point's contact as
+/// `lsd`, which `walton-fitted` uses too. Points of the base scenario's own model
+/// (`base_model`) keep the plain names `kappa<κ>_mu<μ>`; the others are prefixed by theirs.
+#[allow(clippy::too_many_arguments)]
 fn study_point(
     file: &StudyFile,
     base_text: &str,
     source: &str,
     model: &str,
+    base_model: &str,
     kappa: f64,
     mu: f64,
     points: &[Point],
 ) -> Result<Point, String> {
-    let name = model_point_name(model, kappa, mu);
+    let name = if model == base_model { point_name(kappa, mu) } else { format!("{model}_{}", point_name(kappa, mu)) };
     if points.iter().any(|p: &Point| p.name == name) {
         return Err(format!(
             "{source}: two points would be named {name}: give kappa and mu values differing in their first 4 decimals"
@@ -486,20 +485,18 @@ fn study_point(
     }
     let psource = format!("{source}, point {name}");
     let mut scenario = crate::scenario::parse_scenario(base_text, &psource, &sets).map_err(|e| e.to_string())?;
-    if model != scenario.contact.model {
-        if model == "walton" {
-            // The TC time: the soft contact time of the point's own contact, as lsd.
-            let mut soft = scenario.clone();
-            soft.contact.model = LSD.into();
-            soft.resolve();
-            let tc = dem_scenario::registry::Registry::builtin()
-                .contact_time(&soft, &psource)
-                .map_err(|e| format!("{psource}: the TC time of walton (the lsd contact time): {e}"))?;
-            scenario.contact.parameters = toml::Table::new();
-            scenario.contact.parameters.insert("tc".into(), toml::Value::Float(tc));
-        }
-        scenario.contact.model = model.to_string();
+    if model == "walton" && !scenario.contact.parameters.contains_key("tc") {
+        // The TC time: the soft contact time of the point's own contact, as lsd.
+        let mut soft = scenario.clone();
+        soft.contact.model = LSD.into();
+        soft.contact.parameters = toml::Table::new();
+        soft.resolve();
+        let tc = dem_scenario::registry::Registry::builtin()
+            .contact_time(&soft, &psource)
+            .map_err(|e| format!("{psource}: the TC time of walton (the lsd contact time): {e}"))?;
+        scenario.contact.parameters.insert("tc".into(), toml::Value::Float(tc));
     }
+    scenario.contact.model = model.to_string();
     scenario.name = name.clone();
     if let Some(w) = file.collision_window.as_ref().filter(|w| w.steps > 0) {
         let last = scenario.stages.last().map(|s| s.dt_over_tc).unwrap_or(100.0);

@@ -424,8 +424,8 @@ fn blocked(values: &[f64], n: usize) -> (f64, f64) {
 }
 
 /// The value and error of `quantity` at the point `name` of the study in `dir`, from the
-/// point's own files.
-fn recomputed(dir: &Path, name: &str, quantity: &str) -> (f64, f64) {
+/// point's own files (the near-base temperature at a height the point `other` has too).
+fn recomputed(dir: &Path, name: &str, other: &str, quantity: &str) -> (f64, f64) {
     let run = dir.join("points").join(name);
     let summary = json(&run.join("analysis/summary.json"));
     let val = |k: &str| (summary[k].as_f64().unwrap(), summary[&format!("{k}_err")].as_f64().unwrap());
@@ -443,10 +443,20 @@ fn recomputed(dir: &Path, name: &str, quantity: &str) -> (f64, f64) {
             (z / x, (z / x).abs() * ((ex / x).powi(2) + (ez / z).powi(2)).sqrt())
         }
         "t_near_base" => {
-            let (h, rows) = csv(run.join("analysis/profiles.csv"));
-            let (t, e) = (column(&h, "T"), column(&h, "T_err"));
-            let row = rows.iter().find(|r| r[t].parse::<f64>().is_ok_and(f64::is_finite)).unwrap();
-            (row[t].parse().unwrap(), row[e].parse().unwrap())
+            // The lowest bin where both beds of the pair (`other`) have a temperature.
+            let bins = |run: &Path| {
+                let (h, rows) = csv(run.join("analysis/profiles.csv"));
+                let (hi, t, e) = (column(&h, "h"), column(&h, "T"), column(&h, "T_err"));
+                rows.iter()
+                    .filter(|r| r[t].parse::<f64>().is_ok_and(f64::is_finite))
+                    .map(|r| {
+                        (r[hi].parse::<f64>().unwrap(), r[t].parse::<f64>().unwrap(), r[e].parse::<f64>().unwrap())
+                    })
+                    .collect::<Vec<_>>()
+            };
+            let (mine, theirs) = (bins(&run), bins(&dir.join("points").join(other)));
+            let &(_, t, e) = mine.iter().find(|m| theirs.iter().any(|o| (o.0 - m.0).abs() < 1e-9)).unwrap();
+            (t, e)
         }
         "z_cm" => {
             // The production stage: the last of the point's stages before the collision window.
@@ -455,9 +465,15 @@ fn recomputed(dir: &Path, name: &str, quantity: &str) -> (f64, f64) {
                     .unwrap();
             let stages = scenario["stages"].as_array().unwrap();
             let stage = stages.iter().rev().map(|s| s["name"].as_str().unwrap()).find(|&s| s != "collisions").unwrap();
+            // Its rows from the steady state found by `dem analyze` on.
+            let onset = summary["steady_state_step"].as_u64().unwrap_or(0);
             let (h, rows) = csv(run.join("energy.csv"));
-            let (z, st) = (column(&h, "z_cm"), column(&h, "stage"));
-            let values: Vec<f64> = rows.iter().filter(|r| r[st] == stage).map(|r| r[z].parse().unwrap()).collect();
+            let (z, st, step) = (column(&h, "z_cm"), column(&h, "stage"), column(&h, "step"));
+            let values: Vec<f64> = rows
+                .iter()
+                .filter(|r| r[st] == stage && r[step].parse::<u64>().unwrap() >= onset)
+                .map(|r| r[z].parse().unwrap())
+                .collect();
             blocked(&values, 10)
         }
         other => panic!("unknown quantity {other}"),
@@ -510,8 +526,9 @@ fn two_models_are_compared_from_their_own_outputs() {
     for r in &rows {
         assert_eq!((r[0], r[1], r[2]), ("lsd", "walton-fitted", "0.75"));
         let mu = r[3];
-        let (a, ea) = recomputed(&out, &format!("kappa0.75_mu{mu}"), r[4]);
-        let (b, eb) = recomputed(&out, &format!("walton-fitted_kappa0.75_mu{mu}"), r[4]);
+        let (soft, hard) = (format!("kappa0.75_mu{mu}"), format!("walton-fitted_kappa0.75_mu{mu}"));
+        let (a, ea) = recomputed(&out, &soft, &hard, r[4]);
+        let (b, eb) = recomputed(&out, &hard, &soft, r[4]);
         let number = |k: usize| r[k].parse::<f64>().unwrap();
         for (k, ours) in [(5, a), (6, ea), (7, b), (8, eb)] {
             assert!(close(number(k), ours), "{} at mu {mu}: column {k} is {}, recomputed {ours}", r[4], r[k]);

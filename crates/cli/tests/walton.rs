@@ -151,3 +151,27 @@ fn a_walton_run_is_deterministic() {
     assert!(outputs[0][1].len() > 10_000, "collisions.csv has only {} bytes", outputs[0][1].len());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Event-driven energy rows are numbered by the soft run's steps: an `output.energy_every_time`
+/// under one time step is refused before anything is written, naming the key and the stage.
+#[test]
+fn an_energy_interval_under_one_step_is_refused() {
+    let dir = scratch("interval");
+    let out = dir.join("run");
+    let o = dem()
+        .args(["run", "--quiet"])
+        .arg(scenario(&dir, "random"))
+        .args(["--set", "output.energy_every_time=1e-7", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("output.energy_every_time = 0.0000001") || err.contains("output.energy_every_time = 1e-7"),
+        "{err}"
+    );
+    assert!(err.contains("stage 'shake'"), "{err}");
+    assert!(!out.exists(), "a refused run wrote {}", out.display());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -412,3 +412,38 @@ fn energy_rows_at_fixed_times() {
     assert!(stderr(&o).contains("output.energy_every_time = -1 is out of range"), "{}", stderr(&o));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Event-driven, a fitted run stopped after some events and resumed ends with the bytes of the
+/// run never stopped, and its summary keeps the start's `fit_reused` (false: fitted then), not
+/// the resumed session's (which read the tables back).
+#[test]
+fn an_event_driven_fitted_run_resumes_to_the_same_bytes() {
+    let dir = scratch("event-resume");
+    let file = scenario(&dir);
+    let reference = dir.join("reference");
+    let o = dem().args(["run", "--quiet"]).arg(&file).arg("--out").arg(&reference).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let events = json(&reference.join("summary.json"))["steps"].as_u64().unwrap();
+    let out = dir.join("stopped");
+    let stop = (events / 3).to_string();
+    let o = dem()
+        .args(["run", "--quiet"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .args(["--stop-after", &stop])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(json(&out.join("summary.json"))["status"], "stopped");
+    let o = dem().args(["run", "--quiet", "--resume"]).arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["energy.csv", "collisions.csv", "fitted-operator.json"] {
+        assert!(std::fs::read(reference.join(f)).unwrap() == std::fs::read(out.join(f)).unwrap(), "{f} differs");
+    }
+    let summary = json(&out.join("summary.json"));
+    assert_eq!(summary["status"], "completed");
+    assert_eq!(summary["steps"].as_u64(), Some(events));
+    assert_eq!(summary["fit_reused"], false);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -353,7 +353,7 @@ fn event_driven_limits(s: &Scenario, check: &Checker<'_>, model: &str) -> Result
 fn resume_start(checkpoint: (&[u8], &Path)) -> Result<Start, DriverError> {
     let (head, payload) = decode_as::<EventCheckpoint>(checkpoint.0, checkpoint.1)
         .map_err(|e| DriverError::Refused(format!("{e} (an event-driven run's checkpoint was expected)")))?;
-    Ok(Start::Resume { head: Box::new(head), checkpoint: Box::new(payload) })
+    Ok(Start::Resume { head: Box::new(head), checkpoint: Box::new(payload), path: checkpoint.1.to_path_buf() })
 }
 
 /// The name of the fitted tables' file in a run directory.
@@ -844,6 +844,9 @@ struct EventPosition {
     last_dump: Option<u64>,
     /// The `step` of the last energy row written.
     last_row_step: u64,
+    /// The model's own keys of `summary.json` at the run's start (JSON text; e.g. whether
+    /// walton-fitted's tables were read from the run directory), kept by resumed runs.
+    summary_extra: String,
 }
 
 /// What an event-driven checkpoint holds after its head: the position and the engine's state.
@@ -857,7 +860,7 @@ struct EventCheckpoint {
 /// the (locked) run directory.
 enum Start {
     Fresh { overwrite: bool },
-    Resume { head: Box<CheckpointHead>, checkpoint: Box<EventCheckpoint> },
+    Resume { head: Box<CheckpointHead>, checkpoint: Box<EventCheckpoint>, path: std::path::PathBuf },
 }
 
 /// The instants of stage `stage` (number `k`, starting at `t_stage`): (time, the soft run's
@@ -1043,6 +1046,16 @@ fn drive<R: CollisionOperator>(
     let energy_path = out.join("energy.csv");
     let collisions_path = out.join("collisions.csv");
     let resumed = matches!(start, Start::Resume { .. });
+    // Energy rows are numbered by the soft run's steps: an interval under one step would give
+    // two rows one step (refused before anything is written).
+    if let Some(interval) = s.output.energy_every_time
+        && let Some(stage) = stages.iter().find(|st| interval < st.dt)
+    {
+        return Err(refused(format!(
+            "{source}: output.energy_every_time = {interval} is out of range for an event-driven run: allowed at least one time step of every stage (stage '{}' has dt = {})",
+            stage.name, stage.dt
+        )));
+    }
     let (mut sim, mut sampler, first, mut event_position, wall_before, _lock, identity, energy, collision_log) =
         match start {
             Start::Fresh { overwrite } => {
@@ -1066,12 +1079,16 @@ fn drive<R: CollisionOperator>(
                     .then(|| EnergyLog::create_with_header(&collisions_path, EVENT_COLLISIONS_HEADER))
                     .transpose()
                     .map_err(failed)?;
-                (sim, sampler, (0, 0), EventPosition::default(), 0.0, Some(lock), identity, energy, log)
+                let position = EventPosition {
+                    summary_extra: serde_json::Value::Object(extra.clone()).to_string(),
+                    ..EventPosition::default()
+                };
+                (sim, sampler, (0, 0), position, 0.0, Some(lock), identity, energy, log)
             }
-            Start::Resume { head, checkpoint } => {
+            Start::Resume { head, checkpoint, path } => {
                 let EventCheckpoint { position, state } = *checkpoint;
                 let sim = EventSimulation::from_state(state, frame.domain, frame.walls, frame.gravity, rule, tc)
-                    .map_err(|e| refused(format!("{}: {e}", out.join(CHECKPOINT_FILE).display())))?;
+                    .map_err(|e| refused(format!("{}: {e}", path.display())))?;
                 let sampler = match (s.analysis.sample_every > 0, head.sampler) {
                     (true, Some(sampler)) => Some(sampler),
                     (false, _) => None,
@@ -1274,6 +1291,7 @@ fn drive<R: CollisionOperator>(
     }
     let position = position_at(current, sim.time());
     let stage_steps_done = position.stage_steps_done.clone();
+    let summary_extra = event_position.summary_extra.clone();
     watch.check().map_err(failed)?;
     outputs.checkpoint(&mut sim, position, event_position, &sampler, CHECKPOINT_FILE).map_err(failed)?;
     let insitu = match &sampler {
@@ -1327,6 +1345,8 @@ fn drive<R: CollisionOperator>(
         "events_per_s": counts.events() as f64 / wall_s.max(1e-9),
         "simulated_time_per_wall_s": sim.time() / wall_s.max(1e-9),
     });
+    // A resumed run reports the keys of its start (a fresh run's are `extra`).
+    let extra = serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(&summary_extra).unwrap_or(extra);
     for (key, value) in extra {
         json[key] = value;
     }

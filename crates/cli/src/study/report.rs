@@ -158,9 +158,11 @@ fn convention_claims(ke_t: [(f64, f64); 2], ke_r: [(f64, f64); 2]) -> Vec<Claim>
             );
             let v = match fitting.as_slice() {
                 [one] => format!(
-                    "convention relative to {} adopted (both claims fit it within 2σ, not the other): {}",
+                    "consistent with the reading relative to {} (both claims fit it within 2σ, not the other), adopted: {}; relative to {}: {}",
                     NAMES[*one],
-                    verdict(d[*one].0, d[*one].1, paper, 0.10)
+                    verdict(d[*one].0, d[*one].1, paper, 0.10),
+                    NAMES[1 - *one],
+                    verdict(d[1 - *one].0, d[1 - *one].1, paper, 0.10)
                 ),
                 [_, _] => format!(
                     "both conventions fit both claims within 2σ (none adopted): relative to {}: {}; relative to {}: {}",
@@ -1286,7 +1288,8 @@ mod tests {
         let claims = convention_claims(t, r);
         assert_eq!(claims.len(), 2);
         for c in &claims {
-            assert!(c.verdict.starts_with("convention relative to κ = 2/7 adopted"), "{}", c.verdict);
+            assert!(c.verdict.starts_with("consistent with the reading relative to κ = 2/7"), "{}", c.verdict);
+            assert!(c.verdict.contains("relative to κ = 3/4: differs"), "the other reading judged too: {}", c.verdict);
             assert!(c.ours.contains("relative to κ = 3/4"), "both are shown: {}", c.ours);
         }
         assert!(claims[1].verdict.contains("reproduced"), "{}", claims[1].verdict);

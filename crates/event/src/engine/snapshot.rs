@@ -13,7 +13,7 @@
 //! layout. The settings (box, walls, gravity, collision rule, TC time) are not part of it:
 //! they come from the scenario, as at the start.
 
-use super::{Body, EventCounts, EventError, EventSimulation, NONE, PairContact};
+use super::{Body, EventCounts, EventError, EventSimulation, Kind, NONE, PairContact};
 use crate::engine::{EventBox, HardPlane};
 use dem_contact::CollisionOperator;
 use dem_core::Vec3;
@@ -116,6 +116,13 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 return Err(invalid(format!(
                     "body {i} (particle {}): local time {} after the clock {}, or radius {} / mass {} not positive",
                     b.id, b.time, state.now, b.radius, b.mass
+                )));
+            }
+            // What the queue's tie word and the event dispatch take for granted.
+            if b.crossing_face >= 6 || !matches!(b.wall_kind, Kind::Wall | Kind::Recheck) {
+                return Err(invalid(format!(
+                    "body {i} (particle {}) has crossing face {} (of 0-5) and wall event kind {:?} (Wall or Recheck)",
+                    b.id, b.crossing_face, b.wall_kind
                 )));
             }
             if b.wall_time < f64::INFINITY && b.wall_index as usize >= sim.walls.len() {
@@ -239,8 +246,14 @@ mod tests {
         let mut s = state.clone();
         s.bodies[1].time = s.now + 1.0;
         refused(s, 6.0, "a body ahead of the clock");
-        let mut s = state;
+        let mut s = state.clone();
         s.contacts[0].push(PairContact { time: 1.0, partner: 7, partner_counter: 0 });
         refused(s, 6.0, "a contact with a body that does not exist");
+        let mut s = state.clone();
+        s.bodies[0].crossing_face = 6;
+        refused(s, 6.0, "a crossing through a seventh face");
+        let mut s = state;
+        s.bodies[1].wall_kind = Kind::Pair;
+        refused(s, 6.0, "a wall event of the kind of a pair contact");
     }
 }

@@ -16,6 +16,9 @@ use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// A value and its standard error.
+type Measured = (f64, f64);
+
 /// Differences within this many combined standard errors agree.
 pub const AGREE_SIGMAS: f64 = 3.0;
 
@@ -28,7 +31,8 @@ pub const COMPARISON_HEADER: &str =
 pub struct Comparison {
     /// `b − a`.
     pub difference: f64,
-    /// `|b − a|` over the combined standard error `√(ea² + eb²)` (NaN without errors).
+    /// `|b − a|` over the combined standard error `√(ea² + eb²)` (0 for equal values, ∞ for
+    /// different ones with both errors 0).
     pub sigmas: f64,
     /// `100 (b − a)/|a|`.
     pub percent: f64,
@@ -46,7 +50,13 @@ pub fn verdict(a: (f64, f64), b: (f64, f64)) -> Option<Comparison> {
     }
     let combined = (ea * ea + eb * eb).sqrt();
     let difference = b - a;
-    let sigmas = if combined > 0.0 { difference.abs() / combined } else { f64::INFINITY };
+    let sigmas = if combined > 0.0 {
+        difference.abs() / combined
+    } else if difference == 0.0 {
+        0.0
+    } else {
+        f64::INFINITY
+    };
     let percent = if a != 0.0 { 100.0 * difference / a.abs() } else { f64::NAN };
     Some(Comparison { difference, sigmas, percent, agrees: difference.abs() <= AGREE_SIGMAS * combined })
 }
@@ -96,18 +106,19 @@ fn quantity(d: &Data, run: &Path, stage: Option<&str>, quantity: &str) -> Option
             let r = z / x;
             Some((r, r.abs() * ((ex / x).powi(2) + (ez / z).powi(2)).sqrt()))
         }
-        "t_near_base" => {
-            let p = d.profiles.as_ref()?;
-            let (t, e) = (p.col("T")?, p.col("T_err")?);
-            t.iter().zip(&e).find(|(t, _)| t.is_finite()).map(|(&t, &e)| (t, e))
-        }
+        // Compared at one height for both models: `near_base_pair`.
+        "t_near_base" => None,
         "z_cm" => {
+            // The production stage's rows from the steady state on (`dem analyze`'s onset, a
+            // step of the run's numbering, which event-driven runs share).
             let energy = Csv::read(&run.join("energy.csv"))?;
-            let (zi, si) = (energy.idx("z_cm")?, energy.idx("stage")?);
+            let (zi, si, ti) = (energy.idx("z_cm")?, energy.idx("stage")?, energy.idx("step")?);
+            let onset = d.summary.get("steady_state_step").and_then(Value::as_u64).unwrap_or(0);
             let values: Vec<f64> = energy
                 .rows
                 .iter()
                 .filter(|r| stage.is_none_or(|s| r.get(si).map(String::as_str) == Some(s)))
+                .filter(|r| r.get(ti).and_then(|v| v.parse::<u64>().ok()).is_some_and(|step| step >= onset))
                 .filter_map(|r| r.get(zi)?.parse().ok())
                 .collect();
             (!values.is_empty()).then(|| block_mean(&values, Z_BLOCKS))
@@ -116,19 +127,41 @@ fn quantity(d: &Data, run: &Path, stage: Option<&str>, quantity: &str) -> Option
     }
 }
 
+/// The temperature of the lowest profile bin where both profiles have one (matched by its
+/// height `h`), for each: the near-base temperature compared at one height.
+fn near_base_pair(a: &Data, b: &Data) -> Option<((f64, f64), (f64, f64))> {
+    let bins = |d: &Data| -> Option<Vec<(f64, f64, f64)>> {
+        let p = d.profiles.as_ref()?;
+        let (h, t, e) = (p.col("h")?, p.col("T")?, p.col("T_err")?);
+        Some(h.iter().zip(&t).zip(&e).map(|((&h, &t), &e)| (h, t, e)).filter(|q| q.1.is_finite()).collect())
+    };
+    let (a, b) = (bins(a)?, bins(b)?);
+    a.iter().find_map(|&(h, t, e)| {
+        let &(_, tb, eb) = b.iter().find(|q| (q.0 - h).abs() < 1e-9)?;
+        Some(((t, e), (tb, eb)))
+    })
+}
+
 /// The lowest height from which on the two temperature profiles agree bin by bin (same `h`,
-/// both finite with errors), if they do anywhere; `None` if they share no bin.
+/// both finite with errors) up to the first profile's top, if they do there; `None` if the
+/// first has no bin.
 fn agreement_height(a: &Csv, b: &Csv) -> Option<Result<f64, ()>> {
     let bins = |p: &Csv| -> Option<Vec<(f64, f64, f64)>> {
         let (h, t, e) = (p.col("h")?, p.col("T")?, p.col("T_err")?);
         Some(h.iter().zip(&t).zip(&e).map(|((&h, &t), &e)| (h, t, e)).collect())
     };
     let (a, b) = (bins(a)?, bins(b)?);
+    // Every bin of the first profile; one the second lacks, or without a verdict (no error),
+    // counts as not agreeing, so that agreement is never carried across a gap.
     let shared: Vec<(f64, bool)> = a
         .iter()
-        .filter_map(|&(h, t, e)| {
-            let &(_, tb, eb) = b.iter().find(|q| (q.0 - h).abs() < 1e-9)?;
-            verdict((t, e), (tb, eb)).map(|c| (h, c.agrees))
+        .map(|&(h, t, e)| {
+            let agrees = b
+                .iter()
+                .find(|q| (q.0 - h).abs() < 1e-9)
+                .and_then(|&(_, tb, eb)| verdict((t, e), (tb, eb)))
+                .is_some_and(|c| c.agrees);
+            (h, agrees)
         })
         .collect();
     if shared.is_empty() {
@@ -143,6 +176,15 @@ fn agreement_height(a: &Csv, b: &Csv) -> Option<Result<f64, ()>> {
         height = Ok(h);
     }
     Some(height)
+}
+
+/// `quantity` of the reference's point `a` and the model's point `b` (run directories `ra`,
+/// `rb`): each its own, the near-base temperature at a height both have.
+fn values(a: &Data, b: &Data, ra: &Path, rb: &Path, q: &str) -> (Option<Measured>, Option<Measured>) {
+    if q == "t_near_base" {
+        return near_base_pair(a, b).map_or((None, None), |(x, y)| (Some(x), Some(y)));
+    }
+    (quantity(a, ra, production_stage(a).as_deref(), q), quantity(b, rb, production_stage(b).as_deref(), q))
 }
 
 /// The stage whose energy rows the z_cm mean is taken over: the last before the collision
@@ -176,10 +218,10 @@ pub(super) fn sections(
             "The rule, fixed before the runs: at each point (κ, μ) and for each quantity, {model} agrees with \
              {reference} when the two differ by at most {AGREE_SIGMAS} combined standard errors \
              (√(σ_a² + σ_b²), block standard errors of `dem analyze`; for z_cm, {Z_BLOCKS} blocks of the \
-             production stage's energy rows); otherwise the difference is given in standard errors and in percent \
+             production stage's energy rows from the steady state on); otherwise the difference is given in standard errors and in percent \
              of {reference}'s value. No verdict without an error on both sides. KE_T and KE_R are the height \
              averages of `dem analyze`, S_z/S_x the ratio of the V_z and V_x variances, the skewness the \
-             standardised one of V_z, T near the base the lowest profile bin's temperature."
+             standardised one of V_z, T near the base the temperature of the lowest profile bin both beds have."
         ));
         let mut table = format!("| κ | μ | quantity | {reference} | {model} | verdict |\n|---|---|---|---|---|---|\n");
         let mut compared = 0;
@@ -188,8 +230,7 @@ pub(super) fn sections(
                 let (Some(a), Some(b)) = (get(reference, kappa, mu), get(model, kappa, mu)) else { continue };
                 compared += 1;
                 for q in QUANTITIES {
-                    let va = quantity(a, &run_dir(a), production_stage(a).as_deref(), q);
-                    let vb = quantity(b, &run_dir(b), production_stage(b).as_deref(), q);
+                    let (va, vb) = values(a, b, &run_dir(a), &run_dir(b), q);
                     let (Some(va), Some(vb)) = (va, vb) else { continue };
                     let c = verdict(va, vb);
                     let text = verdict_text(c);
@@ -225,13 +266,22 @@ pub(super) fn sections(
                     s.text.push(format!("{}, μ = {mu}: {line}.", kappa_label(kappa)));
                 }
                 for (d, name) in [(a, reference), (b, model)] {
-                    let tc = d.run_summary.as_ref().and_then(|v| v.get("tc_fraction")).and_then(Value::as_f64);
-                    let binary = d.collisions.as_ref().and_then(binary_fraction);
+                    let summary = d.run_summary.as_ref();
+                    let event_driven =
+                        summary.and_then(|v| v.get("engine")).and_then(Value::as_str) == Some("event-driven");
+                    let tc = summary.and_then(|v| v.get("tc_fraction")).and_then(Value::as_f64);
+                    let binary = if event_driven {
+                        "— (every event-driven collision is binary)".to_string()
+                    } else {
+                        d.collisions
+                            .as_ref()
+                            .and_then(binary_fraction)
+                            .map_or("— (no particle collision records)".into(), |f| format!("{f:.4}"))
+                    };
                     s.text.push(format!(
-                        "{}, μ = {mu}, {name}: TC collisions {}; binary collisions among those recorded {}.",
+                        "{}, μ = {mu}, {name}: TC collisions {}; binary among the recorded particle collisions {binary}.",
                         kappa_label(kappa),
                         tc.map_or("— (a soft contact has no TC model)".into(), |f| format!("{:.4}", f)),
-                        binary.map_or("— (no collision records)".into(), |f| format!("{f:.4}"))
                     ));
                 }
             }
@@ -240,6 +290,7 @@ pub(super) fn sections(
             s.text.push(format!("No point (κ, μ) has finished under both {reference} and {model}: nothing compared."));
         } else {
             s.text.push(table);
+            quantity_figures(study, data, dir, reference, model, out, &mut s);
             collision_figures(study, data, reference, model, out, &mut s);
         }
         sections.push(s);
@@ -248,12 +299,70 @@ pub(super) fn sections(
     Ok(sections)
 }
 
-/// The fraction of the records in `collisions` marked binary.
+/// Each quantity against μ for both models at every κ (solid: the reference, dashed: the
+/// model; error bars: one standard error).
+fn quantity_figures(
+    study: &crate::study::Study,
+    data: &[Data],
+    dir: &Path,
+    reference: &str,
+    model: &str,
+    out: &Path,
+    s: &mut Section,
+) {
+    for q in QUANTITIES {
+        let mut series = Vec::new();
+        for (c, &kappa) in study.kappas.iter().enumerate() {
+            for (name, kind) in [(reference, SeriesKind::LineAndMarkers), (model, SeriesKind::DashedLine)] {
+                let points: Vec<(f64, f64, f64)> = study
+                    .mus
+                    .iter()
+                    .filter_map(|&mu| {
+                        let d = data
+                            .iter()
+                            .find(|d| d.point.model == name && near(d.point.kappa, kappa) && near(d.point.mu, mu))?;
+                        let run = crate::study::point_paths(dir, &d.point.name).run;
+                        let value = if q == "t_near_base" {
+                            // Each point's lowest bin (the table compares both at one height).
+                            near_base_pair(d, d).map(|(x, _)| x)
+                        } else {
+                            quantity(d, &run, production_stage(d).as_deref(), q)
+                        };
+                        value.map(|(v, e)| (mu, v, e))
+                    })
+                    .collect();
+                if points.is_empty() {
+                    continue;
+                }
+                let label = format!("{name}, {}", kappa_label(kappa));
+                series.push(Series::new(label, kind, points.iter().map(|p| (p.0, p.1)).collect()).with_color(c));
+                series.push(super::error_bars(&points, c));
+            }
+        }
+        if series.is_empty() {
+            continue;
+        }
+        let fig = Figure {
+            title: format!("{q} against mu: {reference} (solid) and {model} (dashed)"),
+            x_label: "mu".into(),
+            y_label: q.into(),
+            series,
+            legend: LegendPosition::UpperRight,
+            ..Figure::default()
+        };
+        let caption = format!("{q} against μ per κ, {reference} solid, {model} dashed, error bars: standard errors");
+        draw(fig, out, &format!("compare_{q}_{model}"), &caption, s);
+    }
+}
+
+/// The fraction of the particle–particle records in `collisions` (`j` a particle id, not a
+/// wall's name) marked binary.
 fn binary_fraction(collisions: &Csv) -> Option<f64> {
-    let bi = collisions.idx("binary")?;
-    let n = collisions.rows.len();
-    let binary = collisions.rows.iter().filter(|r| matches!(r.get(bi).map(String::as_str), Some("true" | "1"))).count();
-    (n > 0).then(|| binary as f64 / n as f64)
+    let (bi, ji) = (collisions.idx("binary")?, collisions.idx("j")?);
+    let pairs: Vec<&Vec<String>> =
+        collisions.rows.iter().filter(|r| r.get(ji).is_some_and(|j| j.parse::<u64>().is_ok())).collect();
+    let binary = pairs.iter().filter(|r| matches!(r.get(bi).map(String::as_str), Some("true" | "1"))).count();
+    (!pairs.is_empty()).then(|| binary as f64 / pairs.len() as f64)
 }
 
 /// β binned in log X (20 bins per decade pair from 1e-2 to 1e2) and the e_n histogram of the
