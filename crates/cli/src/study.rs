@@ -497,6 +497,17 @@ fn study_point(
         scenario.contact.parameters.insert("tc".into(), toml::Value::Float(tc));
     }
     scenario.contact.model = model.to_string();
+    // Hard spheres need a gap at the start; the lattice's rows touch across the periodic sides
+    // when a side is a whole number of diameters (the presets' beds): an event-driven point
+    // starts from the random placement instead (with the same seed), written in its scenario.
+    let event_driven = dem_scenario::registry::Registry::builtin().engine(model) == Some("event-driven")
+        && scenario.contact.engine.as_deref() != Some("time-driven");
+    if event_driven
+        && scenario.particles.from.is_none()
+        && scenario.particles.placement == crate::scenario::Placement::Lattice
+    {
+        scenario.particles.placement = crate::scenario::Placement::Random;
+    }
     scenario.name = name.clone();
     if let Some(w) = file.collision_window.as_ref().filter(|w| w.steps > 0) {
         let last = scenario.stages.last().map(|s| s.dt_over_tc).unwrap_or(100.0);

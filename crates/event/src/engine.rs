@@ -26,6 +26,7 @@ use crate::flight::{
     velocity_after,
 };
 use crate::queue::{CalendarQueue, MAX_INDEX};
+use crate::walls::{Flight, HardWall, Wall};
 
 /// The queue the engine uses: the calendar, which took 10–15 % fewer instructions and fewer
 /// cache misses than the indexed heap ([`crate::queue::EventQueue`]; both give the same events
@@ -318,7 +319,8 @@ pub struct CollisionRecord {
     pub first: u64,
     /// The second: a particle id, or `None` for wall `wall`.
     pub second: Option<u64>,
-    /// The wall's index for a wall collision.
+    /// The wall's index for a wall collision, in the engine's numbering (the planes, then the
+    /// walls of other shapes: [`EventSimulation::wall_name`]).
     pub wall: usize,
     /// Normal from the first body to the second.
     pub normal: Vec3,
@@ -334,11 +336,23 @@ pub struct CollisionRecord {
 }
 
 /// A hard-sphere system run event by event with collision rule `R` (for pairs and walls
-/// alike): Walton's operator, or any [`CollisionOperator`].
+/// alike): Walton's operator, or any [`CollisionOperator`]. Its walls are horizontal planes
+/// ([`HardPlane`]: a base and a lid, which bodies can rest on) and walls of any shape of type
+/// `W` ([`HardWall`]; by default [`Wall`], a plane of any orientation or a vertical cylinder):
+/// a static type, so that no wall search goes through dynamic dispatch. Walls are numbered
+/// planes first, then the others ([`CollisionRecord::wall`]).
 #[derive(Debug)]
-pub struct EventSimulation<R> {
+pub struct EventSimulation<R, W = Wall> {
     bodies: Vec<Body>,
     walls: Vec<HardPlane>,
+    /// The walls of any shape, numbered after the planes.
+    shaped: Vec<W>,
+    /// Per cell (flat index), the range `cell_shaped[k]..cell_shaped[k + 1]` of
+    /// `shaped_list`: the walls of `shaped` a body in the cell can touch
+    /// ([`HardWall::reaches`] for the cell's box and the largest radius). Empty without such
+    /// walls.
+    cell_shaped: Vec<u32>,
+    shaped_list: Vec<u32>,
     rule: R,
     gravity: Vec3,
     /// Whether `gravity` is zero (the gas): free flight is then straight.
@@ -379,13 +393,13 @@ fn roots(a: f64, v: f64, c: f64) -> Option<(f64, f64)> {
     quadratic_roots(0.5 * a, v, c)
 }
 
-impl<R: CollisionOperator> EventSimulation<R> {
+impl<R: CollisionOperator> EventSimulation<R, Wall> {
     /// A system of `particles` (solid spheres: their radius and mass are used, spins kept) in
     /// `domain` with `walls`, under `gravity` (length/time²), colliding by `rule`; with
     /// `collapse_time > 0` the TC model of Luding and McNamara (1998): a collision of a body
     /// that collided less than `collapse_time` before is elastic and smooth. Refuses
     /// overlapping particles, particles behind a wall, and a box narrower than three largest
-    /// diameters along a periodic axis.
+    /// diameters along a periodic axis. Walls of other shapes: [`EventSimulation::with_walls`].
     pub fn new(
         particles: &[Particle],
         domain: EventBox,
@@ -394,8 +408,25 @@ impl<R: CollisionOperator> EventSimulation<R> {
         rule: R,
         collapse_time: f64,
     ) -> Result<Self, EventError> {
+        Self::with_walls(particles, domain, walls, Vec::new(), gravity, rule, collapse_time)
+    }
+}
+
+impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
+    /// [`EventSimulation::new`] with walls of any shape besides the planes: `shaped`, numbered
+    /// after `walls`. Refuses a particle behind one of them at the start.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_walls(
+        particles: &[Particle],
+        domain: EventBox,
+        walls: Vec<HardPlane>,
+        shaped: Vec<W>,
+        gravity: Vec3,
+        rule: R,
+        collapse_time: f64,
+    ) -> Result<Self, EventError> {
         let diameter = particles.iter().map(|p| 2.0 * p.radius).fold(0.0, f64::max);
-        let mut sim = Self::empty(particles.len(), diameter, domain, walls, gravity, rule, collapse_time)?;
+        let mut sim = Self::empty(particles.len(), diameter, domain, walls, shaped, gravity, rule, collapse_time)?;
         for p in particles {
             let mut position = p.position;
             sim.wrap(&mut position);
@@ -440,11 +471,13 @@ impl<R: CollisionOperator> EventSimulation<R> {
 
     /// The engine with room for `n` bodies of largest diameter `diameter` and none placed:
     /// the cell grid, the lists and the queue, the settings checked.
+    #[allow(clippy::too_many_arguments)]
     fn empty(
         n: usize,
         diameter: f64,
         domain: EventBox,
         walls: Vec<HardPlane>,
+        shaped: Vec<W>,
         gravity: Vec3,
         rule: R,
         collapse_time: f64,
@@ -452,7 +485,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
         if !(collapse_time >= 0.0 && collapse_time.is_finite()) {
             return Err(EventError::OutOfRange { name: "tc", value: collapse_time, allowed: "a finite time >= 0" });
         }
-        if n > MAX_INDEX as usize || walls.len() > MAX_INDEX as usize {
+        if n > MAX_INDEX as usize || walls.len() + shaped.len() > MAX_INDEX as usize {
             return Err(EventError::OutOfRange {
                 name: "particles",
                 value: n as f64,
@@ -482,9 +515,13 @@ impl<R: CollisionOperator> EventSimulation<R> {
             cell_width[k] = length / cells_per_axis[k] as f64;
         }
         let cell_count = cells_per_axis.iter().map(|&n| n as usize).product();
+        let (cell_shaped, shaped_list) = shaped_cells(&shaped, &domain, cells_per_axis, cell_width, 0.5 * diameter);
         let mut sim = Self {
             bodies: Vec::with_capacity(n),
             walls,
+            shaped,
+            cell_shaped,
+            shaped_list,
             rule,
             gravity,
             weightless: gravity == Vec3::zeros(),
@@ -533,9 +570,22 @@ impl<R: CollisionOperator> EventSimulation<R> {
         self.counts
     }
 
-    /// The walls.
+    /// The planes (walls `0..walls().len()`).
     pub fn walls(&self) -> &[HardPlane] {
         &self.walls
+    }
+
+    /// The walls of other shapes (walls `walls().len()..`, in this order).
+    pub fn shaped_walls(&self) -> &[W] {
+        &self.shaped
+    }
+
+    /// The name of wall `w` in the engine's numbering (planes, then the other walls).
+    pub fn wall_name(&self, w: usize) -> &str {
+        match self.walls.get(w) {
+            Some(plane) => &plane.name,
+            None => self.shaped[w - self.walls.len()].name(),
+        }
     }
 
     /// The particles at time `t` (≥ the clock; length, time), as copies advanced in free
@@ -731,6 +781,14 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 let gap = wall.facing.sign() * (b.position.z - wall.height_at(0.0)) - b.radius;
                 if gap < 0.0 {
                     return Err(EventError::BehindWall { particle: b.id, wall: wall.name.clone(), gap });
+                }
+            }
+            for wall in &self.shaped {
+                let b = &self.bodies[i];
+                let gap = wall.gap(&b.position, b.radius, 0.0);
+                // `!(gap >= 0)`: a NaN gap (a wall of one's own gone wrong) is refused too.
+                if gap < 0.0 || gap.is_nan() {
+                    return Err(EventError::BehindWall { particle: b.id, wall: wall.name().to_string(), gap });
                 }
             }
         }
@@ -955,7 +1013,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
     #[inline]
     fn predict_walls(&mut self, i: usize, from: f64) {
         // Without walls the body's wall time stays at infinity, where it started.
-        if !self.walls.is_empty() {
+        if !self.walls.is_empty() || !self.shaped.is_empty() {
             self.search_walls(i, from);
         }
     }
@@ -998,6 +1056,29 @@ impl<R: CollisionOperator> EventSimulation<R> {
                 };
                 if time <= horizon && best.is_none_or(|(b, _, _)| time < b) {
                     best = Some((time, kind, w));
+                }
+            }
+            if !self.shaped.is_empty() {
+                // The walls of other shapes the body's cell can reach, searched along its
+                // actual flight (a resting body's has no vertical acceleration).
+                let flight = Flight {
+                    position: body.position,
+                    velocity: body.velocity,
+                    time: body.time,
+                    radius: body.radius,
+                    gravity: *self.body_gravity(body),
+                };
+                let cell = body.cell as usize;
+                let reachable = self.cell_shaped[cell] as usize..self.cell_shaped[cell + 1] as usize;
+                for &k in &self.shaped_list[reachable] {
+                    let (time, kind) = match self.shaped[k as usize].first_contact(&flight, from, horizon) {
+                        Contact::At(t) => (t, Kind::Wall),
+                        Contact::Undecided(t) => (t, Kind::Recheck),
+                        Contact::None => continue,
+                    };
+                    if time <= horizon && best.is_none_or(|(b, _, _)| time < b) {
+                        best = Some((time, kind, self.walls.len() + k as usize));
+                    }
                 }
             }
         }
@@ -1084,7 +1165,11 @@ impl<R: CollisionOperator> EventSimulation<R> {
         second: &CollisionBody,
         normal: &Vec3,
     ) -> (CollisionBody, bool, bool) {
-        match self.walls[w].rule {
+        let rule = match self.walls.get(w) {
+            Some(plane) => plane.rule,
+            None => self.shaped[w - self.walls.len()].rule(),
+        };
+        match rule {
             PlaneRule::Particles => {
                 let tc = self.tc_applies(&[i]);
                 let (after, _, sticking) = self.resolve(first, second, normal, tc);
@@ -1154,10 +1239,14 @@ impl<R: CollisionOperator> EventSimulation<R> {
     fn collide_wall(&mut self, i: usize, w: usize) {
         let t = self.now;
         self.advance(i, t);
-        let wall = &self.walls[w];
-        let velocity = wall.motion.state(wall.height, t).velocity;
-        // The normal from the sphere to the wall: down onto a base, up into a lid.
-        let normal = Vec3::new(0.0, 0.0, -wall.facing.sign());
+        let (velocity, normal) = match self.walls.get(w) {
+            // The normal from the sphere to the wall: down onto a base, up into a lid.
+            Some(wall) => (wall.motion.state(wall.height, t).velocity, Vec3::new(0.0, 0.0, -wall.facing.sign())),
+            None => {
+                let wall = &self.shaped[w - self.walls.len()];
+                (wall.velocity(t), wall.contact_normal(&self.bodies[i].position, t))
+            }
+        };
         let (first, second) = (self.collision_body(i), CollisionBody::wall(velocity));
         if (first.velocity - second.velocity).dot(&normal) <= 0.0 {
             // Not approaching (a search that ended at a graze): look again from here, as
@@ -1169,7 +1258,16 @@ impl<R: CollisionOperator> EventSimulation<R> {
         }
         let (after, tc, sticking) = self.resolve_wall(i, w, &first, &second, &normal);
         self.settle(i, &after);
-        let after = if self.can_rest { self.rest_after_wall(i, w) } else { after };
+        let after = match (self.can_rest, w < self.walls.len()) {
+            (false, _) => after,
+            (true, true) => self.rest_after_wall(i, w),
+            // No body rests on a wall of another shape; one resting on a plane is lifted off
+            // or held on it, as after a collision with another plane.
+            (true, false) => {
+                self.lift_off(i);
+                self.collision_body(i)
+            }
+        };
         self.counts.wall_collisions += 1;
         self.counts.tc_collisions += tc as u64;
         if let Some(record) = &mut self.record {
@@ -1233,6 +1331,48 @@ impl<R: CollisionOperator> EventSimulation<R> {
         }
         self.schedule(i);
     }
+}
+
+/// The walls of `shaped` each cell of the grid can reach, as ranges of a list: `(start,
+/// list)`, cell `k`'s walls `list[start[k]..start[k + 1]]`, for spheres of radius up to
+/// `radius`. A cell's box is its extent, extended to infinity at the ends of a non-periodic
+/// axis (the outer cells hold everything beyond the box).
+fn shaped_cells<W: HardWall>(
+    shaped: &[W],
+    domain: &EventBox,
+    cells_per_axis: [u32; 3],
+    cell_width: Vec3,
+    radius: f64,
+) -> (Vec<u32>, Vec<u32>) {
+    if shaped.is_empty() {
+        return (Vec::new(), Vec::new());
+    }
+    let [nx, ny, nz] = cells_per_axis;
+    let mut start = Vec::with_capacity(nx as usize * ny as usize * nz as usize + 1);
+    let mut list = Vec::new();
+    start.push(0);
+    // The cell's extent along axis k: [lo, hi), infinite beyond the ends of a closed axis.
+    let extent = |k: usize, c: u32| {
+        let lo = domain.origin[k] + c as f64 * cell_width[k];
+        let hi = domain.origin[k] + (c + 1) as f64 * cell_width[k];
+        let open = !domain.periodic[k];
+        (
+            if open && c == 0 { f64::NEG_INFINITY } else { lo },
+            if open && c + 1 == cells_per_axis[k] { f64::INFINITY } else { hi },
+        )
+    };
+    // In the order of the flat index x + nx (y + ny z).
+    for z in 0..nz {
+        for y in 0..ny {
+            for x in 0..nx {
+                let ((x0, x1), (y0, y1), (z0, z1)) = (extent(0, x), extent(1, y), extent(2, z));
+                let (lo, hi) = (Vec3::new(x0, y0, z0), Vec3::new(x1, y1, z1));
+                list.extend((0..shaped.len() as u32).filter(|&k| shaped[k as usize].reaches(&lo, &hi, radius)));
+                start.push(list.len() as u32);
+            }
+        }
+    }
+    (start, list)
 }
 
 /// Elastic, smooth collision of two bodies along `normal` (the TC model's rule): the normal

@@ -5,7 +5,10 @@
 //! per-body counters, and advances the clock from event to event. Optional TC model against
 //! inelastic collapse (Luding and McNamara 1998). A plane ([`HardPlane`]) collides by the
 //! simulation's rule or elastic and smooth ([`PlaneRule`]), and a fixed base can bring bouncing
-//! bodies to rest on it ([`HardPlane::rest_speed`], the rule in [`engine::resting`]).
+//! bodies to rest on it ([`HardPlane::rest_speed`], the rule in [`engine::resting`]). Walls of
+//! other shapes ([`walls`]: a plane of any orientation, a vertical cylinder, or a type
+//! implementing [`HardWall`]), each moved with a bounded acceleration, join them through
+//! [`EventSimulation::with_walls`].
 //!
 //! ```
 //! use dem_contact::WaltonOperator;
@@ -29,8 +32,10 @@ pub mod engine;
 pub mod flight;
 mod queue;
 pub mod start;
+pub mod walls;
 
 pub use engine::{
     CollisionRecord, EventBox, EventCounts, EventError, EventSimulation, EventState, HardPlane, PlaneRule,
 };
 pub use start::{fcc_gas, lattice_gas};
+pub use walls::{Flight, HardWall, Wall, WallError};

@@ -38,7 +38,8 @@
 //! ```
 //!
 //! What a run does so far: the particles placed as the `lsd` run of the same scenario places
-//! them, a base (its sinusoid or a built-in motion) and a smooth elastic lid, the periodic box;
+//! them, a base (its sinusoid or a built-in motion) and a smooth elastic lid, the box (periodic
+//! unless closed along x or y);
 //! each stage lasts as long in time as the `lsd` run's (its steps × dt), energy rows at the
 //! same times as that run's (every `energy_every` × dt), `energy.csv` with the soft run's
 //! columns (`step` the soft run's step at the row's time, as in the dumps; `contacts` and `wall_contacts` are 0: hard spheres have no
@@ -52,7 +53,13 @@
 //! lists; the queue is rebuilt from them) and the instant reached; `--stop-after N` stops after
 //! N events, `--stop-at-time T` with the clock at T, a signal between events; `--resume`
 //! continues to the same bytes as a run never stopped (`crates/cli/tests/event_restart.rs`).
-//! Not yet: `[[walls]]` (refused with a message, before anything is written).
+//! `[[walls]]` of kind `"plane"` and `"cylinder"` are hard walls of the event-driven engine
+//! ([`dem_event::walls`]) with their motion (or the base's, `moves_with_base`): `law =
+//! "particle"` collides by the particles' operator, `law = "smooth"` elastic and smooth (its
+//! `kn` unused; a restitution below 1 refused). A box closed along x or y
+//! (`box.periodic_x/periodic_y = false`) is closed by its `[[walls]]`, as in the soft run. Not
+//! yet: walls of kind `"mesh"` or a registered kind (refused with a message, before anything is
+//! written).
 //!
 //! `contact.engine = "time-driven"` runs either model in the soft engine instead, the operator
 //! as a contact law ([`ImpulseLaw`], velocity Verlet only; docs/physics.md §10) timed by the
@@ -75,12 +82,14 @@ use crate::rundir::{DirWatch, RunIdentity, prepare_fresh};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::signals::StopRequest;
 use crate::validate::Checker;
+use crate::walls_spec::{WallKind, WallLawKind, WallSpec};
 use dem_analysis::EnergySample;
 use dem_analysis::profiles::BaseState;
 use dem_contact::{CollisionOperator, CollisionQuantities, FittedOperator, FittedTables, ImpulseLaw, WaltonOperator};
 use dem_core::fit::FitOptions;
 use dem_core::{WallFacing, WallMotion};
-use dem_event::{EventBox, EventSimulation, EventState, HardPlane};
+use dem_event::walls::{Cylinder, Plane, Wall};
+use dem_event::{EventBox, EventSimulation, EventState, HardPlane, PlaneRule};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -340,11 +349,25 @@ fn event_driven_limits(s: &Scenario, check: &Checker<'_>, model: &str) -> Result
     let not_yet = |what: &str| {
         check.inconsistent(format!("contact.model = \"{model}\" runs event-driven, which does not take {what} yet"))
     };
-    if !s.walls.is_empty() {
-        return Err(not_yet("[[walls]]"));
-    }
-    if !(s.domain.periodic_x && s.domain.periodic_y) {
-        return Err(not_yet("a box closed along x or y (box.periodic_x/periodic_y = false)"));
+    for (k, w) in s.walls.iter().enumerate() {
+        let key = WallSpec::key(k);
+        if !matches!(w.kind, WallKind::Plane | WallKind::Cylinder) {
+            return Err(not_yet(&format!(
+                "[[walls]] of kind = \"{}\" ({key}, '{}'; it takes kind = \"plane\" and \"cylinder\")",
+                w.kind.name(),
+                w.name
+            )));
+        }
+        // A smooth hard wall is elastic (PlaneRule::ElasticSmooth): a damping given must be none.
+        let inelastic = w.restitution.is_some_and(|e| e != 1.0)
+            || w.damping.is_some_and(|c| c != 0.0)
+            || w.gamma_n.is_some_and(|g| g != 0.0);
+        if w.law == WallLawKind::Smooth && inelastic {
+            return Err(check.inconsistent(format!(
+                "{key} ('{}'): contact.model = \"{model}\" runs event-driven, where a law = \"smooth\" wall is hard, elastic and smooth: remove its restitution, damping and gamma_n (or set restitution = 1)",
+                w.name
+            )));
+        }
     }
     Ok(())
 }
@@ -699,8 +722,11 @@ struct EventSetup<R> {
     extra: serde_json::Map<String, serde_json::Value>,
 }
 
-/// `particles` with their positions folded into the periodic cross-section `lx` × `ly`.
-fn folded(particles: &[dem_core::Particle], lx: f64, ly: f64) -> Vec<dem_core::Particle> {
+/// `particles` with their positions folded into the periodic cross-section `lx` × `ly` of
+/// `s` along its periodic axes (along a closed one its walls keep them in place).
+fn folded(s: &Scenario, particles: &[dem_core::Particle]) -> Vec<dem_core::Particle> {
+    let (lx, ly) = (s.domain.lx, s.domain.ly);
+    let (px, py) = (s.domain.periodic_x, s.domain.periodic_y);
     // rem_euclid can round up to the period itself: fold that onto 0.
     let wrap = |x: f64, l: f64| {
         let w = x.rem_euclid(l);
@@ -710,8 +736,12 @@ fn folded(particles: &[dem_core::Particle], lx: f64, ly: f64) -> Vec<dem_core::P
         .iter()
         .map(|p| {
             let mut p = *p;
-            p.position.x = wrap(p.position.x, lx);
-            p.position.y = wrap(p.position.y, ly);
+            if px {
+                p.position.x = wrap(p.position.x, lx);
+            }
+            if py {
+                p.position.y = wrap(p.position.y, ly);
+            }
             p
         })
         .collect()
@@ -728,12 +758,11 @@ fn write_event_dump(
 ) -> Result<(), crate::output::OutputError> {
     use crate::output::OutputError;
     std::fs::create_dir_all(dir).map_err(|e| OutputError::Io { path: dir.to_path_buf(), source: e })?;
-    let (lx, ly) = (s.domain.lx, s.domain.ly);
-    let inside = folded(particles, lx, ly);
+    let inside = folded(s, particles);
     let bounds = dem_analysis::dump::DumpBox {
-        lx,
-        ly,
-        periodic: [true, true],
+        lx: s.domain.lx,
+        ly: s.domain.ly,
+        periodic: [s.domain.periodic_x, s.domain.periodic_y],
         z_low: s.base.height - s.base_wall_motion().peak_displacement(),
         z_high: s.lid.height,
     };
@@ -746,7 +775,8 @@ fn write_event_dump(
 /// A scenario's bed of hard spheres, ready to run event by event.
 pub struct EventBed<R> {
     /// The engine: the particles as the `lsd` run of the scenario places them, the base (its
-    /// motion) and the lid as hard planes, the periodic box, the scenario's gravity.
+    /// motion) and the lid as hard planes, the `[[walls]]` (planes and cylinders), the box
+    /// (periodic along x and y unless closed there), the scenario's gravity.
     pub simulation: EventSimulation<R>,
     /// The velocity unit of the energy rows, `u_b = 2π A f` (√(g d)).
     pub velocity_scale: f64,
@@ -758,6 +788,8 @@ struct BedFrame {
     particles: Vec<dem_core::Particle>,
     domain: EventBox,
     walls: Vec<HardPlane>,
+    /// The `[[walls]]`, numbered after the base and the lid.
+    shaped: Vec<Wall>,
     gravity: dem_core::Vec3,
     velocity_scale: f64,
 }
@@ -790,14 +822,64 @@ fn bed_frame(s: &Scenario, source: &str) -> Result<BedFrame, ScenarioError> {
             rest_speed: 0.0,
         },
     ];
-    let domain = EventBox::bed(s.domain.lx, s.domain.ly, s.base.height - base_motion.peak_displacement(), s.lid.height);
+    // Periodic along x and y unless the scenario closes the box there (its [[walls]] then keep
+    // the particles in, as in the soft run); bounded along z by the base and the lid.
+    let z_min = s.base.height - base_motion.peak_displacement();
+    let domain = EventBox {
+        origin: dem_core::Vec3::new(0.0, 0.0, z_min),
+        lengths: dem_core::Vec3::new(s.domain.lx, s.domain.ly, s.lid.height - z_min),
+        periodic: [s.domain.periodic_x, s.domain.periodic_y, false],
+    };
+    let shaped = s
+        .walls
+        .iter()
+        .enumerate()
+        .map(|(k, spec)| hard_wall(spec, k, &base_motion, source))
+        .collect::<Result<_, _>>()?;
     Ok(BedFrame {
         particles: built.simulation.particles().to_vec(),
         domain,
         walls,
+        shaped,
         gravity: built.simulation.gravity(),
         velocity_scale: built.velocity_scale,
     })
+}
+
+/// The hard wall of `[[walls]]` entry `k` (of kind plane or cylinder: `event_driven_limits`
+/// refuses the others), moved by its motion or, `moves_with_base`, by the base's
+/// (`base_motion`), colliding by the particles' operator or elastic and smooth (`law`).
+fn hard_wall(spec: &WallSpec, k: usize, base_motion: &WallMotion, source: &str) -> Result<Wall, ScenarioError> {
+    let key = WallSpec::key(k);
+    let inconsistent = |message: String| ScenarioError::Inconsistent { source_name: source.into(), message };
+    let motion = match (spec.moves_with_base, &spec.motion, &spec.built_motion) {
+        (true, _, _) => base_motion.clone(),
+        (false, None, _) => WallMotion::Fixed,
+        (false, Some(_), Some(built)) => built.clone(),
+        (false, Some(_), None) => {
+            return Err(inconsistent(format!("{key}.motion was not built (the scenario must be loaded first)")));
+        }
+    };
+    let rule = match spec.law {
+        WallLawKind::Particle => PlaneRule::Particles,
+        WallLawKind::Smooth => PlaneRule::ElasticSmooth,
+    };
+    let vector = |v: Option<[f64; 3]>| dem_core::Vec3::from(v.unwrap_or_default());
+    let wall: Result<Wall, _> = match spec.kind {
+        WallKind::Plane => Plane::new(spec.name.clone(), vector(spec.point), vector(spec.normal), motion)
+            .map(|w| w.with_rule(rule).into()),
+        WallKind::Cylinder => {
+            Cylinder::new(spec.name.clone(), vector(spec.center), spec.radius.unwrap_or(f64::NAN), motion)
+                .map(|w| w.with_rule(rule).into())
+        }
+        _ => {
+            return Err(inconsistent(format!(
+                "{key}: kind = \"{}\" is not a wall of the event-driven engine",
+                spec.kind.name()
+            )));
+        }
+    };
+    wall.map_err(|e| inconsistent(format!("{key}: {e}")))
 }
 
 /// The bed of `s` with collision rule `rule` and TC time `collapse_time` (τ; 0: no TC).
@@ -809,9 +891,16 @@ pub fn event_bed<R: CollisionOperator>(
     collapse_time: f64,
 ) -> Result<EventBed<R>, ScenarioError> {
     let frame = bed_frame(s, source)?;
-    let simulation =
-        EventSimulation::new(&frame.particles, frame.domain, frame.walls, frame.gravity, rule, collapse_time)
-            .map_err(|e| ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() })?;
+    let simulation = EventSimulation::with_walls(
+        &frame.particles,
+        frame.domain,
+        frame.walls,
+        frame.shaped,
+        frame.gravity,
+        rule,
+        collapse_time,
+    )
+    .map_err(|e| ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() })?;
     Ok(EventBed { simulation, velocity_scale: frame.velocity_scale })
 }
 
@@ -1036,7 +1125,12 @@ fn drive<R: CollisionOperator>(
     let EventSetup { model, rule, collapse_time: tc, contact_time, stages, restitution, kappa, label, extra } = setup;
     let frame = bed_frame(s, source).map_err(|e| refused(e.to_string()))?;
     let n_particles = frame.particles.len();
-    let wall_names: Vec<String> = frame.walls.iter().map(|w| w.name.clone()).collect();
+    let wall_names: Vec<String> = frame
+        .walls
+        .iter()
+        .map(|w| w.name.clone())
+        .chain(frame.shaped.iter().map(|w| dem_event::HardWall::name(w).to_string()))
+        .collect();
     let u = frame.velocity_scale;
     let collisions = s.analysis.collisions;
     // Collisions and in-situ samples in the analysed stages (`analysis.stages`, default the
@@ -1059,13 +1153,20 @@ fn drive<R: CollisionOperator>(
     let (mut sim, mut sampler, first, mut event_position, wall_before, _lock, identity, energy, collision_log) =
         match start {
             Start::Fresh { overwrite } => {
-                let sim = EventSimulation::new(&frame.particles, frame.domain, frame.walls, frame.gravity, rule, tc)
-                    .map_err(|e| {
-                        refused(
-                            ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() }
-                                .to_string(),
-                        )
-                    })?;
+                let sim = EventSimulation::with_walls(
+                    &frame.particles,
+                    frame.domain,
+                    frame.walls,
+                    frame.shaped,
+                    frame.gravity,
+                    rule,
+                    tc,
+                )
+                .map_err(|e| {
+                    refused(
+                        ScenarioError::Inconsistent { source_name: source.into(), message: e.to_string() }.to_string(),
+                    )
+                })?;
                 let sampler = (s.analysis.sample_every > 0)
                     .then(|| crate::run::new_sampler(s, &stages, &analysed, u, (s.domain.lx, s.domain.ly)));
                 let lock = prepare_fresh(out, overwrite).map_err(refused)?;
@@ -1087,8 +1188,16 @@ fn drive<R: CollisionOperator>(
             }
             Start::Resume { head, checkpoint, path } => {
                 let EventCheckpoint { position, state } = *checkpoint;
-                let sim = EventSimulation::from_state(state, frame.domain, frame.walls, frame.gravity, rule, tc)
-                    .map_err(|e| refused(format!("{}: {e}", path.display())))?;
+                let sim = EventSimulation::from_state_with_walls(
+                    state,
+                    frame.domain,
+                    frame.walls,
+                    frame.shaped,
+                    frame.gravity,
+                    rule,
+                    tc,
+                )
+                .map_err(|e| refused(format!("{}: {e}", path.display())))?;
                 let sampler = match (s.analysis.sample_every > 0, head.sampler) {
                     (true, Some(sampler)) => Some(sampler),
                     (false, _) => None,
@@ -1250,7 +1359,7 @@ fn drive<R: CollisionOperator>(
                 // A sample of copies at t, positions folded into the box (for the
                 // coordination numbers); hard spheres have no lasting contacts, so the
                 // profiles' stresses are kinetic only.
-                let particles = folded(&sim.particles_at(t), s.domain.lx, s.domain.ly);
+                let particles = folded(s, &sim.particles_at(t));
                 let base = BaseState {
                     z: s.base.height + base_motion.displacement(t),
                     velocity: base_motion.state(s.base.height, t).velocity.z,

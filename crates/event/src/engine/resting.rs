@@ -70,13 +70,14 @@
 use super::{
     Body, EventError, EventSimulation, NONE, PairContact, WALL_TOLERANCE, accelerated_pair_contact, pair_contact,
 };
+use crate::walls::HardWall;
 use dem_contact::{CollisionBody, CollisionOperator};
 use dem_core::Vec3;
 
 // The plane a body rests on fills padding in its record, which stays three cache lines.
 const _: () = assert!(std::mem::size_of::<Body>() == 192);
 
-impl<R: CollisionOperator> EventSimulation<R> {
+impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     /// The plane (an index into [`EventSimulation::walls`]) that body `i` (in the order of
     /// the particles given to [`EventSimulation::new`]) rests on, or `None` while it flies.
     /// See [`HardPlane::rest_speed`](super::HardPlane::rest_speed) and the module's rule.

@@ -15,6 +15,7 @@
 
 use super::{Body, EventCounts, EventError, EventSimulation, Kind, NONE, PairContact};
 use crate::engine::{EventBox, HardPlane};
+use crate::walls::{HardWall, Wall};
 use dem_contact::CollisionOperator;
 use dem_core::Vec3;
 use serde::{Deserialize, Serialize};
@@ -57,7 +58,26 @@ impl EventState {
     }
 }
 
-impl<R: CollisionOperator> EventSimulation<R> {
+impl<R: CollisionOperator> EventSimulation<R, Wall> {
+    /// The engine of `state` with the settings it was taken with (`domain`, `walls`,
+    /// `gravity`, `rule`, `collapse_time`, as for [`EventSimulation::new`]): it runs on from
+    /// where `state` was taken exactly as the engine it was taken from would have. Refuses a
+    /// state that does not fit the settings (another box or cell grid, a wall it does not
+    /// have) or is not consistent in itself (a damaged file), naming what is wrong. An engine
+    /// with walls of other shapes: [`EventSimulation::from_state_with_walls`].
+    pub fn from_state(
+        state: EventState,
+        domain: EventBox,
+        walls: Vec<HardPlane>,
+        gravity: Vec3,
+        rule: R,
+        collapse_time: f64,
+    ) -> Result<Self, EventError> {
+        Self::from_state_with_walls(state, domain, walls, Vec::new(), gravity, rule, collapse_time)
+    }
+}
+
+impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     /// The engine's state now, for a checkpoint ([`EventState`]); the run is not touched.
     pub fn state(&self) -> EventState {
         EventState {
@@ -72,15 +92,14 @@ impl<R: CollisionOperator> EventSimulation<R> {
         }
     }
 
-    /// The engine of `state` with the settings it was taken with (`domain`, `walls`,
-    /// `gravity`, `rule`, `collapse_time`, as for [`EventSimulation::new`]): it runs on from
-    /// where `state` was taken exactly as the engine it was taken from would have. Refuses a
-    /// state that does not fit the settings (another box or cell grid, a wall it does not
-    /// have) or is not consistent in itself (a damaged file), naming what is wrong.
-    pub fn from_state(
+    /// [`EventSimulation::from_state`] for an engine with walls of other shapes: `shaped`, the
+    /// same as it had ([`EventSimulation::with_walls`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_state_with_walls(
         state: EventState,
         domain: EventBox,
         walls: Vec<HardPlane>,
+        shaped: Vec<W>,
         gravity: Vec3,
         rule: R,
         collapse_time: f64,
@@ -102,7 +121,7 @@ impl<R: CollisionOperator> EventSimulation<R> {
         }
         // The same largest diameter as at the start: the same cell grid.
         let diameter = state.bodies.iter().map(|b| 2.0 * b.radius).fold(0.0, f64::max);
-        let mut sim = Self::empty(n, diameter, domain, walls, gravity, rule, collapse_time)?;
+        let mut sim = Self::empty(n, diameter, domain, walls, shaped, gravity, rule, collapse_time)?;
         let cell_count = sim.cell_head.len();
         for (i, b) in state.bodies.iter().enumerate() {
             let on_grid = (0..3).all(|k| b.cell_xyz[k] < sim.cells_per_axis[k]);
@@ -125,12 +144,11 @@ impl<R: CollisionOperator> EventSimulation<R> {
                     b.id, b.crossing_face, b.wall_kind
                 )));
             }
-            if b.wall_time < f64::INFINITY && b.wall_index as usize >= sim.walls.len() {
+            let wall_count = sim.walls.len() + sim.shaped.len();
+            if b.wall_time < f64::INFINITY && b.wall_index as usize >= wall_count {
                 return Err(invalid(format!(
-                    "body {i} (particle {}) has an event with wall {}, of {} walls",
-                    b.id,
-                    b.wall_index,
-                    sim.walls.len()
+                    "body {i} (particle {}) has an event with wall {}, of {wall_count} walls",
+                    b.id, b.wall_index
                 )));
             }
             if b.rest_wall != NONE && !sim.walls.get(b.rest_wall as usize).is_some_and(|w| w.supports_rest(&gravity)) {

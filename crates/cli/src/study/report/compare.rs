@@ -143,16 +143,19 @@ fn near_base_pair(a: &Data, b: &Data) -> Option<((f64, f64), (f64, f64))> {
 }
 
 /// The lowest height from which on the two temperature profiles agree bin by bin (same `h`,
-/// both finite with errors) up to the first profile's top, if they do there; `None` if the
-/// first has no bin.
-fn agreement_height(a: &Csv, b: &Csv) -> Option<Result<f64, ()>> {
+/// both finite with errors) up to `top` (the reference's `ke_height`: above it the bins are
+/// too dilute for their errors to mean much), if they do there; `None` if the first has no
+/// bin below `top`.
+fn agreement_height(a: &Csv, b: &Csv, top: f64) -> Option<Result<f64, ()>> {
     let bins = |p: &Csv| -> Option<Vec<(f64, f64, f64)>> {
         let (h, t, e) = (p.col("h")?, p.col("T")?, p.col("T_err")?);
         Some(h.iter().zip(&t).zip(&e).map(|((&h, &t), &e)| (h, t, e)).collect())
     };
     let (a, b) = (bins(a)?, bins(b)?);
-    // Every bin of the first profile; one the second lacks, or without a verdict (no error),
-    // counts as not agreeing, so that agreement is never carried across a gap.
+    // The first profile's bins with a temperature and an error (the empty top of the bed has
+    // none); one the second lacks, or without a verdict, counts as not agreeing, so that
+    // agreement is never carried across a gap.
+    let a: Vec<(f64, f64, f64)> = a.into_iter().filter(|q| q.0 <= top && q.1.is_finite() && q.2.is_finite()).collect();
     let shared: Vec<(f64, bool)> = a
         .iter()
         .map(|&(h, t, e)| {
@@ -258,10 +261,17 @@ pub(super) fn sections(
                     );
                 }
                 if let (Some(pa), Some(pb)) = (&a.profiles, &b.profiles) {
-                    let line = match agreement_height(pa, pb) {
-                        None => "no shared profile bins with errors".to_string(),
-                        Some(Err(())) => "the temperature profiles differ in the top bin already".to_string(),
-                        Some(Ok(h)) => format!("the temperature profiles agree from h = {h} d upwards"),
+                    let top = a.num("ke_height").unwrap_or(f64::INFINITY);
+                    let line = match agreement_height(pa, pb, top) {
+                        None => "no profile bins with errors below the reference's ke_height".to_string(),
+                        Some(Err(())) => format!(
+                            "the temperature profiles differ in the highest bin below the reference's ke_height = {top} d"
+                        ),
+                        Some(Ok(h)) => {
+                            format!(
+                                "the temperature profiles agree from h = {h} d up to the reference's ke_height = {top} d"
+                            )
+                        }
                     };
                     s.text.push(format!("{}, μ = {mu}: {line}.", kappa_label(kappa)));
                 }
