@@ -1481,6 +1481,12 @@ impl PlaneGap<'_> {
             if s * vz < 0.0 {
                 return Some(from);
             }
+            if s * vz == 0.0 {
+                // Touching at rest with gravity towards the plane: it would sink in at once.
+                // The contact once the overlap has grown by one WALL_TOLERANCE, when the body
+                // approaches (at `from` itself it does not, and the graze would repeat).
+                return (s * self.gravity < 0.0).then(|| from + (2.0 * WALL_TOLERANCE / self.gravity.abs()).sqrt());
+            }
             let back = -2.0 * vz / self.gravity;
             return (s * vz > 0.0 && back > 0.0).then_some(from + back);
         }

@@ -315,3 +315,23 @@ fn a_small_rough_bed_settles_on_the_plate_or_in_stacks() {
         assert!(resting >= 45, "seed {seed}: only {resting} resting");
     }
 }
+
+/// A sphere placed on a fixed plate at rest (gap 0, v = 0) with resting off is not let through:
+/// its first contact comes once it has sunk by one wall tolerance, and it bounces on the plate
+/// instead of falling below it (elastic: an inelastic one would bounce ever faster, Zeno's
+/// series that `rest_speed` is for).
+#[test]
+fn a_sphere_placed_at_rest_on_a_fixed_plate_does_not_fall_through() {
+    let ball = Particle::solid_sphere(0, Vec3::new(2.0, 2.0, R), Vec3::zeros(), R, 1.0);
+    let walton = WaltonOperator::new(1.0, -1.0, 0.0).unwrap();
+    let mut sim =
+        EventSimulation::new(&[ball], EventBox::bed(4.0, 4.0, 0.0, 20.0), vec![plate(0.0)], down(), walton, 0.0)
+            .unwrap();
+    for k in 1..=100 {
+        let t = 0.01 * k as f64;
+        sim.run_until(t).unwrap();
+        let z = sim.particles_at(t)[0].position.z;
+        assert!(z > R - 1e-10, "at t = {t}: z = {z}, below the plate by {}", R - z);
+    }
+    assert!(sim.counts().wall_collisions >= 1, "{:?}", sim.counts());
+}
