@@ -324,6 +324,9 @@ pub struct CollisionRecord {
     pub wall: usize,
     /// Normal from the first body to the second.
     pub normal: Vec3,
+    /// The contact point (length): the first body's centre plus its radius along `normal`
+    /// (along a periodic axis it may lie up to one radius outside the box).
+    pub contact_point: Vec3,
     /// The bodies before.
     pub before: (CollisionBody, CollisionBody),
     /// The bodies after.
@@ -1226,6 +1229,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                 second: Some(b.id),
                 wall: 0,
                 normal,
+                contact_point: a.position + normal * a.radius,
                 before: (first, second),
                 after: (after_first, after_second),
                 tc: elastic,
@@ -1277,6 +1281,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                 second: None,
                 wall: w,
                 normal,
+                contact_point: self.bodies[i].position + normal * self.bodies[i].radius,
                 before: (first, second),
                 after: (after, second),
                 tc,
