@@ -209,7 +209,9 @@ impl HardPlane {
 
 /// A body's stored state: its free flight starts at `time`. The fields a pair search reads of
 /// every neighbour (position, velocity, time, radius) fill the record's first cache line (it is
-/// aligned to 64 bytes); the counter, read only when a contact is found, begins the second.
+/// aligned to 64 bytes); the second holds all that a cell crossing and the queue read (the
+/// counter, cells, crossing and wall predictions), so that a crossing, most of the events of a
+/// dilute gas, touches two lines of its body; the third what a collision needs besides.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[repr(C, align(64))]
 struct Body {
@@ -222,30 +224,46 @@ struct Body {
     /// Its cell, as a flat index, and per axis.
     cell: u32,
     cell_xyz: [u32; 3],
-    /// The face of its next crossing, `axis·2 + up`.
-    crossing_face: u32,
-    /// Time of its next cell crossing (∞ if none): the horizon of its wall searches.
-    next_crossing: f64,
-    /// Per axis, the time of its next crossing of a face normal to it (∞ if none) and whether
-    /// through the upper face: the motion along each axis is independent of the others, so a
-    /// crossing changes only its own axis's.
-    axis_crossing: [f64; 3],
-    axis_up: [bool; 3],
     /// The plane it rests on ([`NONE`]: flying): a resting body's flight has no acceleration
     /// along the plane's normal (the plane's reaction balances gravity's normal component),
-    /// so its stored normal velocity is 0 and its height that of contact. It fills the padding
-    /// before the next field: the record stays three cache lines.
+    /// so its stored normal velocity is 0 and its height that of contact.
     rest_wall: u32,
-    /// Its first wall contact before `next_crossing` (∞ if none), its kind and wall.
+    /// Per axis, the time of its next crossing of a face normal to it (∞ if none) and whether
+    /// through the upper face: the motion along each axis is independent of the others, so a
+    /// crossing changes only its own axis's. The next crossing is the earliest of them
+    /// ([`Body::next_crossing`]).
+    axis_crossing: [f64; 3],
+    /// Its first wall contact before its next crossing (∞ if none), its wall and kind.
     wall_time: f64,
-    wall_kind: Kind,
     wall_index: u32,
+    axis_up: [bool; 3],
+    wall_kind: Kind,
     angular_velocity: Vec3,
     mass: f64,
     id: u64,
     /// Time of the body's last collision (−∞ before the first), for the TC model.
     last_collision: f64,
 }
+
+impl Body {
+    /// Time of its next cell crossing (∞ if none; the horizon of its wall searches) and the
+    /// face, `axis·2 + up` (0 if none): the earliest of its axes' crossings, the lowest axis
+    /// at equal times.
+    #[inline(always)]
+    fn next_crossing(&self) -> (f64, u32) {
+        let mut axis = 0;
+        for k in 1..3 {
+            if self.axis_crossing[k] < self.axis_crossing[axis] {
+                axis = k;
+            }
+        }
+        let time = self.axis_crossing[axis];
+        (time, if time < f64::INFINITY { (2 * axis + self.axis_up[axis] as usize) as u32 } else { 0 })
+    }
+}
+
+// The second cache line ends with the wall event's kind; the record is three lines.
+const _: () = assert!(std::mem::offset_of!(Body, wall_kind) == 127);
 
 /// What an event is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -378,6 +396,11 @@ pub struct EventSimulation<R, W = Wall> {
     /// The first body of each cell's list ([`NONE`]: empty), and each body's neighbours in its
     /// cell's doubly linked list.
     cell_head: Vec<u32>,
+    /// One bit per cell (flat index), set while its list is not empty: a search skips the
+    /// empty cells among the 27 without reading their heads. At low density most are empty
+    /// (0.1 bodies per cell at φ = 0.05) and reading their heads was a fifth of the engine's
+    /// cache misses at N = 25 600; the bits of a million cells take 128 KiB, the heads 4 MiB.
+    occupied: Vec<u64>,
     cell_next: Vec<u32>,
     cell_prev: Vec<u32>,
     /// Each body's pair contacts found since its last collision, and the index there of the
@@ -441,8 +464,6 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                 counter: 0,
                 cell: 0,
                 cell_xyz: [0; 3],
-                crossing_face: 0,
-                next_crossing: f64::INFINITY,
                 axis_crossing: [f64::INFINITY; 3],
                 axis_up: [false; 3],
                 rest_wall: NONE,
@@ -538,6 +559,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             cells_per_axis,
             cell_width,
             cell_head: vec![NONE; cell_count],
+            occupied: vec![0; cell_count.div_ceil(64)],
             cell_next: vec![NONE; n],
             cell_prev: vec![NONE; n],
             contacts: vec![Vec::new(); n],
@@ -702,15 +724,27 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         self.cell_prev[i] = NONE;
         if head != NONE {
             self.cell_prev[head as usize] = i as u32;
+        } else {
+            self.occupied[cell / 64] |= 1 << (cell % 64);
         }
         self.cell_head[cell] = i as u32;
+    }
+
+    /// Whether cell `cell`'s list has a body ([`Self::occupied`]).
+    #[inline(always)]
+    fn is_occupied(&self, cell: usize) -> bool {
+        self.occupied[cell / 64] & (1 << (cell % 64)) != 0
     }
 
     /// Takes body `i` out of its cell's list.
     fn unlink(&mut self, i: usize) {
         let (prev, next) = (self.cell_prev[i], self.cell_next[i]);
         if prev == NONE {
-            self.cell_head[self.bodies[i].cell as usize] = next;
+            let cell = self.bodies[i].cell as usize;
+            self.cell_head[cell] = next;
+            if next == NONE {
+                self.occupied[cell / 64] &= !(1 << (cell % 64));
+            }
         } else {
             self.cell_next[prev as usize] = next;
         }
@@ -913,6 +947,9 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     /// of `cell` (`i` excepted) to `found`.
     #[inline(always)]
     fn search_cell(&self, i: usize, me: &(Vec3, Vec3), cell: usize, found: &mut Vec<PairContact>) {
+        if !self.is_occupied(cell) {
+            return;
+        }
         let mut j = self.cell_head[cell];
         let now = self.now;
         let (pi, vi) = me;
@@ -936,7 +973,8 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     /// (at equal times in the queue's order: pair, wall, crossing; the smaller partner first).
     fn schedule(&mut self, i: usize) {
         let b = &self.bodies[i];
-        let (mut time, mut kind, mut second) = (b.next_crossing, Kind::Cell, b.crossing_face);
+        let (crossing, face) = b.next_crossing();
+        let (mut time, mut kind, mut second) = (crossing, Kind::Cell, face);
         if b.wall_time <= time {
             (time, kind, second) = (b.wall_time, b.wall_kind, b.wall_index);
         }
@@ -966,7 +1004,6 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         for k in 0..3 {
             self.predict_axis(i, k);
         }
-        self.earliest_axis(i);
     }
 
     /// Body `i`'s next crossing of a face normal to axis `k`, from the clock.
@@ -982,7 +1019,8 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             // The coordinate and speed along k at the clock (the free flight of one axis).
             let dt = now - b.time;
             // A resting body has no acceleration along the (vertical) normal of its plane.
-            let g = if k == 2 && b.rest_wall != NONE { 0.0 } else { self.gravity[k] };
+            // (Checked only where bodies can rest: the field is read only then.)
+            let g = if k == 2 && self.can_rest && b.rest_wall != NONE { 0.0 } else { self.gravity[k] };
             let x = b.position[k] + b.velocity[k] * dt + g * (0.5 * dt * dt);
             let v = b.velocity[k] + g * dt;
             let c = b.cell_xyz[k];
@@ -993,21 +1031,6 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         };
         let b = &mut self.bodies[i];
         (b.axis_crossing[k], b.axis_up[k]) = exit.map_or((f64::INFINITY, false), |(t, up)| (now + t, up));
-    }
-
-    /// Body `i`'s next crossing: the earliest of its axes'.
-    #[inline]
-    fn earliest_axis(&mut self, i: usize) {
-        let b = &mut self.bodies[i];
-        let mut axis = 0;
-        for k in 1..3 {
-            if b.axis_crossing[k] < b.axis_crossing[axis] {
-                axis = k;
-            }
-        }
-        b.next_crossing = b.axis_crossing[axis];
-        b.crossing_face =
-            if b.next_crossing < f64::INFINITY { (2 * axis + b.axis_up[axis] as usize) as u32 } else { 0 };
     }
 
     /// Body `i`'s first contact with a wall whose cells it is in, from time `from` to its next
@@ -1029,7 +1052,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             let (cell_lo, cell_hi) =
                 (self.domain.origin.z + cz * self.cell_width.z, self.domain.origin.z + (cz + 1.0) * self.cell_width.z);
             let body = &self.bodies[i];
-            let horizon = body.next_crossing;
+            let horizon = body.next_crossing().0;
             let gravity_z = self.body_gravity(body).z;
             for (w, wall) in self.walls.iter().enumerate() {
                 if w as u32 == body.rest_wall {
@@ -1324,7 +1347,6 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         b.cell = flat;
         self.link(i);
         self.predict_axis(i, axis);
-        self.earliest_axis(i);
         self.predict_walls(i, self.now);
         if self.can_rest {
             self.search_new_cells_resting(i, old, new, axis, up);

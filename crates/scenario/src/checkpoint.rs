@@ -48,7 +48,9 @@ pub const MAGIC: &[u8; 8] = b"DEMCHKPT";
 /// 6: the state holds the energy ledger's books (`ledger`, absent when it is not kept).
 /// 7: the wall histories are `WallLawHistory` (the law's history and a contact-in-progress
 /// flag), each wall having its own law.
-pub const FORMAT_VERSION: u32 = 7;
+/// 8: the event-driven engine's body record laid out anew (its next crossing no longer
+/// stored: the earliest of its per-axis crossings); the soft engine's state is unchanged.
+pub const FORMAT_VERSION: u32 = 8;
 const HEADER_LEN: usize = 8 + 4 + 8 + 8;
 
 /// Where the run loop stood at a checkpoint.

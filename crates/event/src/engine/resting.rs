@@ -74,7 +74,7 @@ use crate::walls::HardWall;
 use dem_contact::{CollisionBody, CollisionOperator};
 use dem_core::Vec3;
 
-// The plane a body rests on fills padding in its record, which stays three cache lines.
+// The body record stays three cache lines (its layout: `Body`).
 const _: () = assert!(std::mem::size_of::<Body>() == 192);
 
 impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
@@ -295,6 +295,9 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     /// relative to each other, as without resting.
     #[inline(always)]
     fn search_cell_resting(&self, i: usize, me: &(Vec3, Vec3), cell: usize, found: &mut Vec<PairContact>) {
+        if !self.is_occupied(cell) {
+            return;
+        }
         let mut j = self.cell_head[cell];
         let now = self.now;
         let (pi, vi) = me;

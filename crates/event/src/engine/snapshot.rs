@@ -138,10 +138,11 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                 )));
             }
             // What the queue's tie word and the event dispatch take for granted.
-            if b.crossing_face >= 6 || !matches!(b.wall_kind, Kind::Wall | Kind::Recheck) {
+            let times_ok = b.axis_crossing.iter().chain([&b.wall_time]).all(|t| !t.is_nan());
+            if !times_ok || !matches!(b.wall_kind, Kind::Wall | Kind::Recheck) {
                 return Err(invalid(format!(
-                    "body {i} (particle {}) has crossing face {} (of 0-5) and wall event kind {:?} (Wall or Recheck)",
-                    b.id, b.crossing_face, b.wall_kind
+                    "body {i} (particle {}) has crossing times {:?}, wall event time {} (none may be NaN) and wall event kind {:?} (Wall or Recheck)",
+                    b.id, b.axis_crossing, b.wall_time, b.wall_kind
                 )));
             }
             let wall_count = sim.walls.len() + sim.shaped.len();
@@ -182,6 +183,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                     return Err(invalid(format!("cell {cell} has two first bodies, {} and {i}", *head)));
                 }
                 *head = i as u32;
+                sim.occupied[cell as usize / 64] |= 1 << (cell % 64);
             }
         }
         // Every body reached from the heads once (no cycle).
@@ -268,8 +270,8 @@ mod tests {
         s.contacts[0].push(PairContact { time: 1.0, partner: 7, partner_counter: 0 });
         refused(s, 6.0, "a contact with a body that does not exist");
         let mut s = state.clone();
-        s.bodies[0].crossing_face = 6;
-        refused(s, 6.0, "a crossing through a seventh face");
+        s.bodies[0].axis_crossing[1] = f64::NAN;
+        refused(s, 6.0, "a crossing at a time that is not a number");
         let mut s = state;
         s.bodies[1].wall_kind = Kind::Pair;
         refused(s, 6.0, "a wall event of the kind of a pair contact");
