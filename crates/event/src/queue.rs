@@ -134,22 +134,14 @@ impl EventQueue {
 /// removal are `O(1)`; a pop scans one bucket (a few entries when the width is a few mean
 /// intervals between events, kept so by [`CalendarQueue::top`] from the measured event rate).
 /// It returns the same events in the same order as [`EventQueue`]: the order of the keys.
-///
-/// Each bucket keeps its first [`INLINE`] entries in its own cache line, the rest in a list of
-/// its own: an update touches the body's place and one line per bucket (a bucket's list
-/// header and its entries, apart, were two cache misses each in a large system). An entry's
-/// day is not stored but recomputed from its time at the current width (every entry is filed
-/// again whenever the width changes).
 #[derive(Clone, Debug)]
 pub(crate) struct CalendarQueue {
-    buckets: Vec<Bucket>,
-    /// The entries beyond the first [`INLINE`] of a bucket, by [`Bucket::spill`].
-    spill: Vec<Vec<Slot>>,
+    /// Each bucket's entries: a slot and its day.
+    buckets: Vec<Vec<(Slot, u64)>>,
     /// `B − 1` (`B` a power of two).
     mask: u64,
-    /// Day width (time), and its inverse.
+    /// Day width (time).
     width: f64,
-    per_width: f64,
     /// No entry is on a day before this one.
     day: u64,
     /// Each body's bucket and index there (`u32::MAX`: no event).
@@ -158,23 +150,6 @@ pub(crate) struct CalendarQueue {
     calls: u64,
     mark: f64,
 }
-
-/// Entries a bucket holds in its own cache line (the near days hold about [`PER_DAY`]).
-const INLINE: usize = 3;
-
-/// A bucket: its first entries, their number in all, and its list in
-/// [`CalendarQueue::spill`] for the others.
-#[derive(Clone, Copy, Debug)]
-#[repr(C, align(64))]
-struct Bucket {
-    inline: [Slot; INLINE],
-    /// Entries in the bucket (the first `INLINE` here, the others in its spill list).
-    len: u32,
-    /// Its spill list (`u32::MAX`: none yet).
-    spill: u32,
-}
-
-const EMPTY: Bucket = Bucket { inline: [Slot { time: f64::INFINITY, tie: 0 }; INLINE], len: 0, spill: u32::MAX };
 
 /// Mean entries per day the width aims at.
 const PER_DAY: f64 = 2.0;
@@ -185,11 +160,9 @@ impl CalendarQueue {
         assert!(n <= MAX_INDEX as usize + 1, "at most 2^31 bodies");
         let buckets = n.next_power_of_two().max(16);
         Self {
-            buckets: vec![EMPTY; buckets],
-            spill: Vec::new(),
+            buckets: vec![Vec::new(); buckets],
             mask: buckets as u64 - 1,
             width: 1.0,
-            per_width: 1.0,
             day: 0,
             place: vec![(u32::MAX, 0); n],
             calls: 0,
@@ -199,15 +172,9 @@ impl CalendarQueue {
 
     #[inline]
     fn day_of(&self, time: f64) -> u64 {
-        // Monotone in time (a saturating cast of a monotone product): a later day holds only
-        // later times. The one rule for filing and for finding an entry's day.
-        (time * self.per_width) as u64
-    }
-
-    /// Sets the day width (time).
-    fn set_width(&mut self, width: f64) {
-        self.width = width;
-        self.per_width = 1.0 / width;
+        // Monotone in time (a saturating cast of a monotone quotient): a later day holds only
+        // later times.
+        (time / self.width) as u64
     }
 
     /// Sets body `owner`'s event to `time` with `kind` and `second` (`time = +∞`: none).
@@ -219,34 +186,16 @@ impl CalendarQueue {
         }
     }
 
-    /// Entry `index` of bucket `bucket`.
-    #[inline]
-    fn entry(&self, bucket: usize, index: usize) -> Slot {
-        let b = &self.buckets[bucket];
-        if index < INLINE { b.inline[index] } else { self.spill[b.spill as usize][index - INLINE] }
-    }
-
     fn remove(&mut self, owner: usize) {
         let (bucket, index) = self.place[owner];
         if bucket == u32::MAX {
             return;
         }
-        let (bucket, index) = (bucket as usize, index as usize);
-        // The bucket's last entry fills the hole.
-        let last = self.buckets[bucket].len as usize - 1;
-        let moved = self.entry(bucket, last);
-        if last >= INLINE {
-            self.spill[self.buckets[bucket].spill as usize].pop();
+        let list = &mut self.buckets[bucket as usize];
+        list.swap_remove(index as usize);
+        if let Some(moved) = list.get(index as usize) {
+            self.place[moved.0.owner()].1 = index;
         }
-        if index != last {
-            if index < INLINE {
-                self.buckets[bucket].inline[index] = moved;
-            } else {
-                self.spill[self.buckets[bucket].spill as usize][index - INLINE] = moved;
-            }
-            self.place[moved.owner()].1 = index as u32;
-        }
-        self.buckets[bucket].len = last as u32;
         self.place[owner].0 = u32::MAX;
     }
 
@@ -256,18 +205,8 @@ impl CalendarQueue {
         // if one were.
         self.day = self.day.min(day);
         let bucket = (day & self.mask) as usize;
-        let index = self.buckets[bucket].len as usize;
-        if index < INLINE {
-            self.buckets[bucket].inline[index] = slot;
-        } else {
-            if self.buckets[bucket].spill == u32::MAX {
-                self.buckets[bucket].spill = self.spill.len() as u32;
-                self.spill.push(Vec::new());
-            }
-            self.spill[self.buckets[bucket].spill as usize].push(slot);
-        }
-        self.buckets[bucket].len += 1;
-        self.place[owner] = (bucket as u32, index as u32);
+        self.place[owner] = (bucket as u32, self.buckets[bucket].len() as u32);
+        self.buckets[bucket].push((slot, day));
     }
 
     /// The earliest event, if any body has one.
@@ -277,19 +216,11 @@ impl CalendarQueue {
         }
         let mut empty = 0u64;
         loop {
-            let bucket = &self.buckets[(self.day & self.mask) as usize];
-            let len = bucket.len as usize;
+            let list = &self.buckets[(self.day & self.mask) as usize];
             let mut best: Option<Slot> = None;
-            for slot in &bucket.inline[..len.min(INLINE)] {
-                if self.day_of(slot.time) == self.day && best.is_none_or(|b| slot.before(&b)) {
+            for (slot, day) in list {
+                if *day == self.day && best.is_none_or(|b| slot.before(&b)) {
                     best = Some(*slot);
-                }
-            }
-            if len > INLINE {
-                for slot in &self.spill[bucket.spill as usize] {
-                    if self.day_of(slot.time) == self.day && best.is_none_or(|b| slot.before(&b)) {
-                        best = Some(*slot);
-                    }
                 }
             }
             if let Some(best) = best {
@@ -299,8 +230,7 @@ impl CalendarQueue {
             empty += 1;
             if empty > self.mask {
                 // A whole year of empty days: jump to the earliest day directly.
-                let earliest = self.entries().map(|s| s.time).min_by(f64::total_cmp)?;
-                self.day = self.day_of(earliest);
+                self.day = self.buckets.iter().flatten().map(|(_, d)| *d).min()?;
                 empty = 0;
             } else {
                 self.day += 1;
@@ -308,39 +238,17 @@ impl CalendarQueue {
         }
     }
 
-    /// Every entry, in no particular order.
-    fn entries(&self) -> impl Iterator<Item = &Slot> {
-        self.buckets.iter().flat_map(move |b| {
-            let len = b.len as usize;
-            let spilled = if len > INLINE { &self.spill[b.spill as usize][..] } else { &[] };
-            b.inline[..len.min(INLINE)].iter().chain(spilled)
-        })
-    }
-
-    /// Takes every entry out (the spill lists keep their room).
-    fn drain(&mut self) -> Vec<Slot> {
-        let entries: Vec<Slot> = self.entries().copied().collect();
-        for b in &mut self.buckets {
-            b.len = 0;
-        }
-        for list in &mut self.spill {
-            list.clear();
-        }
-        for p in &mut self.place {
-            p.0 = u32::MAX;
-        }
-        entries
-    }
-
+    /// Every `B` calls, sets the width to `PER_DAY` mean intervals between the calls if it is
+    /// off by more than a factor of two, and re-files the entries.
     /// The first width, from the entries: `PER_DAY` times their mean distance from the
     /// earliest over their number (the mean interval if the bodies' events were spread evenly).
     fn first_width(&mut self) {
-        let entries = self.drain();
+        let entries: Vec<Slot> = self.buckets.iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect();
         let Some(first) = entries.iter().map(|s| s.time).min_by(f64::total_cmp) else { return };
         let spread = entries.iter().map(|s| s.time - first).sum::<f64>() / entries.len() as f64;
         let width = PER_DAY * spread / entries.len() as f64;
-        if width > 0.0 && width.is_finite() && (1.0 / width).is_finite() {
-            self.set_width(width);
+        if width > 0.0 && width.is_finite() {
+            self.width = width;
         }
         self.refile(entries, first);
     }
@@ -354,8 +262,6 @@ impl CalendarQueue {
         }
     }
 
-    /// Every `B` calls, sets the width to `PER_DAY` mean intervals between the calls if it is
-    /// off by more than a factor of two, and re-files the entries.
     fn tune(&mut self, now: f64) {
         self.calls += 1;
         if self.calls <= self.mask {
@@ -365,13 +271,11 @@ impl CalendarQueue {
         let calls = self.calls;
         (self.calls, self.mark) = (0, now);
         let width = PER_DAY * elapsed / calls as f64;
-        if !(width > 0.0 && width.is_finite() && (1.0 / width).is_finite())
-            || (width > 0.5 * self.width && width < 2.0 * self.width)
-        {
+        if !(width > 0.0 && width.is_finite()) || (width > 0.5 * self.width && width < 2.0 * self.width) {
             return;
         }
-        self.set_width(width);
-        let entries = self.drain();
+        self.width = width;
+        let entries: Vec<Slot> = self.buckets.iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect();
         self.refile(entries, now);
     }
 }
@@ -385,7 +289,7 @@ mod tests {
     /// advances, so ties are common and the calendar re-tunes): after each, the top of the
     /// heap and of the calendar are both the minimum of a plain array of the same keys, found
     /// by a linear scan. Times are never set before the current minimum, as in the engine.
-    fn check_against_a_scan(n: usize, levels: f64, steps: usize, seed: u64) -> CalendarQueue {
+    fn check_against_a_scan(n: usize, levels: f64, steps: usize, seed: u64) {
         let mut heap = EventQueue::new(n);
         let mut calendar = CalendarQueue::new(n);
         let mut plain = vec![(f64::INFINITY, 0u8, 0u32); n];
@@ -418,13 +322,11 @@ mod tests {
                 now = t;
             }
         }
-        calendar
     }
 
     #[test]
     fn the_top_is_the_minimum_after_random_updates() {
-        // Buckets overflowed into their spill lists (many ties: few distinct days).
-        assert!(!check_against_a_scan(50, 8.0, 20_000, 7).spill.is_empty());
+        check_against_a_scan(50, 8.0, 20_000, 7);
         check_against_a_scan(700, 1000.0, 30_000, 8);
         check_against_a_scan(3, 2.0, 2_000, 9);
     }
