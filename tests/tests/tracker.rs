@@ -189,3 +189,71 @@ fn event_states_are_the_full_step_states_under_gravity() {
         assert_eq!(e.state_step, if *begin { e.step - 1 } else { e.step });
     }
 }
+
+/// The contact height of tracked collisions (`CollisionRecord::contact_z`, the `z` column of
+/// `collisions.csv`) is taken at the pre-collision state: checked against the engine's own
+/// full-step state at `step_begin` (the run advanced one step at a time, positions kept). A
+/// sphere of radius 0.3 falls obliquely onto one of radius 0.5, both under gravity, and both
+/// then bounce on the base: a pair's z lies strictly between the two centres' heights and is
+/// `z_i + (R_i − δ/2) n_z` with `δ = R_i + R_j − |r_ij|` and `n = r_ij/|r_ij|` from those
+/// centres, to within the normal's turn in the one step between that state and the contact's
+/// first step (the tracker takes that step's normal); a base impact's z is the centre's height
+/// minus the radius.
+#[test]
+fn contact_heights_are_those_of_the_pre_collision_state() {
+    let model = lsd(1.0e5, E, KAPPA, MU);
+    let dt = model.contact_time(MASS, RADIUS, 1.0) / 50.0;
+    let small = 0.3;
+    let small_mass = MASS * (small / RADIUS).powi(3);
+    let particles = vec![
+        unit_sphere(2, Vec3::new(2.0, 2.5, 1.2), Vec3::zeros()),
+        dem_core::Particle::solid_sphere(5, Vec3::new(2.3, 2.5, 2.7), Vec3::new(0.0, 0.0, -2.0), small, small_mass),
+    ];
+    let mut sim =
+        simulation(particles, PeriodicBox::new(5.0, 5.0), model, walls(model), Vec3::new(0.0, 0.0, -1.0), 0.1, dt);
+    let mut tracker = CollisionTracker::new(TrackerConfig::new(KAPPA, MU, E, vec![Wall::Base, Wall::Lid], dt));
+    // states[k]: (position, radius, velocity) by id after k steps.
+    let state = |s: &Sim| {
+        let mut v: Vec<(u64, Vec3, f64, Vec3)> =
+            s.particles().iter().map(|p| (p.id, p.position, p.radius, p.velocity)).collect();
+        v.sort_by_key(|p| p.0);
+        v
+    };
+    let mut states = vec![state(&sim)];
+    for _ in 0..25_000 {
+        sim.run_observed(1, &mut tracker).unwrap();
+        states.push(state(&sim));
+    }
+    let at = |step: u64, id: u64| *states[step as usize].iter().find(|p| p.0 == id).unwrap();
+    let (mut pairs, mut base) = (0, 0);
+    for r in tracker.records() {
+        let rec = &r.record;
+        match (rec.i, rec.j) {
+            (Body::Particle(i), Body::Particle(j)) => {
+                pairs += 1;
+                let ((_, xi, ri, vi), (_, xj, rj, vj)) = (at(rec.step_begin, i), at(rec.step_begin, j));
+                let (lo, hi) = (xi.z.min(xj.z), xi.z.max(xj.z));
+                assert!(rec.contact_z > lo && rec.contact_z < hi, "pair z {} not within ({lo}, {hi})", rec.contact_z);
+                let d = (xj - xi).norm();
+                let n = (xj - xi) / d;
+                let expected = xi.z + (ri - 0.5 * (ri + rj - d)) * n.z;
+                // The normal turns by at most |v_ij| Δt / |r_ij| in a step; the tracker's value
+                // depends on it through (R_i − R_j) n_z / 2.
+                let turn = (vj - vi).norm() * dt / d;
+                let tolerance = 0.5 * (ri - rj).abs() * turn + 1e-12;
+                assert!(
+                    (rec.contact_z - expected).abs() <= tolerance,
+                    "pair z {} vs {expected} (tolerance {tolerance:e})",
+                    rec.contact_z
+                );
+            }
+            (Body::Wall(Wall::Base), Body::Particle(j)) => {
+                base += 1;
+                let (_, x, radius, _) = at(rec.step_begin, j);
+                assert!((rec.contact_z - (x.z - radius)).abs() < 1e-12, "base z {} vs {}", rec.contact_z, x.z - radius);
+            }
+            other => panic!("unexpected collision {other:?}"),
+        }
+    }
+    assert!(pairs >= 2 && base >= 3, "{pairs} pair and {base} base collisions recorded");
+}

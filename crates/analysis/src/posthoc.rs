@@ -148,6 +148,28 @@ pub struct CollisionRecord {
     pub quantities: CollisionQuantities,
     /// `e_meas = −(v_ij*·r̂*)/(v_ij·r̂)` with the post-collision normal.
     pub e_n_post_normal: f64,
+    /// Height of the contact point (length, lab frame) at the pre-collision sample. For a
+    /// pair, the point at `R_i − δ/2` from the centre of `i` along `r̂`, with the overlap
+    /// `δ = R_i + R_j − |r_ij|` (negative before touching): `z_i + (R_i − δ/2) r̂_z`, between the
+    /// two centres' heights (their midpoint for equal spheres). For a wall, the particle's centre
+    /// minus its radius towards the wall: `z_j − R_j r̂_z` (`r̂` points from the wall to the
+    /// particle), the base's `z_j − R_j`.
+    pub contact_z: f64,
+}
+
+/// [`CollisionRecord::contact_z`] of a pair: `z_i + (R_i − δ/2) n_z` with `δ = R_i + R_j − D`,
+/// `D` the centres' distance and `n_z` the vertical component of the unit normal from `i` to
+/// `j` (all lengths).
+pub fn pair_contact_z(z_i: f64, radius_i: f64, radius_j: f64, distance: f64, normal_z: f64) -> f64 {
+    let overlap = radius_i + radius_j - distance;
+    z_i + (radius_i - 0.5 * overlap) * normal_z
+}
+
+/// [`CollisionRecord::contact_z`] of a wall contact: the centre's height `z` minus `radius`
+/// along `normal_z`, the vertical component of the unit normal from the wall to the particle
+/// (lengths).
+pub fn wall_contact_z(z: f64, radius: f64, normal_z: f64) -> f64 {
+    z - radius * normal_z
 }
 
 /// Key of a followed or excluded pair: particle ids `(a, b)` with `a < b`, or the base and a
@@ -168,6 +190,8 @@ struct Followed {
     normal: Vec3,
     /// `v_ij·r̂` at the pre-collision sample.
     approach: f64,
+    /// [`CollisionRecord::contact_z`].
+    contact_z: f64,
     binary: bool,
     overlap_seen: bool,
     /// Whether the pair was seen at the current frame.
@@ -301,6 +325,16 @@ impl PosthocDetector {
                 still_excluded.insert(*key);
             } else if g.distance <= shell_top && g.normal_velocity < 0.0 {
                 let (bi, bj) = self.bodies(key, frame);
+                let contact_z = match *key {
+                    Key::Pair(a, b) => {
+                        let (pa, pb) = (&ps[self.index[&a]], &ps[self.index[&b]]);
+                        pair_contact_z(pa.position.z, pa.radius, pb.radius, g.distance, g.normal.z)
+                    }
+                    Key::Base(a) => {
+                        let p = &ps[self.index[&a]];
+                        wall_contact_z(p.position.z, p.radius, g.normal.z)
+                    }
+                };
                 self.followed.insert(
                     *key,
                     Followed {
@@ -308,6 +342,7 @@ impl PosthocDetector {
                         pre: (bi, bj),
                         normal: g.normal,
                         approach: g.normal_velocity,
+                        contact_z,
                         binary: true,
                         overlap_seen: false,
                         seen: false,
@@ -393,6 +428,7 @@ impl PosthocDetector {
                 normal_post: g.normal,
                 quantities,
                 e_n_post_normal: -g.normal_velocity / f.approach,
+                contact_z: f.contact_z,
             });
         }
         self.near = near;
@@ -575,6 +611,8 @@ mod tests {
             assert!((q.x - 3.5 * 0.5 * 1.9).abs() < 1e-12);
             assert!((q.e_n_measured - 1.0).abs() < 1e-12);
             assert!((r.e_n_post_normal - 1.0).abs() < 1e-12);
+            // Both centres at z = 5 at the pre-collision sample: the contact point too.
+            assert!((r.contact_z - 5.0).abs() < 1e-12, "{}", r.contact_z);
         }
     }
 
@@ -612,6 +650,10 @@ mod tests {
         assert!((q.beta - 1.0 / 9.0).abs() < 1e-12);
         assert!((q.e_n_measured - 0.8).abs() < 1e-12);
         assert!((r.e_n_post_normal - 0.8).abs() < 1e-12);
+        // The pre-collision sample is frame 4: the centre at z0 + 0.5 + gap0 − 4 Δt, its lowest
+        // point (the contact point's height) 0.5 below.
+        let lowest = z0 + gap0 - 4.0 * DT;
+        assert!((r.contact_z - lowest).abs() < 1e-12, "contact z {} vs {lowest}", r.contact_z);
         // Without base detection nothing is found.
         assert!(run(&fs, PosthocConfig { base: false, ..config() }).is_empty());
     }

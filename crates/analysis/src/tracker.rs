@@ -8,6 +8,8 @@
 //! * Conventions (docs/physics.md §7.1): a pair is `i` = the smaller id, `j` the other, `r̂` from
 //!   `i` to `j`; for a wall, the wall is `i` (an infinite mass moving with the wall's
 //!   velocity), the particle `j`, `r̂` from the wall to the particle.
+//! * Contact height ([`CollisionRecord::contact_z`]): at the pre-collision state, with the
+//!   normal of the contact's first step (see `CollisionTracker::contact_z`).
 //! * `binary`: neither body touched a third body (particle or wall) at any step of the
 //!   contact, and neither was in another contact when it began.
 //! * Regime (with [`TrackerConfig::force_history`]): the force history's stick/slip phases
@@ -342,6 +344,8 @@ struct Open {
     pre: (CollisionBody, CollisionBody),
     /// `r̂` from `i` to `j` at the begin event.
     normal: Vec3,
+    /// [`CollisionRecord::contact_z`] at the begin event (`NaN` for an adopted contact).
+    contact_z: f64,
     binary: bool,
     /// The epochs of the two particles (the second is 0 for a wall) just after this contact
     /// began: a later begin on either changes them, and the collision is not binary.
@@ -445,6 +449,7 @@ impl CollisionTracker {
             step_begin: sim.step_count(),
             pre: (wall_body(Vec3::zeros()), wall_body(Vec3::zeros())),
             normal: Vec3::zeros(),
+            contact_z: f64::NAN,
             binary: false,
             epochs: (0, 0),
             recorded: false,
@@ -563,6 +568,22 @@ impl CollisionTracker {
         }
     }
 
+    /// The height of the contact point of a beginning contact (length), at the event's state
+    /// (the pre-collision state, the last full step before the bodies touched) and the normal
+    /// of the contact's first step. A pair: `z_i + (R_i − δ/2) n̂_z` with the overlap
+    /// `δ = R_i + R_j − D` (negative: they do not touch yet); the event holds no minimum-image
+    /// distance `D`, so `D n̂_z` is taken as `z_j − z_i` (heights are not periodic), which gives
+    /// `(z_i + z_j)/2 + (R_i − R_j) n̂_z/2`, the centres' mid-height for equal spheres. A wall:
+    /// the centre minus the radius towards the wall, `z + R n̂_z` (the event's normal points
+    /// from the particle to the wall).
+    fn contact_z(e: &ContactEvent) -> f64 {
+        let (z, r) = (e.first.position.z, e.first.radius);
+        match e.second {
+            Partner::Particle(b) => 0.5 * (z + b.position.z) + 0.5 * (r - b.radius) * e.normal.z,
+            Partner::Wall { .. } => z + r * e.normal.z,
+        }
+    }
+
     fn key(e: &ContactEvent) -> (u64, PartnerId) {
         match e.second {
             Partner::Particle(b) => (e.first.id, PartnerId::Particle(b.id)),
@@ -587,6 +608,7 @@ impl ContactObserver for CollisionTracker {
             step_begin: e.state_step,
             pre: (i, j),
             normal,
+            contact_z: Self::contact_z(e),
             binary: true,
             epochs: (0, 0),
             recorded: true,
@@ -678,6 +700,7 @@ impl ContactObserver for CollisionTracker {
                 normal_post,
                 quantities,
                 e_n_post_normal: if approach != 0.0 { -recession / approach } else { f64::NAN },
+                contact_z: open.contact_z,
             },
             contact_steps: open.steps,
             regime,

@@ -332,13 +332,15 @@ fn long_contacts_are_recorded_as_enduring() {
     let text = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    assert_eq!(header.last(), Some(&"regime"));
+    // `z` (the contact height) is appended after `regime`.
+    assert_eq!(header[header.len() - 2..], ["regime", "z"]);
+    let regime_at = header.len() - 2;
     let (mut enduring, mut rows) = (0u64, 0u64);
     for line in lines {
         let cells: Vec<&str> = line.split(',').collect();
         assert_eq!(cells.len(), header.len(), "{line}");
         let steps: u64 = cells[1].parse::<u64>().unwrap() - cells[0].parse::<u64>().unwrap();
-        let regime = *cells.last().unwrap();
+        let regime = cells[regime_at];
         rows += 1;
         if regime == "enduring" {
             enduring += 1;

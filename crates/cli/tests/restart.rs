@@ -276,12 +276,12 @@ fn bad_checkpoints_are_refused() {
 
     // Another format version.
     let mut other = good.clone();
-    other[8] = 9;
+    other[8] = 10;
     std::fs::write(&latest, &other).unwrap();
     std::fs::remove_file(out.join(PREVIOUS_CHECKPOINT_FILE)).unwrap();
     let o = dem().args(["run", "--resume"]).arg(&out).output().unwrap();
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("format version 9"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("format version 10"), "{}", stderr(&o));
 
     // No checkpoint at all.
     let empty = dir.join("empty");

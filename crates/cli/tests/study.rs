@@ -542,7 +542,87 @@ fn two_models_are_compared_from_their_own_outputs() {
     let report = std::fs::read_to_string(out.join("report/report.md")).unwrap();
     assert!(report.contains("## Models compared: walton-fitted against lsd"), "no comparison section");
     assert!(report.contains("TC collisions"), "no TC fraction");
+    assert!(report.contains("Collisions by height") && report.contains("| h (d) | bed | n | non-binary | TC |"));
+
+    // The collisions by height, recomputed from each point's collisions.csv and base height.
+    let table = std::fs::read_to_string(out.join("report/compare-collisions-by-height.csv")).unwrap();
+    let mut lines = table.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "reference,model,kappa,mu,run,h_low,h_high,n,non_binary,non_binary_err,tc,tc_err"
+    );
+    let reported: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let mut expected = Vec::new();
+    for mu in ["0.3", "0.5"] {
+        let beds = [("lsd", format!("kappa0.75_mu{mu}")), ("walton-fitted", format!("walton-fitted_kappa0.75_mu{mu}"))];
+        let binned: Vec<_> = beds.iter().map(|(model, name)| (*model, by_height(&out, name))).collect();
+        let keys: Vec<i64> = binned.iter().flat_map(|(_, (bins, _))| bins.keys().copied()).collect();
+        assert!(!keys.is_empty(), "mu {mu}: no particle collisions with a height");
+        let (lo, hi) = (*keys.iter().min().unwrap(), *keys.iter().max().unwrap());
+        for k in lo..=hi {
+            for (model, (bins, event_driven)) in &binned {
+                let (n, non_binary, tc) = bins.get(&k).copied().unwrap_or((0, 0, 0));
+                let fraction = |count: usize, applies: bool| {
+                    if applies && n > 0 {
+                        let p = count as f64 / n as f64;
+                        (p, (p * (1.0 - p) / n as f64).sqrt())
+                    } else {
+                        (f64::NAN, f64::NAN)
+                    }
+                };
+                let (nb, tcf) = (fraction(non_binary, !event_driven), fraction(tc, *event_driven));
+                expected.push((mu, model.to_string(), 2.0 * k as f64, 2.0 * (k + 1) as f64, n, nb, tcf));
+            }
+        }
+    }
+    assert_eq!(reported.len(), expected.len(), "{table}");
+    let same = |a: f64, b: f64| (a.is_nan() && b.is_nan()) || close(a, b);
+    for (r, (mu, model, lo, hi, n, nb, tc)) in reported.iter().zip(&expected) {
+        assert_eq!((r[0], r[1], r[2], r[3], r[4]), ("lsd", "walton-fitted", "0.75", *mu, model.as_str()), "{r:?}");
+        let number = |k: usize| r[k].parse::<f64>().unwrap();
+        assert!(number(5) == *lo && number(6) == *hi, "{r:?}: bin [{lo}, {hi})");
+        assert_eq!(r[7].parse::<usize>().unwrap(), *n, "{r:?}");
+        for (k, ours) in [(8, nb.0), (9, nb.1), (10, tc.0), (11, tc.1)] {
+            assert!(same(number(k), ours), "{r:?}: column {k}, recomputed {ours}");
+        }
+    }
+    let total = |model: &str| expected.iter().filter(|e| e.1 == model).map(|e| e.4).sum::<usize>();
+    assert!(total("lsd") > 0 && total("walton-fitted") > 0, "no collisions binned: {table}");
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The particle–particle collisions of the point `name` of the study in `study` by height bin:
+/// `k → (n, non-binary, TC)` for bins of 2 d from the point's base height (`base.height` of the
+/// run's resolved scenario), bin `k` holding `2k ≤ z − base < 2(k + 1)`; and whether the run is
+/// event-driven (its collisions.csv has a `tc` column). Read here from the run's own
+/// collisions.csv, apart from the report's code.
+fn by_height(study: &Path, name: &str) -> (std::collections::BTreeMap<i64, (usize, usize, usize)>, bool) {
+    let run = study.join("points").join(name);
+    let scenario: toml::Table = std::fs::read_to_string(run.join("scenario.toml")).unwrap().parse().unwrap();
+    let base = scenario["base"]["height"].as_float().unwrap();
+    let path = ["collisions.csv", "analysis-collisions/collisions.csv"]
+        .iter()
+        .map(|f| run.join(f))
+        .find(|p| p.is_file())
+        .unwrap_or_else(|| panic!("{name}: no collisions.csv"));
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |c: &str| header.iter().position(|h| *h == c);
+    let (j, binary, z, tc) = (col("j").unwrap(), col("binary").unwrap(), col("z").unwrap(), col("tc"));
+    let mut bins = std::collections::BTreeMap::new();
+    for line in lines.filter(|l| !l.is_empty()) {
+        let c: Vec<&str> = line.split(',').collect();
+        if c[j].parse::<u64>().is_err() {
+            continue;
+        }
+        let k = ((c[z].parse::<f64>().unwrap() - base) / 2.0).floor() as i64;
+        let e: &mut (usize, usize, usize) = bins.entry(k).or_default();
+        e.0 += 1;
+        e.1 += (c[binary] != "true") as usize;
+        e.2 += tc.is_some_and(|t| c[t] == "true") as usize;
+    }
+    (bins, tc.is_some())
 }
 
 /// A model that is not registered is refused before anything runs, with the allowed names and

@@ -84,7 +84,7 @@ fn a_walton_bed_runs_event_driven_and_its_collisions_obey_the_operator() {
 
     let text = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,tc"));
+    assert_eq!(lines.next(), Some("time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,tc,z"));
     let (mut sliding, mut sticking, mut tc, mut base) = (0, 0, 0, 0);
     for line in lines {
         let c: Vec<&str> = line.split(',').collect();
@@ -173,5 +173,52 @@ fn an_energy_interval_under_one_step_is_refused() {
     );
     assert!(err.contains("stage 'shake'"), "{err}");
     assert!(!out.exists(), "a refused run wrote {}", out.display());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The `z` column of the event-driven `collisions.csv` is the contact point's height: spheres
+/// dropped onto a fixed base at height 0.75 (no vibration) touch it at z = 0.75 to 1e-9, and
+/// the lid at 12 at z = 12; two touching unit spheres at the point where they touch, on the
+/// segment between their centres, which lie from 1.25 (on the base) to 11.5 (under the lid).
+#[test]
+fn event_driven_contact_heights_are_on_the_walls() {
+    let dir = scratch("heights");
+    let path = dir.join("drop.toml");
+    let text = format!(
+        "name = \"walton-heights\"\nseed = 3\n[particles]\ncount = 60\nplacement = \"random\"\n[box]\nlx = 6.0\nly = 6.0\n\
+         [base]\nheight = 0.75\nmotion = {{ kind = \"fixed\" }}\n\
+         [contact]\nmodel = \"walton\"\nrestitution = {RESTITUTION}\nmu = {MU}\nkappa = 0.75\n\
+         [contact.parameters]\ntc = 3.1e-4\nbeta0 = {BETA0}\n[lid]\nheight = 12.0\n\
+         [[stages]]\nname = \"drop\"\ndt_over_tc = 10\nsteps = 40000\n[analysis]\ncollisions = true\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    let out = dir.join("run");
+    let o = dem().args(["run", "--quiet"]).arg(&path).arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let (j, z) = (header.iter().position(|h| *h == "j").unwrap(), header.iter().position(|h| *h == "z").unwrap());
+    let (mut base, mut lid, mut pairs) = (0, 0, 0);
+    for line in lines {
+        let c: Vec<&str> = line.split(',').collect();
+        let height: f64 = c[z].parse().unwrap();
+        match c[j] {
+            "base" => {
+                base += 1;
+                assert!((height - 0.75).abs() < 1e-9, "{line}: a base contact at z = {height}");
+            }
+            "lid" => {
+                lid += 1;
+                assert!((height - 12.0).abs() < 1e-9, "{line}: a lid contact at z = {height}");
+            }
+            _ => {
+                pairs += 1;
+                assert!(height > 1.25 - 1e-9 && height < 11.5 + 1e-9, "{line}: a pair contact at z = {height}");
+            }
+        }
+    }
+    println!("{base} base, {lid} lid, {pairs} pair collisions");
+    assert!(base >= 10 && pairs > 50, "base {base}, lid {lid}, pairs {pairs}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

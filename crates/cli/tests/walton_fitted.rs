@@ -96,7 +96,7 @@ fn a_fitted_bed_runs_event_driven_and_its_collisions_obey_the_tables() {
 
     let text = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,tc"));
+    assert_eq!(lines.next(), Some("time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,tc,z"));
     let (mut on_line, mut in_table, mut above, mut tc_rows, mut base) = (0, 0, 0, 0, 0);
     for line in lines {
         let c: Vec<&str> = line.split(',').collect();

@@ -116,7 +116,7 @@ fn a_walton_bed_in_a_cylinder_stays_inside_and_collides_with_it() {
 
     let text = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,tc"));
+    assert_eq!(lines.next(), Some("time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,tc,z"));
     let (mut drum, mut base, mut pairs) = (0, 0, 0);
     for line in lines {
         let c: Vec<&str> = line.split(',').collect();

@@ -49,8 +49,10 @@ pub const MAGIC: &[u8; 8] = b"DEMCHKPT";
 /// 7: the wall histories are `WallLawHistory` (the law's history and a contact-in-progress
 /// flag), each wall having its own law.
 /// 8: the event-driven engine's body record laid out anew (its next crossing no longer
-/// stored: the earliest of its per-axis crossings); the soft engine's state is unchanged.
-pub const FORMAT_VERSION: u32 = 8;
+/// stored: the earliest of its per-axis crossings).
+/// 9: the collision tracker's contacts in progress and records hold the contact point's
+/// height (`collisions.csv` column `z`).
+pub const FORMAT_VERSION: u32 = 9;
 const HEADER_LEN: usize = 8 + 4 + 8 + 8;
 
 /// Where the run loop stood at a checkpoint.
@@ -377,11 +379,12 @@ mod tests {
         b[8] = 99;
         let e = decode::<[f64; 3], dem_integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
         assert!(e.contains("format version 99"), "{e}");
-        // A file of the previous version (6: before each wall had its own law) is refused with
-        // a message naming both versions.
-        b[8..12].copy_from_slice(&6u32.to_le_bytes());
+        // A file of the previous version (8: before the tracker kept contact heights) is refused
+        // with a message naming both versions.
+        b[8..12].copy_from_slice(&(FORMAT_VERSION - 1).to_le_bytes());
         let e = decode::<[f64; 3], dem_integrators::GearState, [f64; 3]>(&b, path).unwrap_err().to_string();
-        assert!(e.contains("format version 6") && e.contains("reads version 7"), "{e}");
+        let (old, new) = (format!("format version {}", FORMAT_VERSION - 1), format!("reads version {FORMAT_VERSION}"));
+        assert!(e.contains(&old) && e.contains(&new), "{e}");
         let e = decode::<[f64; 3], dem_integrators::GearState, [f64; 3]>(b"not a checkpoint at all, just text", path)
             .unwrap_err()
             .to_string();

@@ -44,7 +44,7 @@
 //! same times as that run's (every `energy_every` × dt), `energy.csv` with the soft run's
 //! columns (`step` the soft run's step at the row's time, as in the dumps; `contacts` and `wall_contacts` are 0: hard spheres have no
 //! lasting contacts), `collisions.csv` with `time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,
-//! e_n_measured,regime,tc` when `analysis.collisions` is on, and `summary.json`, dumps at the soft run's dump steps (copies of the particles advanced to
+//! e_n_measured,regime,tc,z` (`z` the contact point's height) when `analysis.collisions` is on, and `summary.json`, dumps at the soft run's dump steps (copies of the particles advanced to
 //! those instants), in-situ profiles and distributions sampled likewise (stresses kinetic
 //! only), collisions and samples in the analysed stages. Checkpoints (`checkpoint.bin`, as
 //! the soft engine writes them: at the start, every `checkpoint.every_steps` *events* or
@@ -94,8 +94,13 @@ use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The header of the event-driven `collisions.csv` (issue contract).
-pub const EVENT_COLLISIONS_HEADER: &str = "time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,tc\n";
+/// The header of the event-driven `collisions.csv` (issue contract: columns are appended,
+/// never renamed or moved). `z` (length, lab frame) is the height of the contact point at the
+/// collision, `dem_event::CollisionRecord::contact_point`: the first body's centre plus its
+/// radius along the normal (on a wall, the centre minus the radius towards it; between two
+/// touching spheres, the point where they touch).
+pub const EVENT_COLLISIONS_HEADER: &str =
+    "time,i,j,binary,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,tc,z\n";
 
 /// `[contact.parameters]` of `walton`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -1029,8 +1034,19 @@ fn collision_rows<R: CollisionOperator>(sim: &mut EventSimulation<R>, columns: &
         };
         let _ = writeln!(
             lines,
-            "{},{},{j},true,{},{},{},{},{},{},{},{},{regime},{}",
-            c.time, c.first, q.v_n, q.v_s, q.v_s_post, q.beta, q.psi1, q.psi2, q.x, q.e_n_measured, c.tc
+            "{},{},{j},true,{},{},{},{},{},{},{},{},{regime},{},{}",
+            c.time,
+            c.first,
+            q.v_n,
+            q.v_s,
+            q.v_s_post,
+            q.beta,
+            q.psi1,
+            q.psi2,
+            q.x,
+            q.e_n_measured,
+            c.tc,
+            c.contact_point.z
         );
     }
     lines

@@ -74,9 +74,13 @@ pub fn distributions_csv(d: &VelocityDistributions) -> String {
     s
 }
 
-/// Header of `collisions.csv`.
+/// Header of `collisions.csv`. The columns are a contract: new ones are appended, none is
+/// renamed or moved. `z` (length, lab frame) is the height of the contact point at the
+/// pre-collision sample ([`CollisionRecord::contact_z`]): for a pair, `R_i − δ/2` from the
+/// centre of `i` along the normal (δ the overlap, negative before touching); for a wall, the
+/// particle's centre minus its radius towards the wall.
 pub const COLLISIONS_HEADER: &str =
-    "step_begin,step_end,i,j,binary,overlap_seen,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime";
+    "step_begin,step_end,i,j,binary,overlap_seen,v_n,v_s,v_s_post,beta,psi1,psi2,x,e_n_measured,regime,z";
 
 fn body_name(b: &Body, wall_names: &[String]) -> String {
     match b {
@@ -99,7 +103,7 @@ pub fn collision_row(r: &CollisionRecord, regime: &str, wall_names: &[String]) -
     let mut s = String::with_capacity(200);
     let _ = writeln!(
         s,
-        "{},{},{i},{j},{},{},{},{},{},{},{},{},{},{},{}",
+        "{},{},{i},{j},{},{},{},{},{},{},{},{},{},{},{},{}",
         r.step_begin,
         r.step_end,
         r.binary,
@@ -112,7 +116,8 @@ pub fn collision_row(r: &CollisionRecord, regime: &str, wall_names: &[String]) -
         q.psi2,
         q.x,
         q.e_n_measured,
-        regime
+        regime,
+        r.contact_z
     );
     s
 }

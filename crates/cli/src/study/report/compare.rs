@@ -3,7 +3,11 @@
 //! by side with a verdict decided by a rule fixed before the runs ([`verdict`]), the height
 //! above which their temperature profiles agree, the collisions the beds produced (β against X,
 //! e_n) and the fraction of TC collisions; written into the report and as
-//! `report/model_comparison.csv`, one row per (model pair, point, quantity).
+//! `report/model_comparison.csv`, one row per (model pair, point, quantity). Per height bin
+//! ([`HEIGHT_BIN`] wide, from the base's mean height `base.height`), the particle–particle
+//! collisions of each bed with their fraction of TC collisions (event-driven runs) and of
+//! non-binary contacts (soft runs), from the `z` column of `collisions.csv`; written into the
+//! report and as `report/compare-collisions-by-height.csv` ([`BY_HEIGHT_HEADER`]).
 //!
 //! The numbers come from each point's own outputs only: `analysis/summary.json` (block
 //! standard errors of `dem analyze`), `analysis/profiles.csv`, the run's `energy.csv` and
@@ -13,6 +17,7 @@ use super::{Csv, Data, Section, draw, kappa_label, near};
 use crate::output::atomic_write;
 use dem_analysis::plot::{Figure, LegendPosition, Series, SeriesKind};
 use serde_json::Value;
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -197,6 +202,153 @@ fn production_stage(d: &Data) -> Option<String> {
     stages.iter().rev().find(|s| s.name != crate::study::COLLISION_STAGE).map(|s| s.name.clone())
 }
 
+/// Width of the height bins of the collisions-by-height table (length): 2 d, the runs' unit
+/// of length being the particle diameter d.
+pub const HEIGHT_BIN: f64 = 2.0;
+
+/// The most bins the collisions-by-height table lists from its lowest to its highest
+/// collision; a wider spread (a stray particle far above the bed) lists the non-empty bins only.
+const MAX_HEIGHT_BINS: i64 = 500;
+
+/// The header of `compare-collisions-by-height.csv`: one row per (model pair, point, bed,
+/// height bin). `run` is the bed's model (the pair's `reference` or `model`); `h_low`, `h_high`
+/// the bin's edges above the base's mean height (length, d); `n` its particle–particle
+/// collisions; `non_binary` (soft runs) and `tc` (event-driven runs) the fractions of them
+/// not binary and made elastic by the TC model, each with its binomial standard error
+/// `sqrt(p(1-p)/n)`; `NaN` where the fraction does not apply to the bed's engine or `n = 0`.
+pub const BY_HEIGHT_HEADER: &str = "reference,model,kappa,mu,run,h_low,h_high,n,non_binary,non_binary_err,tc,tc_err";
+
+/// The particle–particle collisions of one height bin.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct HeightCounts {
+    /// Collisions whose contact point lies in the bin.
+    pub n: usize,
+    /// Of them, those not binary (`binary` neither `true` nor `1`).
+    pub non_binary: usize,
+    /// Of them, those made elastic and smooth by the TC model (`tc` true, or regime `tc`).
+    pub tc: usize,
+}
+
+/// The particle–particle collisions of a `collisions.csv` by the height of their contact point.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ByHeight {
+    /// Counts by bin index `k` (bin `k`: `base + k w ≤ z < base + (k + 1) w`, `k` < 0 below the
+    /// base's mean height); only bins with a collision.
+    pub bins: BTreeMap<i64, HeightCounts>,
+    /// Whether the file is an event-driven run's (it has a `tc` column): TC fractions apply,
+    /// and every collision is binary; a soft run's has non-binary contacts and no TC model.
+    pub event_driven: bool,
+    /// Particle–particle rows left out for a `z` that is not a finite number.
+    pub without_height: usize,
+}
+
+/// `collisions` (a `collisions.csv`) binned by `z`, the height of the contact point, in bins
+/// of width `width` from `base` (lengths): particle–particle rows only (`j` a particle id, not
+/// a wall's name). `Err` with the reason for a file without the columns (`z`, `j`, `binary`;
+/// files from before this dem have no `z`).
+fn collisions_by_height(collisions: &Csv, base: f64, width: f64) -> Result<ByHeight, String> {
+    let Some(zi) = collisions.idx("z") else {
+        return Err("no height column: rerun with this dem".into());
+    };
+    let (Some(ji), Some(bi)) = (collisions.idx("j"), collisions.idx("binary")) else {
+        return Err("no `j` or `binary` column".into());
+    };
+    let (ti, ri) = (collisions.idx("tc"), collisions.idx("regime"));
+    let mut out = ByHeight { event_driven: ti.is_some(), ..ByHeight::default() };
+    let flag = |r: &[String], k: Option<usize>| k.and_then(|k| r.get(k)).is_some_and(|v| v == "true" || v == "1");
+    for r in &collisions.rows {
+        if r.get(ji).is_none_or(|j| j.parse::<u64>().is_err()) {
+            continue;
+        }
+        let Some(z) = r.get(zi).and_then(|v| v.parse::<f64>().ok()).filter(|z| z.is_finite()) else {
+            out.without_height += 1;
+            continue;
+        };
+        let k = ((z - base) / width).floor();
+        // A height beyond i64 (only a broken file has one) is left out with the unreadable ones.
+        if !k.is_finite() || k.abs() >= 1e15 {
+            out.without_height += 1;
+            continue;
+        }
+        let c = out.bins.entry(k as i64).or_default();
+        c.n += 1;
+        c.non_binary += !flag(r, Some(bi)) as usize;
+        c.tc += (flag(r, ti) || ri.and_then(|k| r.get(k)).is_some_and(|v| v == "tc")) as usize;
+    }
+    Ok(out)
+}
+
+/// The fraction `k/n` and its binomial standard error `sqrt(p(1-p)/n)`; `None` for `n = 0`.
+pub fn binomial(k: usize, n: usize) -> Option<Measured> {
+    (n > 0).then(|| {
+        let p = k as f64 / n as f64;
+        (p, (p * (1.0 - p) / n as f64).sqrt())
+    })
+}
+
+/// The collisions-by-height paragraph and table (Markdown, the table a paragraph of its own)
+/// of the point (κ, μ) for the reference's bed and the model's (`names`, `beds`), its rows
+/// appended to `csv` ([`BY_HEIGHT_HEADER`]).
+fn height_table(names: (&str, &str), kappa: f64, mu: f64, beds: (&Data, &Data), csv: &mut String) -> Vec<String> {
+    let (reference, model) = names;
+    let mut text = format!(
+        "Collisions by height, {}, μ = {mu}: the particle–particle collisions of each bed's `collisions.csv` \
+         in bins of {HEIGHT_BIN} d of the contact point's height z above the base's mean height \
+         (`base.height`); the fraction of TC collisions (event-driven beds) and of non-binary contacts \
+         (soft beds), each ± its binomial standard error √(p(1−p)/n); also in \
+         `compare-collisions-by-height.csv` (columns `{BY_HEIGHT_HEADER}`).",
+        kappa_label(kappa)
+    );
+    let mut binned = Vec::new();
+    for (d, name) in [(beds.0, reference), (beds.1, model)] {
+        let base = d.point.scenario.base.height;
+        match d.collisions.as_ref().map(|c| collisions_by_height(c, base, HEIGHT_BIN)) {
+            None => {
+                let _ = write!(text, " {name}: no collision records.");
+            }
+            Some(Err(why)) => {
+                let _ = write!(text, " {name}: {why}.");
+            }
+            Some(Ok(h)) => {
+                if h.without_height > 0 {
+                    let _ =
+                        write!(text, " {name}: {} particle collisions without a height left out.", h.without_height);
+                }
+                binned.push((name, h));
+            }
+        }
+    }
+    let keys: Vec<i64> = {
+        let all: std::collections::BTreeSet<i64> = binned.iter().flat_map(|(_, h)| h.bins.keys().copied()).collect();
+        match (all.first(), all.last()) {
+            (Some(&lo), Some(&hi)) if hi - lo < MAX_HEIGHT_BINS => (lo..=hi).collect(),
+            _ => all.into_iter().collect(),
+        }
+    };
+    if keys.is_empty() {
+        if !binned.is_empty() {
+            text.push_str(" No particle–particle collisions with a height.");
+        }
+        return vec![text];
+    }
+    let mut table = String::from("| h (d) | bed | n | non-binary | TC |\n|---|---|---|---|---|\n");
+    let cell = |f: Option<Measured>| f.map_or("—".to_string(), |(p, e)| format!("{p:.4} ± {e:.4}"));
+    let nan = |f: Option<Measured>| f.unwrap_or((f64::NAN, f64::NAN));
+    for &k in &keys {
+        let (lo, hi) = (k as f64 * HEIGHT_BIN, (k + 1) as f64 * HEIGHT_BIN);
+        for (name, h) in &binned {
+            let c = h.bins.get(&k).copied().unwrap_or_default();
+            let non_binary = binomial(c.non_binary, c.n).filter(|_| !h.event_driven);
+            let tc = binomial(c.tc, c.n).filter(|_| h.event_driven);
+            let _ = writeln!(table, "| [{lo}, {hi}) | {name} | {} | {} | {} |", c.n, cell(non_binary), cell(tc));
+            let ((nb, nb_err), (t, t_err)) = (nan(non_binary), nan(tc));
+            let _ =
+                writeln!(csv, "{reference},{model},{kappa},{mu},{name},{lo},{hi},{},{nb},{nb_err},{t},{t_err}", c.n);
+        }
+    }
+    vec![text, table]
+}
+
 /// The model comparison sections (one per model against the reference) and the rows of
 /// `model_comparison.csv`, written into `out`.
 pub(super) fn sections(
@@ -214,6 +366,7 @@ pub(super) fn sections(
         data.iter().find(|d| d.point.model == model && near(d.point.kappa, kappa) && near(d.point.mu, mu))
     };
     let mut csv = format!("{COMPARISON_HEADER}\n");
+    let mut by_height = format!("{BY_HEIGHT_HEADER}\n");
     let mut sections = Vec::new();
     for model in &study.models[1..] {
         let mut s = Section::new(&format!("Models compared: {model} against {reference}"));
@@ -294,6 +447,7 @@ pub(super) fn sections(
                         tc.map_or("— (a soft contact has no TC model)".into(), |f| format!("{:.4}", f)),
                     ));
                 }
+                s.text.extend(height_table((reference, model), kappa, mu, (a, b), &mut by_height));
             }
         }
         if compared == 0 {
@@ -306,6 +460,7 @@ pub(super) fn sections(
         sections.push(s);
     }
     atomic_write(&out.join("model_comparison.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
+    atomic_write(&out.join("compare-collisions-by-height.csv"), by_height.as_bytes()).map_err(|e| e.to_string())?;
     Ok(sections)
 }
 
@@ -513,6 +668,64 @@ mod tests {
         // No error at all: only equality agrees.
         assert!(verdict((1.0, 0.0), (1.0, 0.0)).unwrap().agrees);
         assert!(!verdict((1.0, 0.0), (1.5, 0.0)).unwrap().agrees);
+    }
+
+    fn csv(header: &str, rows: &[&str]) -> Csv {
+        Csv {
+            header: header.split(',').map(str::to_string).collect(),
+            rows: rows.iter().map(|r| r.split(',').map(str::to_string).collect()).collect(),
+        }
+    }
+
+    /// Binning on constructed rows (base at 0.5, bins of 2): a height on a bin's lower edge
+    /// falls in that bin, one a hair below in the bin under it (below the base: k = −1); wall
+    /// rows and unreadable heights are left out; a gap leaves its bins out of the map (the
+    /// table lists them empty). Soft file: non-binary counted, no TC column.
+    #[test]
+    fn heights_are_binned_from_the_base_with_lower_edges_inclusive() {
+        let soft = csv(
+            "step_begin,step_end,i,j,binary,regime,z",
+            &[
+                "1,2,0,1,true,sliding,0.5",        // k = 0 (on the base's edge)
+                "1,2,0,2,false,sliding,2.4999999", // k = 0
+                "1,2,0,3,true,rolling,2.5",        // k = 1 (on the edge)
+                "1,2,4,5,false,sliding,0.4999",    // k = -1
+                "1,2,6,base,false,sliding,0.6",    // a wall: left out
+                "1,2,6,lid,true,sliding,30",       // a wall: left out
+                "1,2,7,8,true,sliding,9.0",        // k = 4 (bins 2 and 3 empty)
+                "1,2,7,9,true,sliding,nan",        // no height
+                "1,2,7,10,true,sliding,",          // no height
+            ],
+        );
+        let h = collisions_by_height(&soft, 0.5, 2.0).unwrap();
+        assert!(!h.event_driven);
+        assert_eq!(h.without_height, 2);
+        let got: Vec<(i64, HeightCounts)> = h.bins.into_iter().collect();
+        let c = |n, non_binary| HeightCounts { n, non_binary, tc: 0 };
+        assert_eq!(got, vec![(-1, c(1, 1)), (0, c(2, 1)), (1, c(1, 0)), (4, c(1, 0))]);
+        // The event-driven file: TC by the `tc` column (or the regime), every row binary.
+        let event = csv(
+            "time,i,j,binary,regime,tc,z",
+            &["0.1,3,4,true,tc,true,1.0", "0.2,3,5,true,sliding,false,1.5", "0.3,3,base,true,tc,true,0.0"],
+        );
+        let h = collisions_by_height(&event, 0.0, 2.0).unwrap();
+        assert!(h.event_driven);
+        assert_eq!(h.bins.into_iter().collect::<Vec<_>>(), vec![(0, HeightCounts { n: 2, non_binary: 0, tc: 1 })]);
+        // A file from before the `z` column.
+        let old = csv("time,i,j,binary,regime,tc", &["0.1,3,4,true,tc,true"]);
+        assert_eq!(collisions_by_height(&old, 0.0, 2.0).unwrap_err(), "no height column: rerun with this dem");
+    }
+
+    /// The binomial standard error sqrt(p(1-p)/n): 1 in 4 gives 0.25 ± sqrt(3/16/4); none for
+    /// an empty bin; 0 for p = 0 or 1.
+    #[test]
+    fn binomial_fractions_and_errors() {
+        let (p, e) = binomial(1, 4).unwrap();
+        assert_eq!(p, 0.25);
+        assert!((e - (0.25f64 * 0.75 / 4.0).sqrt()).abs() < 1e-15);
+        assert_eq!(binomial(0, 0), None);
+        assert_eq!(binomial(0, 7), Some((0.0, 0.0)));
+        assert_eq!(binomial(7, 7), Some((1.0, 0.0)));
     }
 
     /// Block means: the mean of the blocks; the standard error of their spread.
