@@ -198,6 +198,16 @@ fn mesh_walls_from_stl_and_bad_entries() {
         ),
         ("name = \"tilted\"\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 0.0]\n", "walls.0.normal"),
         ("name = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 3.0, 0.0]\nradius = 3.0\nmu = -1.0\n", "walls.0"),
+        // Wider than the periodic box (6 x 6): along x it spans -0.5 to 6.5.
+        (
+            "name = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 3.0, 0.0]\nradius = 3.5\n",
+            "walls.0 ('side'): the cylinder spans x = -0.5 to 6.5",
+        ),
+        // Inside along x, across the periodic face along y (2.5 to 6.5).
+        (
+            "name = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 4.5, 0.0]\nradius = 2.0\n",
+            "the cylinder spans y = 2.5 to 6.5",
+        ),
         (
             "name = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 3.0, 0.0]\nradius = 3.0\nlaw = \"smooth\"\nmu = 0.3\n",
             "walls.0.mu is not used by law = \"smooth\"",

@@ -2,6 +2,7 @@
 //! key, the value and what is allowed.
 
 use crate::scenario::{Scenario, ScenarioError};
+use crate::walls_spec::WallKind;
 
 /// Largest box side, in largest particle diameters (a cell grid of 1e6 x 1e6 cells is far
 /// beyond any bed that fits in memory).
@@ -171,6 +172,28 @@ fn validate_walls(s: &Scenario, ck: &Checker<'_>, registry: &crate::registry::Re
         }
         if let Some(nu) = w.poisson {
             ck.range(&format!("{key}.poisson"), nu, nu > -1.0 && nu <= 0.5, "-1 < nu <= 0.5")?;
+        }
+    }
+    // A cylinder must lie inside the box along a periodic axis: a particle inside it that
+    // crossed the periodic face would come back on the far side, outside the cylinder (deep
+    // in it, for either engine).
+    for (k, w) in s.walls.iter().enumerate() {
+        let (WallKind::Cylinder, Some(center), Some(radius)) = (&w.kind, w.center, w.radius) else { continue };
+        let axes = [("x", 0, s.domain.periodic_x, s.domain.lx), ("y", 1, s.domain.periodic_y, s.domain.ly)];
+        for (axis, a, periodic, length) in axes {
+            let (low, high) = (center[a] - radius, center[a] + radius);
+            if periodic && (low < 0.0 || high > length) {
+                return Err(ck.inconsistent(format!(
+                    "{key} ('{}'): the cylinder spans {axis} = {} to {} (center {} ± radius {}), beyond the periodic box's [0, l{axis} = {}]: a particle inside it would leave through the periodic face and come back outside it. Put the cylinder inside the box, or close the box along {axis} (box.periodic_{axis} = false)",
+                    w.name,
+                    number(low),
+                    number(high),
+                    number(center[a]),
+                    number(radius),
+                    number(length),
+                    key = WallSpec::key(k),
+                )));
+            }
         }
     }
     for (axis, periodic) in [("x", s.domain.periodic_x), ("y", s.domain.periodic_y)] {
