@@ -99,6 +99,17 @@ pub enum EventError {
         /// The gap (length, negative).
         gap: f64,
     },
+    /// A plane's motion gives no finite bound on its acceleration, which the contact search
+    /// needs (the curvature of the gap).
+    #[error(
+        "wall '{wall}' moves with an acceleration bound of {value}: the event-driven contact search needs a finite bound"
+    )]
+    UnboundedAcceleration {
+        /// The plane's name.
+        wall: String,
+        /// The bound its motion gave (length/time²).
+        value: f64,
+    },
     /// The clock was asked to go backwards.
     #[error("cannot run to time {target}: the engine is at {now}")]
     Backwards {
@@ -571,6 +582,12 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             record: None,
         };
         sim.check_rest_speeds()?;
+        for plane in &sim.walls {
+            let value = plane.peak_acceleration();
+            if !(value >= 0.0 && value.is_finite()) {
+                return Err(EventError::UnboundedAcceleration { wall: plane.name.clone(), value });
+            }
+        }
         sim.set_up_resting();
         Ok(sim)
     }

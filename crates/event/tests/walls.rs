@@ -481,6 +481,25 @@ fn a_motion_without_an_acceleration_bound_is_refused() {
             assert!(message.contains(name) && message.contains(&format!("{bad}")), "{message}");
         }
         assert!(motion_bounds("mine", &motion).is_err());
+        // A horizontal plane (a base) with such a motion: refused by the engine, by name.
+        let base = dem_event::HardPlane {
+            name: "shaker".into(),
+            height: 0.0,
+            facing: dem_core::WallFacing::Up,
+            motion: motion.clone(),
+            rule: dem_event::PlaneRule::Particles,
+            rest_speed: 0.0,
+        };
+        let sphere = dem_core::Particle::solid_sphere(0, Vec3::new(2.0, 2.0, 2.0), Vec3::zeros(), 0.5, 1.0);
+        let rule = dem_contact::WaltonOperator::new(0.9, -1.0, 0.0).unwrap();
+        let domain = dem_event::EventBox::bed(4.0, 4.0, 0.0, 8.0);
+        let error = dem_event::EventSimulation::new(&[sphere], domain, vec![base], Vec3::zeros(), rule, 0.0)
+            .map(|_| ())
+            .unwrap_err();
+        let dem_event::EventError::UnboundedAcceleration { ref wall, value } = error else { panic!("{error:?}") };
+        assert_eq!(wall, "shaker");
+        assert!(value.to_bits() == bad.to_bits(), "{value} vs {bad}");
+        assert!(error.to_string().contains("shaker"), "{error}");
     }
     let fine = WallMotion::custom(Jolt(3.0));
     assert!(Plane::new("ramp", Vec3::zeros(), Vec3::z(), fine.clone()).is_ok());
