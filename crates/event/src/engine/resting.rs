@@ -38,7 +38,12 @@
 //!   bouncing the pushed body off its plane sends it back into the falling one at once.
 //!   A collision that gives a
 //!   resting body a velocity away from its plane lifts it off: it flies again from there.
-//!   A collision with another plane that pushes it into its own is held the same way.
+//!   A collision with another wall (a plane or a wall of another shape) that pushes it
+//!   into its own plane is not resolved with the held mass: the body's velocity into its
+//!   plane is set to zero afterwards (the plane takes it). Exact for a vertical wall (its
+//!   impulse has no component along the plane's normal); a wall tilted from the vertical can
+//!   leave the body approaching it again at the same instant, a case not handled yet (no
+//!   test combines resting with walls of other shapes; `dem run` leaves resting off).
 //! * **Slow collisions.** While some plane supports resting, a pair collision in which the
 //!   two approach slower than `v_slow`, the largest rest speed of those planes, is elastic
 //!   and smooth (the TC model's rule, chosen by speed instead of time). Otherwise spheres
