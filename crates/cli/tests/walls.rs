@@ -203,6 +203,11 @@ fn mesh_walls_from_stl_and_bad_entries() {
             "name = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 3.0, 0.0]\nradius = 3.5\n",
             "walls.0 ('side'): the cylinder spans x = -0.5 to 6.5",
         ),
+        // No particle (diameter 1) fits in a cylinder of radius 0.5.
+        (
+            "name = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 3.0, 0.0]\nradius = 0.5\n",
+            "walls.0 ('side'): radius = 0.5 is not larger than the largest particle's radius 0.5",
+        ),
         // Inside along x, across the periodic face along y (2.5 to 6.5).
         (
             "name = \"side\"\nkind = \"cylinder\"\ncenter = [3.0, 4.5, 0.0]\nradius = 2.0\n",

@@ -179,6 +179,20 @@ fn validate_walls(s: &Scenario, ck: &Checker<'_>, registry: &crate::registry::Re
     // in it, for either engine).
     for (k, w) in s.walls.iter().enumerate() {
         let (WallKind::Cylinder, Some(center), Some(radius)) = (&w.kind, w.center, w.radius) else { continue };
+        // The particles inside it must fit: a sphere as wide as the cylinder touches it all
+        // round (the event-driven search would find that contact at every instant).
+        let largest = 0.5 * s.particles.diameter * (1.0 + s.particles.polydispersity);
+        if radius <= largest {
+            return Err(ck.inconsistent(format!(
+                "{key} ('{}'): radius = {} is not larger than the largest particle's radius {} (particles.diameter {} with polydispersity {}): no particle fits inside it",
+                w.name,
+                number(radius),
+                number(largest),
+                number(s.particles.diameter),
+                number(s.particles.polydispersity),
+                key = WallSpec::key(k),
+            )));
+        }
         let axes = [("x", 0, s.domain.periodic_x, s.domain.lx), ("y", 1, s.domain.periodic_y, s.domain.ly)];
         for (axis, a, periodic, length) in axes {
             let (low, high) = (center[a] - radius, center[a] + radius);
