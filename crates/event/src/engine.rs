@@ -742,7 +742,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         if head != NONE {
             self.cell_prev[head as usize] = i as u32;
         } else {
-            self.occupied[cell / 64] |= 1 << (cell % 64);
+            self.mark_occupied(cell, true);
         }
         self.cell_head[cell] = i as u32;
     }
@@ -753,6 +753,13 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         self.occupied[cell / 64] & (1 << (cell % 64)) != 0
     }
 
+    /// Sets (`on`) or clears cell `cell`'s bit in [`Self::occupied`].
+    #[inline(always)]
+    fn mark_occupied(&mut self, cell: usize, on: bool) {
+        let (word, bit) = (&mut self.occupied[cell / 64], 1u64 << (cell % 64));
+        if on { *word |= bit } else { *word &= !bit }
+    }
+
     /// Takes body `i` out of its cell's list.
     fn unlink(&mut self, i: usize) {
         let (prev, next) = (self.cell_prev[i], self.cell_next[i]);
@@ -760,7 +767,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             let cell = self.bodies[i].cell as usize;
             self.cell_head[cell] = next;
             if next == NONE {
-                self.occupied[cell / 64] &= !(1 << (cell % 64));
+                self.mark_occupied(cell, false);
             }
         } else {
             self.cell_next[prev as usize] = next;
@@ -1649,6 +1656,40 @@ mod tests {
             v[j] += n * g;
             now = t;
         }
+    }
+
+    /// Each pair collision's contact point lies one radius from both centres (the nearest
+    /// periodic image of the second): on the line of centres, at the touching spheres'
+    /// common surface point. A sign error in the normal would put it 1.5 d from the second.
+    #[test]
+    fn a_pair_collision_is_recorded_at_the_contact_point() {
+        let side = 7.0;
+        let start = random_gas(40, side, 5);
+        let elastic = WaltonOperator::new(1.0, -1.0, 0.0).unwrap();
+        let domain = EventBox::periodic(Vec3::new(side, side, side));
+        let mut sim = EventSimulation::new(&start, domain, vec![], Vec3::zeros(), elastic, 0.0).unwrap();
+        sim.record_collisions(true);
+        let mut checked = 0;
+        for _ in 0..100_000 {
+            if checked >= 40 {
+                break;
+            }
+            sim.run_events(1);
+            let records = sim.take_collisions();
+            let particles = sim.particles_at(sim.time());
+            for c in records {
+                let at = |id: u64| particles.iter().find(|p| p.id == id).unwrap().position;
+                let (a, b) = (at(c.first), at(c.second.unwrap()));
+                let mut to_b = b - c.contact_point;
+                for k in 0..3 {
+                    to_b[k] -= side * (to_b[k] / side).round();
+                }
+                assert!(((c.contact_point - a).norm() - 0.5).abs() < 1e-9, "{c:?}");
+                assert!((to_b.norm() - 0.5).abs() < 1e-9, "{c:?}");
+                checked += 1;
+            }
+        }
+        assert!(checked >= 40, "only {checked} collisions");
     }
 
     /// Two engines from the same start run the same events: after 20000 events of a gas their

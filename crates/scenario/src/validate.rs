@@ -181,7 +181,7 @@ fn validate_walls(s: &Scenario, ck: &Checker<'_>, registry: &crate::registry::Re
         let (WallKind::Cylinder, Some(center), Some(radius)) = (&w.kind, w.center, w.radius) else { continue };
         // The particles inside it must fit: a sphere as wide as the cylinder touches it all
         // round (the event-driven search would find that contact at every instant).
-        let largest = 0.5 * s.particles.diameter * (1.0 + s.particles.polydispersity);
+        let largest = 0.5 * max_diameter(s);
         if radius <= largest {
             return Err(ck.inconsistent(format!(
                 "{key} ('{}'): radius = {} is not larger than the largest particle's radius {} (particles.diameter {} with polydispersity {}): no particle fits inside it",

@@ -183,7 +183,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                     return Err(invalid(format!("cell {cell} has two first bodies, {} and {i}", *head)));
                 }
                 *head = i as u32;
-                sim.occupied[cell as usize / 64] |= 1 << (cell % 64);
+                sim.mark_occupied(cell as usize, true);
             }
         }
         // Every body reached from the heads once (no cycle).
