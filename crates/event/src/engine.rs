@@ -25,7 +25,7 @@ use crate::flight::{
     Contact, Gap, accelerated_pair_contact, first_contact, pair_contact, position_after, quadratic_roots,
     velocity_after,
 };
-use crate::queue::{CalendarQueue, MAX_INDEX};
+use crate::queue::{CalendarQueue, MAX_INDEX, Slot, prefetch};
 use crate::walls::{Flight, HardWall, Wall};
 
 /// The queue the engine uses: the calendar, which took 10–15 % fewer instructions and fewer
@@ -40,6 +40,14 @@ mod snapshot;
 pub use snapshot::EventState;
 
 pub mod resting;
+
+/// The number of bodies from which events prefetch for the next ones
+/// ([`EventSimulation::prefetch_ahead`]) and the queue files its entries late: about 300 bytes
+/// per body (record, links, cells, queue), so from 5 MB, past this machine's 1 MiB L2 and its
+/// share of L3. In the gas at φ = 0.05 (`dem bench`, BENCHMARKS.md, 2026-12-25 late morning) they
+/// lost 25 % at N = 12 800, where the misses they save are few and cheap, and gained 14 % at
+/// 25 600 and 21 % at 102 400.
+const PREFETCH_BODIES: usize = 16384;
 
 /// The smallest gap between two particles at the start, as a fraction of their contact
 /// distance ([`EventError::Touching`]).
@@ -297,6 +305,23 @@ impl Kind {
     }
 }
 
+/// Per body, what unlinking it from its cell and taking its earliest pair contact read: one
+/// 12-byte record, one cache line for both (they were three arrays, three cache misses at
+/// N = 10^5).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Link {
+    /// The next and previous bodies of its cell's list ([`NONE`]: none).
+    next: u32,
+    prev: u32,
+    /// The index in its contact list of the earliest contact (the one in the queue when a pair
+    /// contact is the body's next event).
+    earliest_contact: u32,
+}
+
+impl Link {
+    const UNLINKED: Link = Link { next: NONE, prev: NONE, earliest_contact: 0 };
+}
+
 /// A pair contact a body found: with `partner` at `time`, valid while the partner's counter
 /// is still `partner_counter` (the owner's list is emptied when the owner collides).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -404,21 +429,23 @@ pub struct EventSimulation<R, W = Wall> {
     half_lengths: Vec3,
     cells_per_axis: [u32; 3],
     cell_width: Vec3,
-    /// The first body of each cell's list ([`NONE`]: empty), and each body's neighbours in its
-    /// cell's doubly linked list.
+    /// The first body of each cell's list ([`NONE`]: empty); each body's neighbours in its
+    /// cell's doubly linked list are in [`Self::links`].
     cell_head: Vec<u32>,
     /// One bit per cell (flat index), set while its list is not empty: a search skips the
     /// empty cells among the 27 without reading their heads. At low density most are empty
     /// (0.1 bodies per cell at φ = 0.05) and reading their heads was a fifth of the engine's
     /// cache misses at N = 25 600; the bits of a million cells take 128 KiB, the heads 4 MiB.
     occupied: Vec<u64>,
-    cell_next: Vec<u32>,
-    cell_prev: Vec<u32>,
-    /// Each body's pair contacts found since its last collision, and the index there of the
-    /// earliest (the one in the queue when a pair contact is the body's next event).
+    /// Each body's cell links and earliest contact.
+    links: Vec<Link>,
+    /// Each body's pair contacts found since its last collision.
     contacts: Vec<Vec<PairContact>>,
-    earliest_contact: Vec<u32>,
     queue: Queue,
+    /// Whether events ask the memory ahead for what the next ones read
+    /// ([`Self::prefetch_ahead`]): only where the bodies' records outgrow the caches (below
+    /// [`PREFETCH_BODIES`] the hints cost more instructions than the misses they save).
+    prefetching: bool,
     now: f64,
     collapse_time: f64,
     counts: EventCounts,
@@ -571,11 +598,10 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             cell_width,
             cell_head: vec![NONE; cell_count],
             occupied: vec![0; cell_count.div_ceil(64)],
-            cell_next: vec![NONE; n],
-            cell_prev: vec![NONE; n],
+            links: vec![Link::UNLINKED; n],
             contacts: vec![Vec::new(); n],
-            earliest_contact: vec![0; n],
             queue: Queue::new(n),
+            prefetching: n >= PREFETCH_BODIES,
             now: 0.0,
             collapse_time,
             counts: EventCounts::default(),
@@ -589,6 +615,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             }
         }
         sim.set_up_resting();
+        sim.queue.set_prefetching(sim.prefetching);
         Ok(sim)
     }
 
@@ -661,7 +688,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             if slot.time > t_end {
                 break;
             }
-            self.process(slot.owner(), slot.time, Kind::from_code(slot.kind()), slot.second() as usize);
+            self.run_top(slot);
         }
         self.now = t_end;
         Ok(())
@@ -683,7 +710,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             if self.counts.events() >= event_limit {
                 return Ok(false);
             }
-            self.process(slot.owner(), slot.time, Kind::from_code(slot.kind()), slot.second() as usize);
+            self.run_top(slot);
         }
         self.now = t_end;
         Ok(true)
@@ -695,11 +722,132 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         let mut done = 0;
         while done < n {
             let Some(slot) = self.queue.top() else { break };
-            if self.process(slot.owner(), slot.time, Kind::from_code(slot.kind()), slot.second() as usize) {
+            if self.run_top(slot) {
                 done += 1;
             }
         }
         done
+    }
+
+    /// Runs `slot`, the queue's top ([`Self::process`]), having first asked the memory for
+    /// what the next events will read ([`Self::prefetch_ahead`]) where the system outgrows the
+    /// caches.
+    #[inline]
+    fn run_top(&mut self, slot: Slot) -> bool {
+        if self.prefetching {
+            self.prefetch_ahead();
+        }
+        self.process(slot.owner(), slot.time, Kind::from_code(slot.kind()), slot.second() as usize)
+    }
+
+    /// Asks the memory, without waiting, for what the next four events in the queue will
+    /// read, one step further for each event closer: the owners of successive events are
+    /// random in memory, and at N = 10^5 each event waited on a chain of misses (its owner's
+    /// record, then the cells it enters, then the bodies in them), each about 150 ns on this
+    /// machine. Each step reads only what the step before asked for, one event earlier:
+    /// 1. four events ahead: the owner's record and links;
+    /// 2. three ahead: a crossing's cells left and entered and the occupancy words of the
+    ///    cells it brings next to the body; a pair's partner's record and links;
+    /// 3. two ahead: the heads of those of the cells that are occupied;
+    /// 4. one ahead: the first body of each of a crossing's new cells, and the owner's contact
+    ///    list.
+    ///
+    /// (Asking also for the 27 cells about both bodies of a pair collision, in two more steps,
+    /// gained nothing measurable at N = 102 400.)
+    ///
+    /// Only hints: an event that turns out stale or is overtaken by a new one costs a few
+    /// wasted loads, and the results never depend on them.
+    fn prefetch_ahead(&self) {
+        let upcoming = |k: usize| self.queue.upcoming(k).map(|e| (e.owner(), Kind::from_code(e.kind()), e.second()));
+        if let Some((o, kind, _)) = upcoming(4) {
+            prefetch(&self.bodies[o]);
+            prefetch(&self.bodies[o].axis_crossing);
+            prefetch(&self.links[o]);
+            if kind == Kind::Pair {
+                // A collision reads the third line too (spin, mass).
+                prefetch(&self.bodies[o].mass);
+            }
+        }
+        if let Some((o, kind, second)) = upcoming(3) {
+            prefetch(&self.contacts[o]);
+            match kind {
+                Kind::Cell => {
+                    let old = self.bodies[o].cell as usize;
+                    prefetch(&self.cell_head[old]);
+                    prefetch(&self.occupied[old / 64]);
+                    if let Some(new) = self.entered_cell(o, second) {
+                        let new_flat = self.flat(new) as usize;
+                        prefetch(&self.cell_head[new_flat]);
+                        prefetch(&self.occupied[new_flat / 64]);
+                        let (axis, up) = ((second / 2) as usize, second % 2 == 1);
+                        self.for_each_new_cell(self.bodies[o].cell_xyz, new, axis, up, |cell| {
+                            prefetch(&self.occupied[cell / 64]);
+                        });
+                    }
+                }
+                Kind::Pair => {
+                    let j = second as usize;
+                    prefetch(&self.bodies[j]);
+                    prefetch(&self.bodies[j].axis_crossing);
+                    prefetch(&self.bodies[j].mass);
+                    prefetch(&self.links[j]);
+                    prefetch(&self.contacts[j]);
+                }
+                Kind::Wall | Kind::Recheck => {}
+            }
+        }
+        if let Some((o, kind, second)) = upcoming(2) {
+            if kind == Kind::Cell {
+                self.for_each_entered_cell(o, second, |cell| prefetch(&self.cell_head[cell]));
+            }
+        }
+        if let Some((o, kind, second)) = upcoming(1) {
+            if let Some(first) = self.contacts[o].first() {
+                prefetch(first);
+            }
+            if kind == Kind::Cell {
+                self.for_each_entered_cell(o, second, |cell| {
+                    let head = self.cell_head[cell];
+                    if head != NONE {
+                        prefetch(&self.bodies[head as usize]);
+                        prefetch(&self.links[head as usize]);
+                    }
+                });
+            }
+        }
+    }
+
+    /// Calls `f` with the occupied cells that body `i`'s crossing of `face` (`axis·2 + up`)
+    /// brings next to it ([`Self::for_each_new_cell`]), for [`Self::prefetch_ahead`].
+    #[inline]
+    fn for_each_entered_cell(&self, i: usize, face: u32, mut f: impl FnMut(usize)) {
+        let Some(new) = self.entered_cell(i, face) else { return };
+        let (axis, up) = ((face / 2) as usize, face % 2 == 1);
+        self.for_each_new_cell(self.bodies[i].cell_xyz, new, axis, up, |cell| {
+            if self.is_occupied(cell) {
+                f(cell);
+            }
+        });
+    }
+
+    /// The cell body `i` enters through `face` (`axis·2 + up`) of its cell, as [`Self::cross`]
+    /// finds it (`None` for a code that is not a face).
+    #[inline]
+    fn entered_cell(&self, i: usize, face: u32) -> Option<[u32; 3]> {
+        let (axis, up) = ((face / 2) as usize, face % 2 == 1);
+        if axis > 2 {
+            return None;
+        }
+        let old = self.bodies[i].cell_xyz;
+        let mut new = old;
+        let n = self.cells_per_axis[axis];
+        new[axis] = match (up, self.domain.periodic[axis]) {
+            (true, true) => (old[axis] + 1) % n,
+            (false, true) => (old[axis] + n - 1) % n,
+            (true, false) => (old[axis] + 1).min(n - 1),
+            (false, false) => old[axis].saturating_sub(1),
+        };
+        Some(new)
     }
 
     /// The wrapped position along periodic axes.
@@ -737,10 +885,10 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     fn link(&mut self, i: usize) {
         let cell = self.bodies[i].cell as usize;
         let head = self.cell_head[cell];
-        self.cell_next[i] = head;
-        self.cell_prev[i] = NONE;
+        self.links[i].next = head;
+        self.links[i].prev = NONE;
         if head != NONE {
-            self.cell_prev[head as usize] = i as u32;
+            self.links[head as usize].prev = i as u32;
         } else {
             self.mark_occupied(cell, true);
         }
@@ -762,7 +910,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
 
     /// Takes body `i` out of its cell's list.
     fn unlink(&mut self, i: usize) {
-        let (prev, next) = (self.cell_prev[i], self.cell_next[i]);
+        let Link { prev, next, .. } = self.links[i];
         if prev == NONE {
             let cell = self.bodies[i].cell as usize;
             self.cell_head[cell] = next;
@@ -770,10 +918,10 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                 self.mark_occupied(cell, false);
             }
         } else {
-            self.cell_next[prev as usize] = next;
+            self.links[prev as usize].next = next;
         }
         if next != NONE {
-            self.cell_prev[next as usize] = prev;
+            self.links[next as usize].prev = prev;
         }
     }
 
@@ -815,7 +963,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                 let mut j = self.cell_head[cell];
                 while j != NONE && found.is_ok() {
                     let k = j as usize;
-                    j = self.cell_next[k];
+                    j = self.links[k].next;
                     if k <= i {
                         continue;
                     }
@@ -980,7 +1128,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         let ri = self.bodies[i].radius;
         while j != NONE {
             let k = j as usize;
-            j = self.cell_next[k];
+            j = self.links[k].next;
             if k == i {
                 continue;
             }
@@ -1015,7 +1163,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         }
         if let Some((t, p, k)) = earliest {
             (time, kind, second) = (t, Kind::Pair, p);
-            self.earliest_contact[i] = k as u32;
+            self.links[i].earliest_contact = k as u32;
         }
         self.queue.set(i, time, kind as u8, second);
     }
@@ -1158,7 +1306,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     /// the body's list and its next event queued instead.
     fn process(&mut self, i: usize, time: f64, kind: Kind, second: usize) -> bool {
         if kind == Kind::Pair {
-            let k = self.earliest_contact[i] as usize;
+            let k = self.links[i].earliest_contact as usize;
             let contact = self.contacts[i][k];
             if contact.partner_counter != self.bodies[second].counter {
                 self.counts.stale += 1;
@@ -1343,16 +1491,9 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     /// the cells newly adjacent added to those it has.
     fn cross(&mut self, i: usize, axis: usize, up: bool) {
         self.counts.cell_crossings += 1;
-        let n = self.cells_per_axis[axis];
         let old = self.bodies[i].cell_xyz;
-        let mut new = old;
+        let Some(new) = self.entered_cell(i, (2 * axis + up as usize) as u32) else { return };
         let periodic = self.domain.periodic[axis];
-        new[axis] = match (up, periodic) {
-            (true, true) => (old[axis] + 1) % n,
-            (false, true) => (old[axis] + n - 1) % n,
-            (true, false) => (old[axis] + 1).min(n - 1),
-            (false, false) => old[axis].saturating_sub(1),
-        };
         let wraps = periodic && ((up && new[axis] == 0) || (!up && old[axis] == 0));
         if wraps {
             // Bring the stored state to the crossing and shift it by one box length, so that
@@ -1694,6 +1835,26 @@ mod tests {
 
     /// Two engines from the same start run the same events: after 20000 events of a gas their
     /// states are equal bit for bit, and so are their counts.
+    /// The prefetching of large systems (its hints, and the queue's entries filed late) changes
+    /// nothing of the run: the same gas with it on and off is in the same state, bit for bit,
+    /// after 300 000 events (fails if a late-filed entry were lost or reordered).
+    #[test]
+    fn prefetching_changes_nothing() {
+        let n = PREFETCH_BODIES + 1000;
+        let (particles, side) = crate::fcc_gas(n, 0.05, 3).unwrap();
+        let run = |prefetching: bool| {
+            let rule = WaltonOperator::new(0.9, -0.5, 0.3).unwrap();
+            let domain = EventBox::periodic(Vec3::new(side, side, side));
+            let mut sim = EventSimulation::new(&particles, domain, vec![], Vec3::zeros(), rule, 0.0).unwrap();
+            assert!(sim.prefetching, "a system of {n} bodies prefetches");
+            sim.prefetching = prefetching;
+            sim.queue.set_prefetching(prefetching);
+            assert_eq!(sim.run_events(300_000), 300_000);
+            sim.state()
+        };
+        assert!(run(true) == run(false), "the runs with and without prefetching differ");
+    }
+
     #[test]
     fn a_run_is_deterministic() {
         let run = || {

@@ -128,12 +128,19 @@ impl EventQueue {
     }
 }
 
-/// The event queue as a calendar (Brown, Commun. ACM 31, 1220, 1988), one slot per body: the
+/// The event queue as a calendar (Brown, Commun. ACM 31, 1220, 1988), one entry per body: the
 /// time axis cut into days of width `width`, day `d` kept in bucket `d mod B`; the earliest
 /// event is the least key among the current day's entries of the current bucket. Insertion and
-/// removal are `O(1)`; a pop scans one bucket (a few entries when the width is a few mean
-/// intervals between events, kept so by [`CalendarQueue::top`] from the measured event rate).
-/// It returns the same events in the same order as [`EventQueue`]: the order of the keys.
+/// removal are `O(1)`; a refill scans one bucket per entry it takes (a few entries when the
+/// width is a few mean intervals between events, kept so from the measured event rate). It
+/// returns the same events in the same order as [`EventQueue`]: the order of the keys.
+///
+/// Ahead of the buckets it keeps the earliest entries in order (the *front*, refilled a few at
+/// a time), so that the caller can see the next events ([`CalendarQueue::upcoming`]) and ask
+/// the memory for what they will read while it works on the current one. With prefetching on
+/// ([`CalendarQueue::set_prefetching`]) an entry bound for a bucket waits a few events in a
+/// short list before it is filed, its bucket asked for meanwhile: filing at once waited on two
+/// misses in a row (the bucket's header, then its storage) at N = 10^5.
 #[derive(Clone, Debug)]
 pub(crate) struct CalendarQueue {
     /// Each bucket's entries: a slot and its day.
@@ -142,11 +149,24 @@ pub(crate) struct CalendarQueue {
     mask: u64,
     /// Day width (time).
     width: f64,
-    /// No entry is on a day before this one.
+    /// No entry in the buckets is on a day before this one.
     day: u64,
-    /// Each body's bucket and index there (`u32::MAX`: no event).
+    /// Each body's bucket and index there; [`IN_FRONT`] (found by its owner in the front),
+    /// [`IN_PENDING`] (with its index in `pending`) or [`NO_EVENT`].
     place: Vec<(u32, u32)>,
-    /// Calls of `top` since the width was last set, and the time of the top then.
+    /// The earliest entries, in order, each before every entry in the buckets and in
+    /// `pending`: a ring, the `k`-th earliest at `(front_head + k) mod FRONT`.
+    front: [(Slot, u64); FRONT],
+    front_head: usize,
+    front_len: usize,
+    /// Entries bound for the buckets, not yet filed (with prefetching on).
+    pending: Vec<(Slot, u64)>,
+    /// The next day whose bucket's storage is to be asked of the memory (with prefetching on).
+    ahead: u64,
+    /// Whether entries wait in `pending` and buckets are prefetched.
+    prefetching: bool,
+    /// Entries taken from the buckets since the width was last set, and the time of the last
+    /// one then.
     calls: u64,
     mark: f64,
 }
@@ -154,9 +174,35 @@ pub(crate) struct CalendarQueue {
 /// Mean entries per day the width aims at.
 const PER_DAY: f64 = 2.0;
 
+/// Room in the front (a power of two), the number of entries a refill brings it to, and the
+/// number below which [`CalendarQueue::top`] refills it.
+const FRONT: usize = 16;
+const FRONT_FILL: usize = 12;
+const FRONT_LOW: usize = 5;
+/// Entries waiting to be filed at most.
+const PENDING: usize = 32;
+/// How many days past the current one the buckets are prefetched.
+const AHEAD_DAYS: u64 = 8;
+
+/// Places of a body's entry other than a bucket.
+const NO_EVENT: u32 = u32::MAX;
+const IN_FRONT: u32 = u32::MAX - 1;
+const IN_PENDING: u32 = u32::MAX - 2;
+
+/// Asks the memory for the cache line holding `value` without waiting for it (a hint: no
+/// effect on results; none on targets other than x86-64).
+#[inline(always)]
+pub(crate) fn prefetch<T>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    safe_arch::prefetch_t0(value);
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = value;
+}
+
 impl CalendarQueue {
     /// A queue of `n` bodies, none with an event.
     pub fn new(n: usize) -> Self {
+        // Bucket indices stay below the place markers.
         assert!(n <= MAX_INDEX as usize + 1, "at most 2^31 bodies");
         let buckets = n.next_power_of_two().max(16);
         Self {
@@ -164,7 +210,13 @@ impl CalendarQueue {
             mask: buckets as u64 - 1,
             width: 1.0,
             day: 0,
-            place: vec![(u32::MAX, 0); n],
+            place: vec![(NO_EVENT, 0); n],
+            front: [(Slot { time: f64::INFINITY, tie: 0 }, 0); FRONT],
+            front_head: 0,
+            front_len: 0,
+            pending: Vec::with_capacity(PENDING),
+            ahead: 0,
+            prefetching: false,
             calls: 0,
             mark: f64::NAN,
         }
@@ -175,6 +227,30 @@ impl CalendarQueue {
         // Monotone in time (a saturating cast of a monotone quotient): a later day holds only
         // later times.
         (time / self.width) as u64
+    }
+
+    /// Makes entries wait a few events before they are filed and the buckets be asked of the
+    /// memory ahead of their scans: worth it only where the queue outgrows the caches.
+    pub fn set_prefetching(&mut self, on: bool) {
+        self.file_pending();
+        self.prefetching = on;
+    }
+
+    /// The entry `k` places after the earliest (1: the next), if it is in the front: a hint
+    /// of what comes next, never relied on.
+    #[inline]
+    pub fn upcoming(&self, k: usize) -> Option<&Slot> {
+        (k < self.front_len).then(|| &self.front_at(k).0)
+    }
+
+    #[inline(always)]
+    fn front_at(&self, k: usize) -> &(Slot, u64) {
+        &self.front[(self.front_head + k) % FRONT]
+    }
+
+    #[inline(always)]
+    fn front_at_mut(&mut self, k: usize) -> &mut (Slot, u64) {
+        &mut self.front[(self.front_head + k) % FRONT]
     }
 
     /// Sets body `owner`'s event to `time` with `kind` and `second` (`time = +∞`: none).
@@ -188,44 +264,157 @@ impl CalendarQueue {
 
     fn remove(&mut self, owner: usize) {
         let (bucket, index) = self.place[owner];
-        if bucket == u32::MAX {
-            return;
+        match bucket {
+            NO_EVENT => return,
+            IN_FRONT => {
+                let Some(k) = (0..self.front_len).find(|&k| self.front_at(k).0.owner() == owner) else {
+                    return;
+                };
+                if k == 0 {
+                    self.front_head = (self.front_head + 1) % FRONT;
+                } else {
+                    for m in k..self.front_len - 1 {
+                        *self.front_at_mut(m) = *self.front_at(m + 1);
+                    }
+                }
+                self.front_len -= 1;
+            }
+            IN_PENDING => {
+                self.pending.swap_remove(index as usize);
+                if let Some(moved) = self.pending.get(index as usize) {
+                    self.place[moved.0.owner()].1 = index;
+                }
+            }
+            _ => {
+                let list = &mut self.buckets[bucket as usize];
+                list.swap_remove(index as usize);
+                if let Some(moved) = list.get(index as usize) {
+                    self.place[moved.0.owner()].1 = index;
+                }
+            }
         }
-        let list = &mut self.buckets[bucket as usize];
-        list.swap_remove(index as usize);
-        if let Some(moved) = list.get(index as usize) {
-            self.place[moved.0.owner()].1 = index;
-        }
-        self.place[owner].0 = u32::MAX;
+        self.place[owner].0 = NO_EVENT;
     }
 
     fn insert(&mut self, owner: usize, slot: Slot) {
+        if self.front_len > 0 && slot.before(&self.front_at(self.front_len - 1).0) {
+            // Before the front's last: into the front, in order; its last goes back to the
+            // buckets if there is no room.
+            if self.front_len == FRONT {
+                let last = self.front_at(FRONT - 1).0;
+                self.front_len -= 1;
+                self.file(last.owner(), last);
+            }
+            let mut at = self.front_len;
+            while at > 0 && slot.before(&self.front_at(at - 1).0) {
+                *self.front_at_mut(at) = *self.front_at(at - 1);
+                at -= 1;
+            }
+            *self.front_at_mut(at) = (slot, 0);
+            self.front_len += 1;
+            self.place[owner] = (IN_FRONT, 0);
+            return;
+        }
+        self.file(owner, slot);
+    }
+
+    /// Files `slot` in its day's bucket, or with prefetching on in `pending`, its bucket asked
+    /// of the memory.
+    #[inline(always)]
+    fn file(&mut self, owner: usize, slot: Slot) {
         let day = self.day_of(slot.time);
         // Events are never set before the current top's time; this keeps the invariant even
         // if one were.
         self.day = self.day.min(day);
         let bucket = (day & self.mask) as usize;
-        self.place[owner] = (bucket as u32, self.buckets[bucket].len() as u32);
-        self.buckets[bucket].push((slot, day));
+        if self.prefetching {
+            if self.pending.len() == PENDING {
+                self.file_pending();
+            }
+            prefetch(&self.buckets[bucket]);
+            if let Some(last) = self.buckets[bucket].last() {
+                prefetch(last);
+            }
+            self.place[owner] = (IN_PENDING, self.pending.len() as u32);
+            self.pending.push((slot, day));
+        } else {
+            self.place[owner] = (bucket as u32, self.buckets[bucket].len() as u32);
+            self.buckets[bucket].push((slot, day));
+        }
+    }
+
+    /// Files the pending entries in their buckets.
+    #[inline]
+    fn file_pending(&mut self) {
+        for (slot, day) in self.pending.drain(..) {
+            let bucket = (day & self.mask) as usize;
+            self.place[slot.owner()] = (bucket as u32, self.buckets[bucket].len() as u32);
+            self.buckets[bucket].push((slot, day));
+        }
     }
 
     /// The earliest event, if any body has one.
+    #[inline]
     pub fn top(&mut self) -> Option<Slot> {
+        if self.front_len < FRONT_LOW {
+            self.refill();
+        }
+        if self.prefetching {
+            self.prefetch_days();
+        }
+        (self.front_len > 0).then(|| self.front_at(0).0)
+    }
+
+    /// Asks the memory for the storage of the next day's bucket not asked for yet, up to
+    /// [`AHEAD_DAYS`] days past the current one: the buckets the next refills scan.
+    #[inline]
+    fn prefetch_days(&mut self) {
+        if self.ahead <= self.day {
+            self.ahead = self.day + 1;
+        }
+        if self.ahead <= self.day + AHEAD_DAYS {
+            if let Some(first) = self.buckets[(self.ahead & self.mask) as usize].first() {
+                prefetch(first);
+            }
+            self.ahead += 1;
+        }
+    }
+
+    /// Moves the buckets' earliest entries to the end of the front until it holds
+    /// [`FRONT_FILL`] (they are all after the front's, which are before every bucket's).
+    fn refill(&mut self) {
+        self.file_pending();
         if self.mark.is_nan() {
             self.first_width();
         }
+        while self.front_len < FRONT_FILL {
+            let Some((bucket, k)) = self.scan() else { return };
+            let list = &mut self.buckets[bucket];
+            let entry = list.swap_remove(k);
+            if let Some(moved) = list.get(k) {
+                self.place[moved.0.owner()].1 = k as u32;
+            }
+            self.place[entry.0.owner()] = (IN_FRONT, 0);
+            *self.front_at_mut(self.front_len) = entry;
+            self.front_len += 1;
+            self.tune(entry.0.time);
+        }
+    }
+
+    /// The bucket and index of the buckets' earliest entry, if any.
+    fn scan(&mut self) -> Option<(usize, usize)> {
         let mut empty = 0u64;
         loop {
-            let list = &self.buckets[(self.day & self.mask) as usize];
-            let mut best: Option<Slot> = None;
-            for (slot, day) in list {
-                if *day == self.day && best.is_none_or(|b| slot.before(&b)) {
-                    best = Some(*slot);
+            let bucket = (self.day & self.mask) as usize;
+            let list = &self.buckets[bucket];
+            let mut best = usize::MAX;
+            for (k, (slot, day)) in list.iter().enumerate() {
+                if *day == self.day && (best == usize::MAX || slot.before(&list[best].0)) {
+                    best = k;
                 }
             }
-            if let Some(best) = best {
-                self.tune(best.time);
-                return Some(best);
+            if best != usize::MAX {
+                return Some((bucket, best));
             }
             empty += 1;
             if empty > self.mask {
@@ -238,8 +427,6 @@ impl CalendarQueue {
         }
     }
 
-    /// Every `B` calls, sets the width to `PER_DAY` mean intervals between the calls if it is
-    /// off by more than a factor of two, and re-files the entries.
     /// The first width, from the entries: `PER_DAY` times their mean distance from the
     /// earliest over their number (the mean interval if the bodies' events were spread evenly).
     fn first_width(&mut self) {
@@ -253,15 +440,20 @@ impl CalendarQueue {
         self.refile(entries, first);
     }
 
-    /// Files `entries` again at the current width, the current day that of `now`.
+    /// Files the buckets' `entries` again at the current width, the current day that of `now`.
     fn refile(&mut self, entries: Vec<Slot>, now: f64) {
         self.day = self.day_of(now);
         (self.calls, self.mark) = (0, now);
         for slot in entries {
-            self.insert(slot.owner(), slot);
+            let day = self.day_of(slot.time);
+            let bucket = (day & self.mask) as usize;
+            self.place[slot.owner()] = (bucket as u32, self.buckets[bucket].len() as u32);
+            self.buckets[bucket].push((slot, day));
         }
     }
 
+    /// Every `B` entries taken from the buckets, sets the width to `PER_DAY` mean intervals
+    /// between them if it is off by more than a factor of two, and re-files the entries.
     fn tune(&mut self, now: f64) {
         self.calls += 1;
         if self.calls <= self.mask {
@@ -289,9 +481,10 @@ mod tests {
     /// advances, so ties are common and the calendar re-tunes): after each, the top of the
     /// heap and of the calendar are both the minimum of a plain array of the same keys, found
     /// by a linear scan. Times are never set before the current minimum, as in the engine.
-    fn check_against_a_scan(n: usize, levels: f64, steps: usize, seed: u64) {
+    fn check_against_a_scan(n: usize, levels: f64, steps: usize, seed: u64, prefetching: bool) {
         let mut heap = EventQueue::new(n);
         let mut calendar = CalendarQueue::new(n);
+        calendar.set_prefetching(prefetching);
         let mut plain = vec![(f64::INFINITY, 0u8, 0u32); n];
         let mut rng = Rng::seed_from(seed);
         assert_eq!(heap.top(), None);
@@ -309,25 +502,34 @@ mod tests {
             heap.set(body, time, kind, second);
             calendar.set(body, time, kind, second);
             plain[body] = (time, kind, second);
-            let expected = plain
+            let mut sorted: Vec<(f64, u8, usize, u32)> = plain
                 .iter()
                 .enumerate()
                 .filter(|(_, s)| s.0 < f64::INFINITY)
-                .min_by(|(a, x), (b, y)| x.0.total_cmp(&y.0).then((x.1, *a, x.2).cmp(&(y.1, *b, y.2))))
-                .map(|(b, s)| (s.0, s.1, b, s.2));
+                .map(|(b, s)| (s.0, s.1, b, s.2))
+                .collect();
+            sorted.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2, x.3).cmp(&(y.1, y.2, y.3))));
             let as_tuple = |s: Slot| (s.time, s.kind(), s.owner(), s.second());
-            assert_eq!(heap.top().map(as_tuple), expected, "heap, step {step}");
-            assert_eq!(calendar.top().map(as_tuple), expected, "calendar, step {step}");
-            if let Some((t, ..)) = expected {
-                now = t;
+            assert_eq!(heap.top().map(as_tuple), sorted.first().copied(), "heap, step {step}");
+            assert_eq!(calendar.top().map(as_tuple), sorted.first().copied(), "calendar, step {step}");
+            // What the calendar shows of the events after the top is what they are.
+            for k in 1..FRONT {
+                if let Some(slot) = calendar.upcoming(k) {
+                    assert_eq!(Some(as_tuple(*slot)), sorted.get(k).copied(), "upcoming {k}, step {step}");
+                }
+            }
+            if let Some((t, ..)) = sorted.first() {
+                now = *t;
             }
         }
     }
 
     #[test]
     fn the_top_is_the_minimum_after_random_updates() {
-        check_against_a_scan(50, 8.0, 20_000, 7);
-        check_against_a_scan(700, 1000.0, 30_000, 8);
-        check_against_a_scan(3, 2.0, 2_000, 9);
+        for prefetching in [false, true] {
+            check_against_a_scan(50, 8.0, 20_000, 7, prefetching);
+            check_against_a_scan(700, 1000.0, 30_000, 8, prefetching);
+            check_against_a_scan(3, 2.0, 2_000, 9, prefetching);
+        }
     }
 }

@@ -310,7 +310,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         let gi = *self.body_gravity(&self.bodies[i]);
         while j != NONE {
             let k = j as usize;
-            j = self.cell_next[k];
+            j = self.links[k].next;
             if k == i {
                 continue;
             }

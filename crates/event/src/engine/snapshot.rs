@@ -13,7 +13,7 @@
 //! layout. The settings (box, walls, gravity, collision rule, TC time) are not part of it:
 //! they come from the scenario, as at the start.
 
-use super::{Body, EventCounts, EventError, EventSimulation, Kind, NONE, PairContact};
+use super::{Body, EventCounts, EventError, EventSimulation, Kind, Link, NONE, PairContact};
 use crate::engine::{EventBox, HardPlane};
 use crate::walls::{HardWall, Wall};
 use dem_contact::CollisionOperator;
@@ -82,10 +82,10 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     pub fn state(&self) -> EventState {
         EventState {
             bodies: self.bodies.clone(),
-            cell_next: self.cell_next.clone(),
-            cell_prev: self.cell_prev.clone(),
+            cell_next: self.links.iter().map(|l| l.next).collect(),
+            cell_prev: self.links.iter().map(|l| l.prev).collect(),
             contacts: self.contacts.clone(),
-            earliest_contact: self.earliest_contact.clone(),
+            earliest_contact: self.links.iter().map(|l| l.earliest_contact).collect(),
             now: self.now,
             counts: self.counts,
             recording: self.record.is_some(),
@@ -199,10 +199,14 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             return Err(invalid(format!("the cell lists reach {reached} of {n} bodies")));
         }
         sim.bodies = state.bodies;
-        sim.cell_next = state.cell_next;
-        sim.cell_prev = state.cell_prev;
+        for (i, link) in sim.links.iter_mut().enumerate() {
+            *link = Link {
+                next: state.cell_next[i],
+                prev: state.cell_prev[i],
+                earliest_contact: state.earliest_contact[i],
+            };
+        }
         sim.contacts = state.contacts;
-        sim.earliest_contact = state.earliest_contact;
         sim.now = state.now;
         sim.counts = state.counts;
         sim.record = state.recording.then(Vec::new);
