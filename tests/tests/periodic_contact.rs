@@ -79,8 +79,13 @@ proptest! {
         let model = lsd(1.0e6, 0.9, kappa, mu);
         let dt = lsd_contact_time(1.0e6, 0.9, 0.5) / 50.0;
         let domain = PeriodicBox::new(L, L);
-        // A small skin: the list is rebuilt (and positions re-wrapped) every few steps.
-        let skin = 0.004;
+        // A small skin: the list is rebuilt (and positions re-wrapped) every few steps. At most
+        // an eighth of the fastest particle's travel over the 150 steps, so that slow pairs too
+        // see several rebuilds (a fixed 0.004 gave fewer than four for |v| < 0.7, a case
+        // proptest found and keeps in periodic_contact.proptest-regressions); at least 1e-6
+        // (a pair at rest still moves apart by half its overlap, ≥ 5e-4).
+        let fastest = velocities.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let skin = (fastest * 150.0 * dt / 8.0).clamp(1e-6, 0.004);
         let across = pair(radii, corner_offset, direction, overlap, velocities, spins, Vec3::zeros());
         let shift = Vec3::new(0.5 * L, 0.5 * L, 0.0);
         let inside = pair(radii, corner_offset, direction, overlap, velocities, spins, shift);

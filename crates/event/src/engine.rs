@@ -1,8 +1,9 @@
 //! The event-driven engine: hard spheres in free flight between instantaneous collisions,
 //! each body's state stored at the time of its last event (the rest follows in closed form),
 //! a cell list whose face crossings are events of their own, a list of predicted pair contacts
-//! per body, and an indexed heap holding each body's earliest event (DynamO's scheme: Bannerman,
-//! Sargant and Lue, J. Comput. Chem. 32, 3329, 2011).
+//! per body, and a queue holding each body's earliest event (DynamO's scheme: Bannerman,
+//! Sargant and Lue, J. Comput. Chem. 32, 3329, 2011; the queue a calendar, Brown 1988, with a
+//! look-ahead front from which large systems prefetch the next events' data).
 //!
 //! Invariants:
 //! * a body's stored `time` is never after the engine's clock, and its state at any later
@@ -43,11 +44,12 @@ pub mod resting;
 
 /// The number of bodies from which events prefetch for the next ones
 /// ([`EventSimulation::prefetch_ahead`]) and the queue files its entries late: about 300 bytes
-/// per body (record, links, cells, queue), so from 5 MB, past this machine's 1 MiB L2 and its
-/// share of L3. In the gas at φ = 0.05 (`dem bench`, BENCHMARKS.md, 2026-12-25 late morning) they
-/// lost 25 % at N = 12 800, where the misses they save are few and cheap, and gained 14 % at
-/// 25 600 and 21 % at 102 400.
-const PREFETCH_BODIES: usize = 16384;
+/// per body (record, links, cells, queue), so from 10 MB, past this machine's 1 MiB L2 and
+/// about a third of its shared L3. In the gas at φ = 0.05 (`dem bench`, BENCHMARKS.md,
+/// 2026-12-25 late morning) they lost 25 % at N = 12 800 and 18 % at 25 600 when the L3 was
+/// free (their instructions, where the misses they save are few and cheap), gained at 25 600
+/// when other tenants loaded it, and gained 39 % at 51 200 and 50 % at 102 400.
+const PREFETCH_BODIES: usize = 32768;
 
 /// The smallest gap between two particles at the start, as a fraction of their contact
 /// distance ([`EventError::Touching`]).
@@ -745,15 +747,17 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     /// random in memory, and at N = 10^5 each event waited on a chain of misses (its owner's
     /// record, then the cells it enters, then the bodies in them), each about 150 ns on this
     /// machine. Each step reads only what the step before asked for, one event earlier:
-    /// 1. four events ahead: the owner's record and links;
+    /// 1. four events ahead: the owner's record, links and place in the queue;
     /// 2. three ahead: a crossing's cells left and entered and the occupancy words of the
-    ///    cells it brings next to the body; a pair's partner's record and links;
-    /// 3. two ahead: the heads of those of the cells that are occupied;
-    /// 4. one ahead: the first body of each of a crossing's new cells, and the owner's contact
-    ///    list.
+    ///    cells it brings next to the body; a pair's partner's record, links and queue place
+    ///    (its entry is replaced after the collision);
+    /// 3. two ahead: the heads of those of the cells that are occupied; the partner's bucket;
+    /// 4. one ahead: the first body of each of a crossing's new cells, the owner's contact
+    ///    list, the partner's queue entry.
     ///
     /// (Asking also for the 27 cells about both bodies of a pair collision, in two more steps,
-    /// gained nothing measurable at N = 102 400.)
+    /// gained nothing at φ = 0.05 and lost 15 % at φ = 0.3, N = 102 400; asking for a new
+    /// neighbour's counter and the entered cell's first body's links, nothing measurable.)
     ///
     /// Only hints: an event that turns out stale or is overtaken by a new one costs a few
     /// wasted loads, and the results never depend on them.
@@ -763,6 +767,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             prefetch(&self.bodies[o]);
             prefetch(&self.bodies[o].axis_crossing);
             prefetch(&self.links[o]);
+            self.queue.prefetch_place(o);
             if kind == Kind::Pair {
                 // A collision reads the third line too (spin, mass).
                 prefetch(&self.bodies[o].mass);
@@ -792,18 +797,25 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                     prefetch(&self.bodies[j].mass);
                     prefetch(&self.links[j]);
                     prefetch(&self.contacts[j]);
+                    // The partner's queue entry is replaced after the collision.
+                    self.queue.prefetch_place(j);
                 }
                 Kind::Wall | Kind::Recheck => {}
             }
         }
         if let Some((o, kind, second)) = upcoming(2) {
-            if kind == Kind::Cell {
-                self.for_each_entered_cell(o, second, |cell| prefetch(&self.cell_head[cell]));
+            match kind {
+                Kind::Cell => self.for_each_entered_cell(o, second, |cell| prefetch(&self.cell_head[cell])),
+                Kind::Pair => self.queue.prefetch_bucket_of(second as usize),
+                Kind::Wall | Kind::Recheck => {}
             }
         }
         if let Some((o, kind, second)) = upcoming(1) {
             if let Some(first) = self.contacts[o].first() {
                 prefetch(first);
+            }
+            if kind == Kind::Pair {
+                self.queue.prefetch_entry_of(second as usize);
             }
             if kind == Kind::Cell {
                 self.for_each_entered_cell(o, second, |cell| {

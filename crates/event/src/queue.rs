@@ -165,6 +165,10 @@ pub(crate) struct CalendarQueue {
     ahead: u64,
     /// Whether entries wait in `pending` and buckets are prefetched.
     prefetching: bool,
+    /// `pending[storage_from..headers_until]`: entries whose buckets' headers were asked for
+    /// before the last top and whose storage is still to be asked for.
+    storage_from: usize,
+    headers_until: usize,
     /// Entries taken from the buckets since the width was last set, and the time of the last
     /// one then.
     calls: u64,
@@ -217,6 +221,8 @@ impl CalendarQueue {
             pending: Vec::with_capacity(PENDING),
             ahead: 0,
             prefetching: false,
+            storage_from: 0,
+            headers_until: 0,
             calls: 0,
             mark: f64::NAN,
         }
@@ -331,10 +337,9 @@ impl CalendarQueue {
             if self.pending.len() == PENDING {
                 self.file_pending();
             }
+            // Only the header now: reading it here would wait for it. Its storage is asked for
+            // a top later ([`Self::prefetch_storage`]).
             prefetch(&self.buckets[bucket]);
-            if let Some(last) = self.buckets[bucket].last() {
-                prefetch(last);
-            }
             self.place[owner] = (IN_PENDING, self.pending.len() as u32);
             self.pending.push((slot, day));
         } else {
@@ -346,6 +351,7 @@ impl CalendarQueue {
     /// Files the pending entries in their buckets.
     #[inline]
     fn file_pending(&mut self) {
+        (self.storage_from, self.headers_until) = (0, 0);
         for (slot, day) in self.pending.drain(..) {
             let bucket = (day & self.mask) as usize;
             self.place[slot.owner()] = (bucket as u32, self.buckets[bucket].len() as u32);
@@ -361,8 +367,48 @@ impl CalendarQueue {
         }
         if self.prefetching {
             self.prefetch_days();
+            self.prefetch_storage();
         }
         (self.front_len > 0).then(|| self.front_at(0).0)
+    }
+
+    /// Asks the memory for the storage of the buckets of the entries filed late since the top
+    /// before the last (their headers, asked for then, have come in since).
+    #[inline]
+    fn prefetch_storage(&mut self) {
+        for k in self.storage_from..self.headers_until.min(self.pending.len()) {
+            let bucket = &self.buckets[(self.pending[k].1 & self.mask) as usize];
+            if let Some(last) = bucket.last() {
+                prefetch(last);
+            }
+        }
+        (self.storage_from, self.headers_until) = (self.headers_until, self.pending.len());
+    }
+
+    /// Asks the memory for body `owner`'s place (where its entry is): step one of the three
+    /// that bring in what replacing its entry reads.
+    #[inline]
+    pub fn prefetch_place(&self, owner: usize) {
+        prefetch(&self.place[owner]);
+    }
+
+    /// Step two: reads the place (asked for before) and asks for its bucket's header.
+    #[inline]
+    pub fn prefetch_bucket_of(&self, owner: usize) {
+        let (bucket, _) = self.place[owner];
+        if (bucket as usize) < self.buckets.len() {
+            prefetch(&self.buckets[bucket as usize]);
+        }
+    }
+
+    /// Step three: reads the place and the bucket's header (asked for before) and asks for the
+    /// entry itself.
+    #[inline]
+    pub fn prefetch_entry_of(&self, owner: usize) {
+        let (bucket, index) = self.place[owner];
+        if let Some(entry) = self.buckets.get(bucket as usize).and_then(|b| b.get(index as usize)) {
+            prefetch(entry);
+        }
     }
 
     /// Asks the memory for the storage of the next day's bucket not asked for yet, up to
