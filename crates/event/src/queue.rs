@@ -151,6 +151,9 @@ pub(crate) struct CalendarQueue {
     width: f64,
     /// No entry in the buckets is on a day before this one.
     day: u64,
+    /// Entries in the buckets: a scan of empty buckets stops at once (it would walk a whole
+    /// year of days, `B` of them, at every refill while the few events left are all in front).
+    filed: usize,
     /// Each body's bucket and index there; [`IN_FRONT`] (found by its owner in the front),
     /// [`IN_PENDING`] (with its index in `pending`) or [`NO_EVENT`].
     place: Vec<(u32, u32)>,
@@ -214,6 +217,7 @@ impl CalendarQueue {
             mask: buckets as u64 - 1,
             width: 1.0,
             day: 0,
+            filed: 0,
             place: vec![(NO_EVENT, 0); n],
             front: [(Slot { time: f64::INFINITY, tie: 0 }, 0); FRONT],
             front_head: 0,
@@ -297,6 +301,7 @@ impl CalendarQueue {
                 if let Some(moved) = list.get(index as usize) {
                     self.place[moved.0.owner()].1 = index;
                 }
+                self.filed -= 1;
             }
         }
         self.place[owner].0 = NO_EVENT;
@@ -345,6 +350,7 @@ impl CalendarQueue {
         } else {
             self.place[owner] = (bucket as u32, self.buckets[bucket].len() as u32);
             self.buckets[bucket].push((slot, day));
+            self.filed += 1;
         }
     }
 
@@ -352,6 +358,7 @@ impl CalendarQueue {
     #[inline]
     fn file_pending(&mut self) {
         (self.storage_from, self.headers_until) = (0, 0);
+        self.filed += self.pending.len();
         for (slot, day) in self.pending.drain(..) {
             let bucket = (day & self.mask) as usize;
             self.place[slot.owner()] = (bucket as u32, self.buckets[bucket].len() as u32);
@@ -440,6 +447,7 @@ impl CalendarQueue {
             if let Some(moved) = list.get(k) {
                 self.place[moved.0.owner()].1 = k as u32;
             }
+            self.filed -= 1;
             self.place[entry.0.owner()] = (IN_FRONT, 0);
             *self.front_at_mut(self.front_len) = entry;
             self.front_len += 1;
@@ -449,6 +457,9 @@ impl CalendarQueue {
 
     /// The bucket and index of the buckets' earliest entry, if any.
     fn scan(&mut self) -> Option<(usize, usize)> {
+        if self.filed == 0 {
+            return None;
+        }
         let mut empty = 0u64;
         loop {
             let bucket = (self.day & self.mask) as usize;
