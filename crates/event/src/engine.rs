@@ -1741,6 +1741,16 @@ mod tests {
         out
     }
 
+    /// An elastic smooth gas of `start` in a periodic cube of side `side`, recording its
+    /// collisions.
+    fn recording_elastic_gas(start: &[Particle], side: f64) -> EventSimulation<WaltonOperator> {
+        let elastic = WaltonOperator::new(1.0, -1.0, 0.0).unwrap();
+        let domain = EventBox::periodic(Vec3::new(side, side, side));
+        let mut sim = EventSimulation::new(start, domain, vec![], Vec3::zeros(), elastic, 0.0).unwrap();
+        sim.record_collisions(true);
+        sim
+    }
+
     /// The first 60 collisions of 40 spheres in a periodic cube of side 7 (φ ≈ 0.06) match
     /// those of a reference written here without cells or lists: after each collision every
     /// pair is tried against all 27 periodic images of the separation, the earliest root of
@@ -1751,10 +1761,7 @@ mod tests {
     fn collisions_match_an_all_pairs_reference() {
         let side = 7.0;
         let start = random_gas(40, side, 3);
-        let elastic = WaltonOperator::new(1.0, -1.0, 0.0).unwrap();
-        let domain = EventBox::periodic(Vec3::new(side, side, side));
-        let mut sim = EventSimulation::new(&start, domain, vec![], Vec3::zeros(), elastic, 0.0).unwrap();
-        sim.record_collisions(true);
+        let mut sim = recording_elastic_gas(&start, side);
         let mut engine = Vec::new();
         // 60 collisions come within a few thousand events (crossings between them); an engine
         // that lost its contacts would cross cells for ever.
@@ -1817,11 +1824,7 @@ mod tests {
     #[test]
     fn a_pair_collision_is_recorded_at_the_contact_point() {
         let side = 7.0;
-        let start = random_gas(40, side, 5);
-        let elastic = WaltonOperator::new(1.0, -1.0, 0.0).unwrap();
-        let domain = EventBox::periodic(Vec3::new(side, side, side));
-        let mut sim = EventSimulation::new(&start, domain, vec![], Vec3::zeros(), elastic, 0.0).unwrap();
-        sim.record_collisions(true);
+        let mut sim = recording_elastic_gas(&random_gas(40, side, 5), side);
         let mut checked = 0;
         for _ in 0..100_000 {
             if checked >= 40 {
