@@ -28,6 +28,7 @@ use crate::flight::{
 };
 use crate::queue::{CalendarQueue, MAX_INDEX, Slot, prefetch};
 use crate::walls::{Flight, HardWall, Wall};
+use std::cell::Cell;
 
 /// The queue the engine uses: the calendar, which took 10–15 % fewer instructions and fewer
 /// cache misses than the indexed heap ([`crate::queue::EventQueue`]; both give the same events
@@ -44,12 +45,14 @@ pub mod resting;
 
 /// The number of bodies from which events prefetch for the next ones
 /// ([`EventSimulation::prefetch_ahead`]) and the queue files its entries late: about 300 bytes
-/// per body (record, links, cells, queue), so from 10 MB, past this machine's 1 MiB L2 and
-/// about a third of its shared L3. In the gas at φ = 0.05 (`dem bench`, BENCHMARKS.md,
-/// 2026-12-25 late morning) they lost 25 % at N = 12 800 and 18 % at 25 600 when the L3 was
-/// free (their instructions, where the misses they save are few and cheap), gained at 25 600
-/// when other tenants loaded it, and gained 39 % at 51 200 and 50 % at 102 400.
-const PREFETCH_BODIES: usize = 32768;
+/// per body (record, links, cells, queue), so from 5 MB, past this machine's 1 MiB L2. In the
+/// gas at φ = 0.05 (`dem bench`, BENCHMARKS.md) the first prefetching (four steps, each
+/// finding the cells again) lost 25 % at N = 12 800 and 18 % at 25 600 when the L3 was free;
+/// the present one costs 500 instructions per event where that cost 850, and with other
+/// tenants loading the L3 it gained 1.5x at 12 800 and 1.8x at 25 600 (2026-12-25,
+/// afternoon). Below the threshold its instructions cost more than the misses they save
+/// (+35 % at N = 1600, where everything is in L2).
+const PREFETCH_BODIES: usize = 16384;
 
 /// The smallest gap between two particles at the start, as a fraction of their contact
 /// distance ([`EventError::Touching`]).
@@ -333,6 +336,35 @@ struct PairContact {
     partner_counter: u32,
 }
 
+/// What [`EventSimulation::prefetch_ahead`] found of an event two ahead, for its last step one
+/// event later (cells, not plain values, so that the prefetching reads the system through a
+/// shared reference while it writes this).
+#[derive(Debug)]
+struct Lookahead {
+    /// The event's tie word (`u64::MAX`: none): the step is skipped for another event.
+    tie: Cell<u64>,
+    /// The occupied cells it will search, whose heads were asked for (flat indices): the
+    /// first `len` of at most 2 × 27.
+    cells: [Cell<u32>; 54],
+    len: Cell<usize>,
+}
+
+impl Lookahead {
+    fn new() -> Self {
+        Self { tie: Cell::new(u64::MAX), cells: std::array::from_fn(|_| Cell::new(0)), len: Cell::new(0) }
+    }
+
+    /// Keeps `cell` (the first 54 only: no event searches more).
+    #[inline(always)]
+    fn keep(&self, cell: usize) {
+        let len = self.len.get();
+        if let Some(slot) = self.cells.get(len) {
+            slot.set(cell as u32);
+            self.len.set(len + 1);
+        }
+    }
+}
+
 /// No body: the end of a cell's list.
 const NONE: u32 = u32::MAX;
 
@@ -448,6 +480,8 @@ pub struct EventSimulation<R, W = Wall> {
     /// ([`Self::prefetch_ahead`]): only where the bodies' records outgrow the caches (below
     /// [`PREFETCH_BODIES`] the hints cost more instructions than the misses they save).
     prefetching: bool,
+    /// The cells [`Self::prefetch_ahead`] found for the event two ahead.
+    lookahead: Lookahead,
     now: f64,
     collapse_time: f64,
     counts: EventCounts,
@@ -604,6 +638,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             contacts: vec![Vec::new(); n],
             queue: Queue::new(n),
             prefetching: n >= PREFETCH_BODIES,
+            lookahead: Lookahead::new(),
             now: 0.0,
             collapse_time,
             counts: EventCounts::default(),
@@ -742,104 +777,97 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         self.process(slot.owner(), slot.time, Kind::from_code(slot.kind()), slot.second() as usize)
     }
 
-    /// Asks the memory, without waiting, for what the next four events in the queue will
+    /// Asks the memory, without waiting, for what the next three events in the queue will
     /// read, one step further for each event closer: the owners of successive events are
     /// random in memory, and at N = 10^5 each event waited on a chain of misses (its owner's
     /// record, then the cells it enters, then the bodies in them), each about 150 ns on this
     /// machine. Each step reads only what the step before asked for, one event earlier:
-    /// 1. four events ahead: the owner's record, links and place in the queue;
-    /// 2. three ahead: a crossing's cells left and entered and the occupancy words of the
-    ///    cells it brings next to the body; a pair's partner's record, links and queue place
-    ///    (its entry is replaced after the collision);
-    /// 3. two ahead: the heads of those of the cells that are occupied; the partner's bucket;
-    /// 4. one ahead: the first body of each of a crossing's new cells, the owner's contact
-    ///    list, the partner's queue entry.
+    /// 1. three events ahead: the owner's record, links, contact list and place in the queue;
+    ///    a pair's partner's too (its entry is replaced after the collision);
+    /// 2. two ahead: the cells the event will search (a crossing's slab of new neighbour
+    ///    cells, a pair collision's 27 about each body), of which the occupied ones' heads
+    ///    are asked for and kept in [`Lookahead`]; the cells a crossing leaves and enters;
+    ///    the partner's bucket;
+    /// 3. one ahead: the first body of each cell kept, the owner's first contact, the
+    ///    partner's queue entry.
     ///
-    /// (Asking also for the 27 cells about both bodies of a pair collision, in two more steps,
-    /// gained nothing at φ = 0.05 and lost 15 % at φ = 0.3, N = 102 400; asking for a new
-    /// neighbour's counter and the entered cell's first body's links, nothing measurable.)
+    /// The cells are found once per event, in step 2 (finding them again in every step cost
+    /// 700 instructions per event, as much as the crossing itself).
     ///
     /// Only hints: an event that turns out stale or is overtaken by a new one costs a few
     /// wasted loads, and the results never depend on them.
     fn prefetch_ahead(&self) {
-        let upcoming = |k: usize| self.queue.upcoming(k).map(|e| (e.owner(), Kind::from_code(e.kind()), e.second()));
-        if let Some((o, kind, _)) = upcoming(4) {
-            prefetch(&self.bodies[o]);
-            prefetch(&self.bodies[o].axis_crossing);
-            prefetch(&self.links[o]);
-            self.queue.prefetch_place(o);
-            if kind == Kind::Pair {
-                // A collision reads the third line too (spin, mass).
-                prefetch(&self.bodies[o].mass);
+        let upcoming = |k: usize| self.queue.upcoming(k).copied();
+        let look = &self.lookahead;
+        if let Some(next) = upcoming(1) {
+            let o = next.owner();
+            if let Some(first) = self.contacts[o].first() {
+                prefetch(first);
+            }
+            if next.tie == look.tie.get() {
+                for cell in &look.cells[..look.len.get()] {
+                    let head = self.cell_head[cell.get() as usize];
+                    if head != NONE {
+                        prefetch(&self.bodies[head as usize]);
+                        prefetch(&self.links[head as usize]);
+                    }
+                }
+            }
+            if Kind::from_code(next.kind()) == Kind::Pair {
+                self.queue.prefetch_entry_of(next.second() as usize);
             }
         }
-        if let Some((o, kind, second)) = upcoming(3) {
-            prefetch(&self.contacts[o]);
-            match kind {
+        look.tie.set(u64::MAX);
+        look.len.set(0);
+        if let Some(event) = upcoming(2) {
+            let (o, second) = (event.owner(), event.second());
+            let keep = |cell: usize| {
+                prefetch(&self.cell_head[cell]);
+                look.keep(cell);
+            };
+            match Kind::from_code(event.kind()) {
                 Kind::Cell => {
-                    let old = self.bodies[o].cell as usize;
-                    prefetch(&self.cell_head[old]);
-                    prefetch(&self.occupied[old / 64]);
+                    prefetch(&self.cell_head[self.bodies[o].cell as usize]);
                     if let Some(new) = self.entered_cell(o, second) {
-                        let new_flat = self.flat(new) as usize;
-                        prefetch(&self.cell_head[new_flat]);
-                        prefetch(&self.occupied[new_flat / 64]);
+                        prefetch(&self.cell_head[self.flat(new) as usize]);
                         let (axis, up) = ((second / 2) as usize, second % 2 == 1);
                         self.for_each_new_cell(self.bodies[o].cell_xyz, new, axis, up, |cell| {
-                            prefetch(&self.occupied[cell / 64]);
+                            if self.is_occupied(cell) {
+                                keep(cell);
+                            }
                         });
                     }
                 }
                 Kind::Pair => {
                     let j = second as usize;
-                    prefetch(&self.bodies[j]);
-                    prefetch(&self.bodies[j].axis_crossing);
-                    prefetch(&self.bodies[j].mass);
-                    prefetch(&self.links[j]);
-                    prefetch(&self.contacts[j]);
-                    // The partner's queue entry is replaced after the collision.
-                    self.queue.prefetch_place(j);
+                    self.queue.prefetch_bucket_of(j);
+                    self.for_each_occupied_neighbour_cell(self.bodies[o].cell_xyz, keep);
+                    self.for_each_occupied_neighbour_cell(self.bodies[j].cell_xyz, keep);
                 }
                 Kind::Wall | Kind::Recheck => {}
             }
+            look.tie.set(event.tie);
         }
-        if let Some((o, kind, second)) = upcoming(2) {
-            match kind {
-                Kind::Cell => self.for_each_entered_cell(o, second, |cell| prefetch(&self.cell_head[cell])),
-                Kind::Pair => self.queue.prefetch_bucket_of(second as usize),
-                Kind::Wall | Kind::Recheck => {}
-            }
-        }
-        if let Some((o, kind, second)) = upcoming(1) {
-            if let Some(first) = self.contacts[o].first() {
-                prefetch(first);
-            }
+        if let Some(event) = upcoming(3) {
+            let o = event.owner();
+            let kind = Kind::from_code(event.kind());
+            prefetch(&self.bodies[o]);
+            prefetch(&self.bodies[o].axis_crossing);
+            prefetch(&self.links[o]);
+            prefetch(&self.contacts[o]);
+            self.queue.prefetch_place(o);
             if kind == Kind::Pair {
-                self.queue.prefetch_entry_of(second as usize);
-            }
-            if kind == Kind::Cell {
-                self.for_each_entered_cell(o, second, |cell| {
-                    let head = self.cell_head[cell];
-                    if head != NONE {
-                        prefetch(&self.bodies[head as usize]);
-                        prefetch(&self.links[head as usize]);
-                    }
-                });
+                // A collision reads the third line too (spin, mass), and the partner's.
+                prefetch(&self.bodies[o].mass);
+                let j = event.second() as usize;
+                prefetch(&self.bodies[j]);
+                prefetch(&self.bodies[j].axis_crossing);
+                prefetch(&self.bodies[j].mass);
+                prefetch(&self.links[j]);
+                prefetch(&self.contacts[j]);
+                self.queue.prefetch_place(j);
             }
         }
-    }
-
-    /// Calls `f` with the occupied cells that body `i`'s crossing of `face` (`axis·2 + up`)
-    /// brings next to it ([`Self::for_each_new_cell`]), for [`Self::prefetch_ahead`].
-    #[inline]
-    fn for_each_entered_cell(&self, i: usize, face: u32, mut f: impl FnMut(usize)) {
-        let Some(new) = self.entered_cell(i, face) else { return };
-        let (axis, up) = ((face / 2) as usize, face % 2 == 1);
-        self.for_each_new_cell(self.bodies[i].cell_xyz, new, axis, up, |cell| {
-            if self.is_occupied(cell) {
-                f(cell);
-            }
-        });
     }
 
     /// The cell body `i` enters through `face` (`axis·2 + up`) of its cell, as [`Self::cross`]
@@ -854,8 +882,21 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         let mut new = old;
         let n = self.cells_per_axis[axis];
         new[axis] = match (up, self.domain.periodic[axis]) {
-            (true, true) => (old[axis] + 1) % n,
-            (false, true) => (old[axis] + n - 1) % n,
+            // (Compares, not remainders: an integer division costs tens of cycles.)
+            (true, true) => {
+                if old[axis] + 1 == n {
+                    0
+                } else {
+                    old[axis] + 1
+                }
+            }
+            (false, true) => {
+                if old[axis] == 0 {
+                    n - 1
+                } else {
+                    old[axis] - 1
+                }
+            }
             (true, false) => (old[axis] + 1).min(n - 1),
             (false, false) => old[axis].saturating_sub(1),
         };
@@ -1060,6 +1101,46 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         }
     }
 
+    /// Calls `f` with each occupied cell of the 27 about `centre`, in the order of
+    /// [`Self::for_each_neighbour_cell`]: a row of three cells in a row of the grid is read as
+    /// three bits of [`Self::occupied`] at once (at φ = 0.05 nine of ten cells are empty).
+    #[inline]
+    fn for_each_occupied_neighbour_cell(&self, centre: [u32; 3], mut f: impl FnMut(usize)) {
+        let (xs, nx) = self.axis_cells(0, centre[0]);
+        let (ys, ny) = self.axis_cells(1, centre[1]);
+        let (zs, nz) = self.axis_cells(2, centre[2]);
+        let [sx, sy, _] = self.cells_per_axis;
+        // The three x cells in ascending order, as in the grid (not across a periodic face).
+        let straight = nx == 3 && xs[0] + 2 == xs[2];
+        for &z in &zs[..nz] {
+            let layer = z * sy;
+            for &y in &ys[..ny] {
+                let row = ((layer + y) * sx) as usize;
+                // Bit k: whether cell `row + xs[k]` is occupied.
+                let mut bits = if straight {
+                    self.occupancy_bits(row + xs[0] as usize)
+                } else {
+                    (0..nx).fold(0, |bits, k| bits | (self.is_occupied(row + xs[k] as usize) as u64) << k)
+                };
+                // One call of `f` in the loop, so that it is inlined once.
+                while bits != 0 {
+                    f(row + xs[bits.trailing_zeros() as usize] as usize);
+                    bits &= bits - 1;
+                }
+            }
+        }
+    }
+
+    /// The occupancy bits of cells `first`, `first + 1` and `first + 2` (the last two need
+    /// not be in the same word of [`Self::occupied`]; `first + 2` is a cell of the grid).
+    #[inline(always)]
+    fn occupancy_bits(&self, first: usize) -> u64 {
+        let (word, bit) = (first / 64, first % 64);
+        let low = self.occupied[word] >> bit;
+        let bits = if bit > 61 { low | (self.occupied[word + 1] << (64 - bit)) } else { low };
+        bits & 0b111
+    }
+
     /// Calls `f` with each cell that is among the 27 about `new` but not among those about
     /// `old`, where `new` is `old`'s neighbour along `axis` (`up`: above it): the slab of 9
     /// (fewer at the ends of a non-periodic axis) one further along `axis`, none where it
@@ -1078,7 +1159,8 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             };
             // Already adjacent to the old cell: a periodic axis of three cells.
             let o = old[axis];
-            let adjacent = far == o || far == (o + 1) % n || far == (o + n - 1) % n;
+            let adjacent =
+                far == o || far == if o + 1 == n { 0 } else { o + 1 } || far == if o == 0 { n - 1 } else { o - 1 };
             if adjacent {
                 return;
             }
@@ -1121,7 +1203,9 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             let mut found = std::mem::take(&mut self.contacts[i]);
             found.clear();
             let me = self.state_at(i, self.now);
-            self.for_each_neighbour_cell(self.bodies[i].cell_xyz, |cell| self.search_cell(i, &me, cell, &mut found));
+            self.for_each_occupied_neighbour_cell(self.bodies[i].cell_xyz, |cell| {
+                self.search_cell(i, &me, cell, &mut found)
+            });
             self.contacts[i] = found;
         }
         self.schedule(i);
@@ -1131,9 +1215,6 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     /// of `cell` (`i` excepted) to `found`.
     #[inline(always)]
     fn search_cell(&self, i: usize, me: &(Vec3, Vec3), cell: usize, found: &mut Vec<PairContact>) {
-        if !self.is_occupied(cell) {
-            return;
-        }
         let mut j = self.cell_head[cell];
         let now = self.now;
         let (pi, vi) = me;
@@ -1530,7 +1611,11 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         } else {
             let mut found = std::mem::take(&mut self.contacts[i]);
             let me = self.state_at(i, self.now);
-            self.for_each_new_cell(old, new, axis, up, |cell| self.search_cell(i, &me, cell, &mut found));
+            self.for_each_new_cell(old, new, axis, up, |cell| {
+                if self.is_occupied(cell) {
+                    self.search_cell(i, &me, cell, &mut found)
+                }
+            });
             self.contacts[i] = found;
         }
         self.schedule(i);
@@ -1751,6 +1836,38 @@ mod tests {
         sim
     }
 
+    /// The occupied cells of the 27 about any cell, read three bits at a time, are those a
+    /// cell-by-cell walk finds occupied, in the same order: in a periodic box of 67 cells a
+    /// side (rows straddle the 64-bit words; x wraps at both ends) and in a box closed along
+    /// z (fewer cells at its ends), with occupancy from a gas of a few thousand spheres.
+    #[test]
+    fn occupied_neighbour_cells_are_those_of_a_cell_by_cell_walk() {
+        let side = 67.0;
+        let start = random_gas(6000, side, 11);
+        let elastic = WaltonOperator::new(1.0, -1.0, 0.0).unwrap();
+        let periodic = EventBox::periodic(Vec3::new(side, side, side));
+        let closed = EventBox::bed(side, side, 0.0, side);
+        for domain in [periodic, closed] {
+            let sim = EventSimulation::new(&start, domain, vec![], Vec3::zeros(), elastic, 0.0).unwrap();
+            assert_eq!(sim.cells_per_axis, [67, 67, 67]);
+            let mut rng = Rng::seed_from(5);
+            let mut checked = 0;
+            for _ in 0..20_000 {
+                let centre = [0, 1, 2].map(|_| (rng.uniform() * 67.0) as u32 % 67);
+                let (mut fast, mut slow) = (Vec::new(), Vec::new());
+                sim.for_each_occupied_neighbour_cell(centre, |cell| fast.push(cell));
+                sim.for_each_neighbour_cell(centre, |cell| {
+                    if sim.is_occupied(cell) {
+                        slow.push(cell);
+                    }
+                });
+                assert_eq!(fast, slow, "about cell {centre:?}");
+                checked += slow.len();
+            }
+            assert!(checked > 8000, "only {checked} occupied cells met");
+        }
+    }
+
     /// The first 60 collisions of 40 spheres in a periodic cube of side 7 (φ ≈ 0.06) match
     /// those of a reference written here without cells or lists: after each collision every
     /// pair is tried against all 27 periodic images of the separation, the earliest root of
@@ -1848,8 +1965,6 @@ mod tests {
         assert!(checked >= 40, "only {checked} collisions");
     }
 
-    /// Two engines from the same start run the same events: after 20000 events of a gas their
-    /// states are equal bit for bit, and so are their counts.
     /// The prefetching of large systems (its hints, and the queue's entries filed late) changes
     /// nothing of the run: the same gas with it on and off is in the same state, bit for bit,
     /// after 300 000 events (fails if a late-filed entry were lost or reordered).
@@ -1870,6 +1985,8 @@ mod tests {
         assert!(run(true) == run(false), "the runs with and without prefetching differ");
     }
 
+    /// Two engines from the same start run the same events: after 20000 events of a gas their
+    /// states are equal bit for bit, and so are their counts.
     #[test]
     fn a_run_is_deterministic() {
         let run = || {

@@ -144,7 +144,7 @@ impl EventQueue {
 #[derive(Clone, Debug)]
 pub(crate) struct CalendarQueue {
     /// Each bucket's entries: a slot and its day.
-    buckets: Vec<Vec<(Slot, u64)>>,
+    buckets: Vec<Bucket>,
     /// `B − 1` (`B` a power of two).
     mask: u64,
     /// Day width (time).
@@ -178,6 +178,26 @@ pub(crate) struct CalendarQueue {
     mark: f64,
 }
 
+/// A bucket's entries (a slot and its day), its list's header aligned to 32 bytes so that it
+/// never straddles two cache lines (24-byte headers did for a third of the buckets: a
+/// prefetch of a header brought only part of it).
+#[derive(Clone, Debug, Default)]
+#[repr(align(32))]
+struct Bucket(Vec<(Slot, u64)>);
+
+impl std::ops::Deref for Bucket {
+    type Target = Vec<(Slot, u64)>;
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Bucket {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.0
+    }
+}
+
 /// Mean entries per day the width aims at.
 const PER_DAY: f64 = 2.0;
 
@@ -190,6 +210,8 @@ const FRONT_LOW: usize = 5;
 const PENDING: usize = 32;
 /// How many days past the current one the buckets are prefetched.
 const AHEAD_DAYS: u64 = 8;
+/// How many days after a bucket's storage the places of its entries' owners are asked for.
+const PLACES_DAYS: u64 = 4;
 
 /// Places of a body's entry other than a bucket.
 const NO_EVENT: u32 = u32::MAX;
@@ -213,7 +235,7 @@ impl CalendarQueue {
         assert!(n <= MAX_INDEX as usize + 1, "at most 2^31 bodies");
         let buckets = n.next_power_of_two().max(16);
         Self {
-            buckets: vec![Vec::new(); buckets],
+            buckets: vec![Bucket::default(); buckets],
             mask: buckets as u64 - 1,
             width: 1.0,
             day: 0,
@@ -419,13 +441,23 @@ impl CalendarQueue {
     }
 
     /// Asks the memory for the storage of the next day's bucket not asked for yet, up to
-    /// [`AHEAD_DAYS`] days past the current one: the buckets the next refills scan.
+    /// [`AHEAD_DAYS`] days past the current one (the buckets the next refills scan), and for
+    /// the places of the owners of the entries of the day [`PLACES_DAYS`] before it.
     #[inline]
     fn prefetch_days(&mut self) {
         if self.ahead <= self.day {
             self.ahead = self.day + 1;
         }
         if self.ahead <= self.day + AHEAD_DAYS {
+            if self.ahead >= self.day + PLACES_DAYS {
+                // The bucket of a day asked for a few tops ago: the places of its entries'
+                // owners, which the refill that takes them writes (the entry's, and the one
+                // its removal moves). A write that misses holds up the writes after it.
+                let bucket = &self.buckets[((self.ahead - PLACES_DAYS) & self.mask) as usize];
+                for (slot, _) in bucket.iter().take(4) {
+                    prefetch(&self.place[slot.owner()]);
+                }
+            }
             if let Some(first) = self.buckets[(self.ahead & self.mask) as usize].first() {
                 prefetch(first);
             }
@@ -476,7 +508,7 @@ impl CalendarQueue {
             empty += 1;
             if empty > self.mask {
                 // A whole year of empty days: jump to the earliest day directly.
-                self.day = self.buckets.iter().flatten().map(|(_, d)| *d).min()?;
+                self.day = self.buckets.iter().flat_map(|b| b.iter()).map(|(_, d)| *d).min()?;
                 empty = 0;
             } else {
                 self.day += 1;
