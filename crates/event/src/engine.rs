@@ -28,7 +28,6 @@ use crate::flight::{
 };
 use crate::queue::{CalendarQueue, MAX_INDEX, Slot, prefetch};
 use crate::walls::{Flight, HardWall, Wall};
-use std::cell::Cell;
 
 /// The queue the engine uses: the calendar, which took 10–15 % fewer instructions and fewer
 /// cache misses than the indexed heap ([`crate::queue::EventQueue`]; both give the same events
@@ -337,30 +336,26 @@ struct PairContact {
 }
 
 /// What [`EventSimulation::prefetch_ahead`] found of an event two ahead, for its last step one
-/// event later (cells, not plain values, so that the prefetching reads the system through a
-/// shared reference while it writes this).
-#[derive(Debug)]
+/// event later.
+#[derive(Clone, Debug)]
 struct Lookahead {
     /// The event's tie word (`u64::MAX`: none): the step is skipped for another event.
-    tie: Cell<u64>,
+    tie: u64,
     /// The occupied cells it will search, whose heads were asked for (flat indices): the
     /// first `len` of at most 2 × 27.
-    cells: [Cell<u32>; 54],
-    len: Cell<usize>,
+    cells: [u32; 54],
+    len: usize,
 }
 
 impl Lookahead {
-    fn new() -> Self {
-        Self { tie: Cell::new(u64::MAX), cells: std::array::from_fn(|_| Cell::new(0)), len: Cell::new(0) }
-    }
+    const NONE: Lookahead = Lookahead { tie: u64::MAX, cells: [0; 54], len: 0 };
 
     /// Keeps `cell` (the first 54 only: no event searches more).
     #[inline(always)]
-    fn keep(&self, cell: usize) {
-        let len = self.len.get();
-        if let Some(slot) = self.cells.get(len) {
-            slot.set(cell as u32);
-            self.len.set(len + 1);
+    fn keep(&mut self, cell: usize) {
+        if let Some(slot) = self.cells.get_mut(self.len) {
+            *slot = cell as u32;
+            self.len += 1;
         }
     }
 }
@@ -481,7 +476,9 @@ pub struct EventSimulation<R, W = Wall> {
     /// [`PREFETCH_BODIES`] the hints cost more instructions than the misses they save).
     prefetching: bool,
     /// The cells [`Self::prefetch_ahead`] found for the event two ahead.
-    lookahead: Lookahead,
+    /// The cells [`Self::prefetch_ahead`] found for the event two ahead, boxed so that it can
+    /// be taken out (a pointer's move, not a copy of its 232 bytes) while the rest is read.
+    lookahead: Option<Box<Lookahead>>,
     now: f64,
     collapse_time: f64,
     counts: EventCounts,
@@ -638,7 +635,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
             contacts: vec![Vec::new(); n],
             queue: Queue::new(n),
             prefetching: n >= PREFETCH_BODIES,
-            lookahead: Lookahead::new(),
+            lookahead: Some(Box::new(Lookahead::NONE)),
             now: 0.0,
             collapse_time,
             counts: EventCounts::default(),
@@ -796,17 +793,24 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     ///
     /// Only hints: an event that turns out stale or is overtaken by a new one costs a few
     /// wasted loads, and the results never depend on them.
-    fn prefetch_ahead(&self) {
+    fn prefetch_ahead(&mut self) {
+        let Some(mut look) = self.lookahead.take() else { return };
+        self.prefetch_with(&mut look);
+        self.lookahead = Some(look);
+    }
+
+    /// [`Self::prefetch_ahead`]'s work, with its [`Lookahead`] taken out.
+    #[inline(always)]
+    fn prefetch_with(&self, look: &mut Lookahead) {
         let upcoming = |k: usize| self.queue.upcoming(k).copied();
-        let look = &self.lookahead;
         if let Some(next) = upcoming(1) {
             let o = next.owner();
             if let Some(first) = self.contacts[o].first() {
                 prefetch(first);
             }
-            if next.tie == look.tie.get() {
-                for cell in &look.cells[..look.len.get()] {
-                    let head = self.cell_head[cell.get() as usize];
+            if next.tie == look.tie {
+                for &cell in &look.cells[..look.len] {
+                    let head = self.cell_head[cell as usize];
                     if head != NONE {
                         prefetch(&self.bodies[head as usize]);
                         prefetch(&self.links[head as usize]);
@@ -817,11 +821,10 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                 self.queue.prefetch_entry_of(next.second() as usize);
             }
         }
-        look.tie.set(u64::MAX);
-        look.len.set(0);
+        (look.tie, look.len) = (u64::MAX, 0);
         if let Some(event) = upcoming(2) {
             let (o, second) = (event.owner(), event.second());
-            let keep = |cell: usize| {
+            let mut keep = |cell: usize| {
                 prefetch(&self.cell_head[cell]);
                 look.keep(cell);
             };
@@ -841,12 +844,12 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
                 Kind::Pair => {
                     let j = second as usize;
                     self.queue.prefetch_bucket_of(j);
-                    self.for_each_occupied_neighbour_cell(self.bodies[o].cell_xyz, keep);
-                    self.for_each_occupied_neighbour_cell(self.bodies[j].cell_xyz, keep);
+                    self.for_each_occupied_neighbour_cell(self.bodies[o].cell_xyz, &mut keep);
+                    self.for_each_occupied_neighbour_cell(self.bodies[j].cell_xyz, &mut keep);
                 }
                 Kind::Wall | Kind::Recheck => {}
             }
-            look.tie.set(event.tie);
+            look.tie = event.tie;
         }
         if let Some(event) = upcoming(3) {
             let o = event.owner();
@@ -1834,6 +1837,16 @@ mod tests {
         let mut sim = EventSimulation::new(start, domain, vec![], Vec3::zeros(), elastic, 0.0).unwrap();
         sim.record_collisions(true);
         sim
+    }
+
+    /// An engine can be moved to another thread and shared between threads (a study runs one
+    /// per job; a reader may share one): nothing in it (the prefetching's scratch included) is
+    /// a cell. Checked when the tests compile.
+    #[test]
+    fn an_engine_is_send_and_sync() {
+        fn check<T: Send + Sync>() {}
+        check::<EventSimulation<WaltonOperator>>();
+        check::<EventSimulation<WaltonOperator, Wall>>();
     }
 
     /// The occupied cells of the 27 about any cell, read three bits at a time, are those a
