@@ -475,7 +475,6 @@ pub struct EventSimulation<R, W = Wall> {
     /// ([`Self::prefetch_ahead`]): only where the bodies' records outgrow the caches (below
     /// [`PREFETCH_BODIES`] the hints cost more instructions than the misses they save).
     prefetching: bool,
-    /// The cells [`Self::prefetch_ahead`] found for the event two ahead.
     /// The cells [`Self::prefetch_ahead`] found for the event two ahead, boxed so that it can
     /// be taken out (a pointer's move, not a copy of its 232 bytes) while the rest is read.
     lookahead: Option<Box<Lookahead>>,
@@ -1851,8 +1850,9 @@ mod tests {
 
     /// The occupied cells of the 27 about any cell, read three bits at a time, are those a
     /// cell-by-cell walk finds occupied, in the same order: in a periodic box of 67 cells a
-    /// side (rows straddle the 64-bit words; x wraps at both ends) and in a box closed along
-    /// z (fewer cells at its ends), with occupancy from a gas of a few thousand spheres.
+    /// side (rows straddle the 64-bit words; x wraps at both ends), in a box closed along z
+    /// (fewer cells at its ends) and in one closed along x and z (rows of two cells at the x
+    /// ends), with occupancy from a gas of a few thousand spheres.
     #[test]
     fn occupied_neighbour_cells_are_those_of_a_cell_by_cell_walk() {
         let side = 67.0;
@@ -1860,7 +1860,8 @@ mod tests {
         let elastic = WaltonOperator::new(1.0, -1.0, 0.0).unwrap();
         let periodic = EventBox::periodic(Vec3::new(side, side, side));
         let closed = EventBox::bed(side, side, 0.0, side);
-        for domain in [periodic, closed] {
+        let closed_x = EventBox { periodic: [false, true, false], ..closed };
+        for domain in [periodic, closed, closed_x] {
             let sim = EventSimulation::new(&start, domain, vec![], Vec3::zeros(), elastic, 0.0).unwrap();
             assert_eq!(sim.cells_per_axis, [67, 67, 67]);
             let mut rng = Rng::seed_from(5);
