@@ -1084,9 +1084,11 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         (out, m)
     }
 
-    /// Calls `f` with each distinct cell of the 27 about `centre`.
-    #[inline]
-    fn for_each_neighbour_cell(&self, centre: [u32; 3], mut f: impl FnMut(usize)) {
+    /// Calls `f` with each distinct row of the 27 cells about `centre`: the flat index of the
+    /// row's cell at x = 0 and the x indices of its cells (three, fewer at the ends of a
+    /// non-periodic axis), rows in z then y order.
+    #[inline(always)]
+    fn for_each_neighbour_row(&self, centre: [u32; 3], mut f: impl FnMut(usize, &[u32])) {
         let (xs, nx) = self.axis_cells(0, centre[0]);
         let (ys, ny) = self.axis_cells(1, centre[1]);
         let (zs, nz) = self.axis_cells(2, centre[2]);
@@ -1095,12 +1097,19 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         for &z in &zs[..nz] {
             let layer = z * sy;
             for &y in &ys[..ny] {
-                let row = (layer + y) * sx;
-                for &x in &xs[..nx] {
-                    f((row + x) as usize);
-                }
+                f(((layer + y) * sx) as usize, &xs[..nx]);
             }
         }
+    }
+
+    /// Calls `f` with each distinct cell of the 27 about `centre`.
+    #[inline]
+    fn for_each_neighbour_cell(&self, centre: [u32; 3], mut f: impl FnMut(usize)) {
+        self.for_each_neighbour_row(centre, |row, xs| {
+            for &x in xs {
+                f(row + x as usize);
+            }
+        });
     }
 
     /// Calls `f` with each occupied cell of the 27 about `centre`, in the order of
@@ -1108,29 +1117,20 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
     /// three bits of [`Self::occupied`] at once (at φ = 0.05 nine of ten cells are empty).
     #[inline]
     fn for_each_occupied_neighbour_cell(&self, centre: [u32; 3], mut f: impl FnMut(usize)) {
-        let (xs, nx) = self.axis_cells(0, centre[0]);
-        let (ys, ny) = self.axis_cells(1, centre[1]);
-        let (zs, nz) = self.axis_cells(2, centre[2]);
-        let [sx, sy, _] = self.cells_per_axis;
-        // The three x cells in ascending order, as in the grid (not across a periodic face).
-        let straight = nx == 3 && xs[0] + 2 == xs[2];
-        for &z in &zs[..nz] {
-            let layer = z * sy;
-            for &y in &ys[..ny] {
-                let row = ((layer + y) * sx) as usize;
-                // Bit k: whether cell `row + xs[k]` is occupied.
-                let mut bits = if straight {
-                    self.occupancy_bits(row + xs[0] as usize)
-                } else {
-                    (0..nx).fold(0, |bits, k| bits | (self.is_occupied(row + xs[k] as usize) as u64) << k)
-                };
-                // One call of `f` in the loop, so that it is inlined once.
-                while bits != 0 {
-                    f(row + xs[bits.trailing_zeros() as usize] as usize);
-                    bits &= bits - 1;
-                }
+        self.for_each_neighbour_row(centre, |row, xs| {
+            // Bit k: whether cell `row + xs[k]` is occupied; three x cells in ascending order
+            // (not across a periodic face) are three bits of one or two words.
+            let mut bits = if xs.len() == 3 && xs[0] + 2 == xs[2] {
+                self.occupancy_bits(row + xs[0] as usize)
+            } else {
+                xs.iter().enumerate().fold(0, |bits, (k, &x)| bits | (self.is_occupied(row + x as usize) as u64) << k)
+            };
+            // One call of `f` in the loop, so that it is inlined once.
+            while bits != 0 {
+                f(row + xs[bits.trailing_zeros() as usize] as usize);
+                bits &= bits - 1;
             }
-        }
+        });
     }
 
     /// The occupancy bits of cells `first`, `first + 1` and `first + 2` (the last two need
