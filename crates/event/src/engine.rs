@@ -649,6 +649,7 @@ impl<R: CollisionOperator, W: HardWall> EventSimulation<R, W> {
         }
         sim.set_up_resting();
         sim.queue.set_prefetching(sim.prefetching);
+        sim.queue.split_far_blocks(sim.prefetching);
         Ok(sim)
     }
 
@@ -1979,9 +1980,10 @@ mod tests {
         assert!(checked >= 40, "only {checked} collisions");
     }
 
-    /// The prefetching of large systems (its hints, and the queue's entries filed late) changes
-    /// nothing of the run: the same gas with it on and off is in the same state, bit for bit,
-    /// after 300 000 events (fails if a late-filed entry were lost or reordered).
+    /// The prefetching of large systems (its hints, the queue's entries filed late, its far
+    /// buckets) changes nothing of the run: the same gas with it on and off is in the same
+    /// state, bit for bit, after 300 000 events (fails if a late-filed entry were lost or
+    /// reordered).
     #[test]
     fn prefetching_changes_nothing() {
         let n = PREFETCH_BODIES + 1000;
@@ -1993,6 +1995,7 @@ mod tests {
             assert!(sim.prefetching, "a system of {n} bodies prefetches");
             sim.prefetching = prefetching;
             sim.queue.set_prefetching(prefetching);
+            sim.queue.split_far_blocks(prefetching);
             assert_eq!(sim.run_events(300_000), 300_000);
             sim.state()
         };

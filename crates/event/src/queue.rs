@@ -141,17 +141,38 @@ impl EventQueue {
 /// ([`CalendarQueue::set_prefetching`]) an entry bound for a bucket waits a few events in a
 /// short list before it is filed, its bucket asked for meanwhile: filing at once waited on two
 /// misses in a row (the bucket's header, then its storage) at N = 10^5.
+///
+/// Where a year is longer than two blocks of [`BLOCK_SHIFT`] days, only the days of the current
+/// block and the next have buckets of their own; an entry for a later block is appended to its
+/// block's far bucket, and a block's far bucket is dealt out to the days' buckets when the
+/// current day enters the block before it. Each body's next event is about `N` events away, so
+/// at large `N` most entries are filed far: an append to one of a few lists instead of a push
+/// to a bucket at random among `N`, and a queue of `N` entries whose bucket lists take a few
+/// cache-sized arrays instead of `N` small allocations.
 #[derive(Clone, Debug)]
 pub(crate) struct CalendarQueue {
-    /// Each bucket's entries: a slot and its day.
+    /// Each bucket's entries: a slot and its day. The first `near` are the days' buckets; the
+    /// rest, where the year is longer than two blocks, the far blocks' ([`BLOCK_SHIFT`]).
     buckets: Vec<Bucket>,
-    /// `B − 1` (`B` a power of two).
+    /// `B − 1` (`B` a power of two: days in a year).
     mask: u64,
+    /// Day buckets, a power of two: `B`, or two blocks where the year is longer.
+    near: usize,
+    /// `near − 1`: day `d`'s bucket is `d & near_mask`.
+    near_mask: u64,
+    /// Far buckets less one (a power of two less one; unused without far buckets): block `b`'s
+    /// far bucket is `near + (b & far_mask)`.
+    far_mask: u64,
+    /// Entries in the far buckets: each on a day of a block at least two after the current
+    /// day's.
+    far_filed: usize,
+    /// Days per block, `2^block_shift` ([`BLOCK_SHIFT`]; smaller in tests).
+    block_shift: u32,
     /// Day width (time).
     width: f64,
     /// No entry in the buckets is on a day before this one.
     day: u64,
-    /// Entries in the buckets: a scan of empty buckets stops at once (it would walk a whole
+    /// Entries in the day buckets: a scan of empty buckets stops at once (it would walk a whole
     /// year of days, `B` of them, at every refill while the few events left are all in front).
     filed: usize,
     /// Each body's bucket and index there; [`IN_FRONT`] (found by its owner in the front),
@@ -212,6 +233,14 @@ const PENDING: usize = 32;
 const AHEAD_DAYS: u64 = 8;
 /// How many days after a bucket's storage the places of its entries' owners are asked for.
 const PLACES_DAYS: u64 = 4;
+/// Days in a block, `2^BLOCK_SHIFT`: the two blocks that have day buckets make a ring of
+/// 2048 buckets (with about `PER_DAY` entries each; 64 KiB of headers). In the gas at
+/// N = 102 400, φ = 0.05 blocks of 1024 days ran 8 % faster than one bucket per day of the
+/// year, blocks of 4096 days 6 % (BENCHMARKS.md, 2026-12-25 evening). Up to N = 2048 the
+/// year (the next power of two of N days) is two blocks or less: no far buckets.
+const BLOCK_SHIFT: u32 = 10;
+/// The block shift of a queue without far buckets: no day is past its first block.
+const NO_BLOCKS: u32 = 63;
 
 /// Places of a body's entry other than a bucket.
 const NO_EVENT: u32 = u32::MAX;
@@ -229,14 +258,20 @@ pub(crate) fn prefetch<T>(value: &T) {
 }
 
 impl CalendarQueue {
-    /// A queue of `n` bodies, none with an event.
+    /// A queue of `n` bodies, none with an event: a bucket for every day of the year, no far
+    /// buckets ([`CalendarQueue::split_far_blocks`]).
     pub fn new(n: usize) -> Self {
         // Bucket indices stay below the place markers.
         assert!(n <= MAX_INDEX as usize + 1, "at most 2^31 bodies");
-        let buckets = n.next_power_of_two().max(16);
+        let year = n.next_power_of_two().max(16);
         Self {
-            buckets: vec![Bucket::default(); buckets],
-            mask: buckets as u64 - 1,
+            buckets: vec![Bucket::default(); year],
+            mask: year as u64 - 1,
+            near: year,
+            near_mask: year as u64 - 1,
+            far_mask: 0,
+            far_filed: 0,
+            block_shift: NO_BLOCKS,
             width: 1.0,
             day: 0,
             filed: 0,
@@ -254,6 +289,18 @@ impl CalendarQueue {
         }
     }
 
+    /// The bucket an entry on `day` is filed in: its day's, or its block's far bucket if the
+    /// block is two or more after the current day's.
+    #[inline(always)]
+    fn bucket_of_day(&self, day: u64) -> usize {
+        let block = day >> self.block_shift;
+        if self.buckets.len() > self.near && block > (self.day >> self.block_shift) + 1 {
+            self.near + (block & self.far_mask) as usize
+        } else {
+            (day & self.near_mask) as usize
+        }
+    }
+
     #[inline]
     fn day_of(&self, time: f64) -> u64 {
         // Monotone in time (a saturating cast of a monotone quotient): a later day holds only
@@ -266,6 +313,40 @@ impl CalendarQueue {
     pub fn set_prefetching(&mut self, on: bool) {
         self.file_pending();
         self.prefetching = on;
+    }
+
+    /// Gives only the current block of [`BLOCK_SHIFT`] days and the next their days' buckets,
+    /// later blocks far buckets (`on`), or every day of the year its bucket: worth it where
+    /// the buckets outgrow the caches (at N = 6400, in cache, moving each entry from its far
+    /// bucket to its day's cost 4 % more instructions per event). The entries are filed again.
+    pub fn split_far_blocks(&mut self, on: bool) {
+        self.set_blocks(if on { BLOCK_SHIFT } else { NO_BLOCKS });
+    }
+
+    /// A queue of `n` bodies with blocks of `2^block_shift` days (tests).
+    #[cfg(test)]
+    fn with_blocks(n: usize, block_shift: u32) -> Self {
+        let mut queue = Self::new(n);
+        queue.set_blocks(block_shift);
+        queue
+    }
+
+    /// Lays the buckets out for blocks of `2^block_shift` days ([`NO_BLOCKS`]: none) and files
+    /// the entries again, the current day kept.
+    fn set_blocks(&mut self, block_shift: u32) {
+        self.file_pending();
+        let entries: Vec<Slot> = self.buckets.iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect();
+        let year = self.mask as usize + 1;
+        let near = if block_shift == NO_BLOCKS { year } else { year.min(2 << block_shift) };
+        let far = if year > near { year >> block_shift } else { 0 };
+        self.buckets = vec![Bucket::default(); near + far];
+        (self.near, self.near_mask) = (near, near as u64 - 1);
+        self.far_mask = (far as u64).saturating_sub(1);
+        self.block_shift = block_shift;
+        (self.filed, self.far_filed) = (0, 0);
+        for slot in entries {
+            self.file_now(slot);
+        }
     }
 
     /// The entry `k` places after the earliest (1: the next), if it is in the front: a hint
@@ -323,7 +404,11 @@ impl CalendarQueue {
                 if let Some(moved) = list.get(index as usize) {
                     self.place[moved.0.owner()].1 = index;
                 }
-                self.filed -= 1;
+                if (bucket as usize) < self.near {
+                    self.filed -= 1;
+                } else {
+                    self.far_filed -= 1;
+                }
             }
         }
         self.place[owner].0 = NO_EVENT;
@@ -359,8 +444,13 @@ impl CalendarQueue {
         // Events are never set before the current top's time; this keeps the invariant even
         // if one were.
         self.day = self.day.min(day);
-        let bucket = (day & self.mask) as usize;
-        if self.prefetching {
+        let bucket = self.bucket_of_day(day);
+        if bucket >= self.near {
+            // A far block's list: appended to its end, which the last filing there brought in.
+            self.place[owner] = (bucket as u32, self.buckets[bucket].len() as u32);
+            self.buckets[bucket].push((slot, day));
+            self.far_filed += 1;
+        } else if self.prefetching {
             if self.pending.len() == PENDING {
                 self.file_pending();
             }
@@ -381,8 +471,11 @@ impl CalendarQueue {
     fn file_pending(&mut self) {
         (self.storage_from, self.headers_until) = (0, 0);
         self.filed += self.pending.len();
+        // (Each bound for its day's bucket when it was filed: its block was the current one or
+        // the next. A day's bucket may hold entries of later days of the same ring position:
+        // the scan takes only the current day's.)
         for (slot, day) in self.pending.drain(..) {
-            let bucket = (day & self.mask) as usize;
+            let bucket = (day & self.near_mask) as usize;
             self.place[slot.owner()] = (bucket as u32, self.buckets[bucket].len() as u32);
             self.buckets[bucket].push((slot, day));
         }
@@ -406,7 +499,7 @@ impl CalendarQueue {
     #[inline]
     fn prefetch_storage(&mut self) {
         for k in self.storage_from..self.headers_until.min(self.pending.len()) {
-            let bucket = &self.buckets[(self.pending[k].1 & self.mask) as usize];
+            let bucket = &self.buckets[(self.pending[k].1 & self.near_mask) as usize];
             if let Some(last) = bucket.last() {
                 prefetch(last);
             }
@@ -453,12 +546,12 @@ impl CalendarQueue {
                 // The bucket of a day asked for a few tops ago: the places of its entries'
                 // owners, which the refill that takes them writes (the entry's, and the one
                 // its removal moves). A write that misses holds up the writes after it.
-                let bucket = &self.buckets[((self.ahead - PLACES_DAYS) & self.mask) as usize];
+                let bucket = &self.buckets[((self.ahead - PLACES_DAYS) & self.near_mask) as usize];
                 for (slot, _) in bucket.iter().take(4) {
                     prefetch(&self.place[slot.owner()]);
                 }
             }
-            if let Some(first) = self.buckets[(self.ahead & self.mask) as usize].first() {
+            if let Some(first) = self.buckets[(self.ahead & self.near_mask) as usize].first() {
                 prefetch(first);
             }
             self.ahead += 1;
@@ -490,11 +583,14 @@ impl CalendarQueue {
     /// The bucket and index of the buckets' earliest entry, if any.
     fn scan(&mut self) -> Option<(usize, usize)> {
         if self.filed == 0 {
-            return None;
+            if self.far_filed == 0 {
+                return None;
+            }
+            self.jump();
         }
         let mut empty = 0u64;
         loop {
-            let bucket = (self.day & self.mask) as usize;
+            let bucket = (self.day & self.near_mask) as usize;
             let list = &self.buckets[bucket];
             let mut best = usize::MAX;
             for (k, (slot, day)) in list.iter().enumerate() {
@@ -506,13 +602,72 @@ impl CalendarQueue {
                 return Some((bucket, best));
             }
             empty += 1;
-            if empty > self.mask {
-                // A whole year of empty days: jump to the earliest day directly.
-                self.day = self.buckets.iter().flat_map(|b| b.iter()).map(|(_, d)| *d).min()?;
+            if empty > self.near_mask {
+                // A whole ring of empty days: jump to the earliest day directly.
+                self.jump();
                 empty = 0;
             } else {
                 self.day += 1;
+                if self.day & ((1 << self.block_shift) - 1) == 0 {
+                    // A new block: the one after it gets its days' buckets.
+                    self.deal_out((self.day >> self.block_shift) + 1);
+                }
             }
+        }
+    }
+
+    /// Makes the earliest entry's day the current one (entries filed, near or far), and deals
+    /// out every far entry of its block or the next.
+    fn jump(&mut self) {
+        let Some(day) = self.buckets.iter().flat_map(|b| b.iter()).map(|(_, d)| *d).min() else { return };
+        self.day = day;
+        if self.buckets.len() > self.near {
+            let entries: Vec<Slot> =
+                self.buckets[self.near..].iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect();
+            self.far_filed = 0;
+            for slot in entries {
+                self.file_now(slot);
+            }
+        }
+    }
+
+    /// Deals block `block`'s entries out of its far bucket to the days' buckets (the bucket's
+    /// other entries, of blocks a far year or more later, stay).
+    fn deal_out(&mut self, block: u64) {
+        if self.buckets.len() == self.near {
+            return;
+        }
+        let from = self.near + (block & self.far_mask) as usize;
+        let mut list = std::mem::take(&mut self.buckets[from].0);
+        let mut kept = 0;
+        for k in 0..list.len() {
+            let (slot, day) = list[k];
+            if day >> self.block_shift == block {
+                let bucket = (day & self.near_mask) as usize;
+                self.place[slot.owner()] = (bucket as u32, self.buckets[bucket].len() as u32);
+                self.buckets[bucket].push((slot, day));
+                self.filed += 1;
+                self.far_filed -= 1;
+            } else {
+                list[kept] = (slot, day);
+                self.place[slot.owner()] = (from as u32, kept as u32);
+                kept += 1;
+            }
+        }
+        list.truncate(kept);
+        self.buckets[from].0 = list;
+    }
+
+    /// Files `slot` in its bucket at once (its day's or a far one), counted.
+    fn file_now(&mut self, slot: Slot) {
+        let day = self.day_of(slot.time);
+        let bucket = self.bucket_of_day(day);
+        self.place[slot.owner()] = (bucket as u32, self.buckets[bucket].len() as u32);
+        self.buckets[bucket].push((slot, day));
+        if bucket < self.near {
+            self.filed += 1;
+        } else {
+            self.far_filed += 1;
         }
     }
 
@@ -533,11 +688,9 @@ impl CalendarQueue {
     fn refile(&mut self, entries: Vec<Slot>, now: f64) {
         self.day = self.day_of(now);
         (self.calls, self.mark) = (0, now);
+        (self.filed, self.far_filed) = (0, 0);
         for slot in entries {
-            let day = self.day_of(slot.time);
-            let bucket = (day & self.mask) as usize;
-            self.place[slot.owner()] = (bucket as u32, self.buckets[bucket].len() as u32);
-            self.buckets[bucket].push((slot, day));
+            self.file_now(slot);
         }
     }
 
@@ -570,9 +723,9 @@ mod tests {
     /// advances, so ties are common and the calendar re-tunes): after each, the top of the
     /// heap and of the calendar are both the minimum of a plain array of the same keys, found
     /// by a linear scan. Times are never set before the current minimum, as in the engine.
-    fn check_against_a_scan(n: usize, levels: f64, steps: usize, seed: u64, prefetching: bool) {
+    fn check_against_a_scan(n: usize, levels: f64, steps: usize, seed: u64, prefetching: bool, block_shift: u32) {
         let mut heap = EventQueue::new(n);
-        let mut calendar = CalendarQueue::new(n);
+        let mut calendar = CalendarQueue::with_blocks(n, block_shift);
         calendar.set_prefetching(prefetching);
         let mut plain = vec![(f64::INFINITY, 0u8, 0u32); n];
         let mut rng = Rng::seed_from(seed);
@@ -616,9 +769,24 @@ mod tests {
     #[test]
     fn the_top_is_the_minimum_after_random_updates() {
         for prefetching in [false, true] {
-            check_against_a_scan(50, 8.0, 20_000, 7, prefetching);
-            check_against_a_scan(700, 1000.0, 30_000, 8, prefetching);
-            check_against_a_scan(3, 2.0, 2_000, 9, prefetching);
+            check_against_a_scan(50, 8.0, 20_000, 7, prefetching, NO_BLOCKS);
+            check_against_a_scan(700, 1000.0, 30_000, 8, prefetching, NO_BLOCKS);
+            check_against_a_scan(3, 2.0, 2_000, 9, prefetching, NO_BLOCKS);
+        }
+    }
+
+    /// The same with blocks of 2, 4 and 16 days, so that most entries go through the far
+    /// buckets (years of 64 and 1024 days: 4 to 512 far buckets), blocks are dealt out as the
+    /// days advance, entries more than a far year ahead wait in their bucket, and the
+    /// re-tuning files both kinds again.
+    #[test]
+    fn the_top_is_the_minimum_with_far_buckets() {
+        for prefetching in [false, true] {
+            for block_shift in [1, 2, 4] {
+                check_against_a_scan(50, 8.0, 20_000, 10, prefetching, block_shift);
+                check_against_a_scan(700, 1000.0, 30_000, 11, prefetching, block_shift);
+                check_against_a_scan(700, 3.0, 10_000, 12, prefetching, block_shift);
+            }
         }
     }
 }
