@@ -335,7 +335,7 @@ impl CalendarQueue {
     /// the entries again, the current day kept.
     fn set_blocks(&mut self, block_shift: u32) {
         self.file_pending();
-        let entries: Vec<Slot> = self.buckets.iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect();
+        let entries = self.take_entries(0);
         let year = self.mask as usize + 1;
         let near = if block_shift == NO_BLOCKS { year } else { year.min(2 << block_shift) };
         let far = if year > near { year >> block_shift } else { 0 };
@@ -622,8 +622,7 @@ impl CalendarQueue {
         let Some(day) = self.buckets.iter().flat_map(|b| b.iter()).map(|(_, d)| *d).min() else { return };
         self.day = day;
         if self.buckets.len() > self.near {
-            let entries: Vec<Slot> =
-                self.buckets[self.near..].iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect();
+            let entries = self.take_entries(self.near);
             self.far_filed = 0;
             for slot in entries {
                 self.file_now(slot);
@@ -658,6 +657,12 @@ impl CalendarQueue {
         self.buckets[from].0 = list;
     }
 
+    /// Takes every entry out of the buckets from index `first` on (0: all; [`Self::near`]: the
+    /// far ones), their counts left to the caller.
+    fn take_entries(&mut self, first: usize) -> Vec<Slot> {
+        self.buckets[first..].iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect()
+    }
+
     /// Files `slot` in its bucket at once (its day's or a far one), counted.
     fn file_now(&mut self, slot: Slot) {
         let day = self.day_of(slot.time);
@@ -674,7 +679,7 @@ impl CalendarQueue {
     /// The first width, from the entries: `PER_DAY` times their mean distance from the
     /// earliest over their number (the mean interval if the bodies' events were spread evenly).
     fn first_width(&mut self) {
-        let entries: Vec<Slot> = self.buckets.iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect();
+        let entries = self.take_entries(0);
         let Some(first) = entries.iter().map(|s| s.time).min_by(f64::total_cmp) else { return };
         let spread = entries.iter().map(|s| s.time - first).sum::<f64>() / entries.len() as f64;
         let width = PER_DAY * spread / entries.len() as f64;
@@ -709,7 +714,7 @@ impl CalendarQueue {
             return;
         }
         self.width = width;
-        let entries: Vec<Slot> = self.buckets.iter_mut().flat_map(|b| b.drain(..)).map(|(s, _)| s).collect();
+        let entries = self.take_entries(0);
         self.refile(entries, now);
     }
 }
